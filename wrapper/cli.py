@@ -1,0 +1,153 @@
+"""The ``coreshell`` command line.
+
+Every user error (bad option, bad config, impossible parameters, missing data) prints one
+line ``coreshell: error: ...`` on stderr and exits with code 2, having written nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import tomllib
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from wrapper.errors import CoreShellError, ParameterError
+from wrapper.microstructure.parameters import (
+    AgglomerateParameters,
+    PackingSettings,
+    check_integer,
+    reject_unknown_keys,
+)
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line on stderr and exit code 2."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # argparse takes "-1e-4" for an option; accept negative numbers in any notation so
+        # that the value reaches validation and gets its own clear message.
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        sys.stderr.write(f"coreshell: error: {message}\n")
+        raise SystemExit(EXIT_USAGE)
+
+
+def read_toml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ParameterError(f"config file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"config file {path} is not valid TOML: {exc}") from None
+
+
+# Options of `generate`: CLI flag -> AgglomerateParameters field.
+_GENERATE_OPTIONS = {
+    "radius": ("--radius", "agglomerate radius r [m]"),
+    "mixing": ("--mixing", "overall mixing ratio m (volume fraction of large spheres)"),
+    "core_mixing": ("--core-mixing", "core mixing ratio m_C"),
+    "shell_mixing": ("--shell-mixing", "shell mixing ratio m_S (default 1 - m_C)"),
+    "r_large": ("--r-large", "large sphere radius r1 [m]"),
+    "r_small": ("--r-small", "small sphere radius r2 [m]"),
+    "density": ("--density", "packing density eta"),
+    "binder": ("--binder", "relative binder volume b"),
+    "bond_radius_ratio": ("--bond-radius-ratio", "bond radius / smaller sphere radius r_B"),
+    "core_radius": ("--core-radius", "core radius r_C [m] (only when m_C = m_S = m)"),
+}
+
+
+def generation_inputs(args: argparse.Namespace) -> tuple[AgglomerateParameters, PackingSettings, int]:
+    """Merge the config file (if any) and the command line; the command line wins."""
+    config: dict[str, Any] = read_toml(args.config) if args.config else {}
+    known = set(_GENERATE_OPTIONS) | {"seed", "packing"}
+    reject_unknown_keys("config", config, known)
+    values = {k: v for k, v in config.items() if k in _GENERATE_OPTIONS}
+    for name in _GENERATE_OPTIONS:
+        given = getattr(args, name)
+        if given is not None:
+            values[name] = given
+    parameters = AgglomerateParameters.from_mapping(values)
+    packing_table = config.get("packing", {})
+    if not isinstance(packing_table, dict):
+        raise ParameterError("config key 'packing' must be a table")
+    packing = PackingSettings.from_mapping(packing_table)
+    if args.seed is not None:
+        seed = args.seed
+    elif "seed" in config:
+        seed = config["seed"]
+    else:
+        # A fresh seed from the OS, recorded in summary.json so the result is reproducible.
+        seed = int(np.random.SeedSequence().entropy)
+    seed = check_integer("seed", seed, 0)
+    return parameters, packing, seed
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from wrapper.microstructure.agglomerate import generate_agglomerate
+    from wrapper.microstructure.io import write_agglomerate
+
+    parameters, packing, seed = generation_inputs(args)
+    agg = generate_agglomerate(parameters, seed, packing=packing)
+    write_agglomerate(agg, args.out)
+    p = agg.properties
+    print(
+        f"{args.out}: {p['n_particles']} spheres ({p['n_large']} large), {p['n_bonds']} bonds, "
+        f"density {p['packing_density']:.4f}, binder {p['binder_fraction']:.4f}, "
+        f"r_C {p['core_radius'] * 1e3:.3f} mm, seed {seed}"
+    )
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from wrapper.microstructure.io import read_agglomerate
+    from wrapper.microstructure.plot import plot_cut
+
+    agg = read_agglomerate(args.folder)
+    out = Path(args.out) if args.out else Path(args.folder) / "cut.png"
+    plot_cut(agg, out, normal=args.normal, offset=args.offset)
+    print(out)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    gen = sub.add_parser("generate", help="generate a core-shell agglomerate")
+    gen.add_argument("--out", required=True, help="output folder")
+    gen.add_argument("--seed", type=int, help="random seed (default: fresh, recorded)")
+    for name, (flag, text) in _GENERATE_OPTIONS.items():
+        gen.add_argument(flag, dest=name, type=float, help=text)
+    gen.add_argument("--config", help="TOML file with the same keys (and a [packing] table)")
+    gen.set_defaults(func=cmd_generate)
+
+    plot = sub.add_parser("plot", help="planar cut through an agglomerate as PNG")
+    plot.add_argument("folder", help="agglomerate folder written by `coreshell generate`")
+    plot.add_argument("--out", help="PNG path (default FOLDER/cut.png)")
+    plot.add_argument("--normal", choices=("x", "y", "z"), default="z", help="normal of the cut")
+    plot.add_argument("--offset", type=float, default=0.0, help="position of the cut [m]")
+    plot.set_defaults(func=cmd_plot)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CoreShellError as exc:
+        sys.stderr.write(f"coreshell: error: {exc}\n")
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())

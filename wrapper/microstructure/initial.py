@@ -1,0 +1,64 @@
+"""Initial (overlapping) configurations: steps 1 and 3 of the paper's Section 2.1.
+
+Points are drawn from the uniform distribution on a ball (the core) or a spherical shell,
+each marked independently with the large radius with probability ``a`` (the number
+fraction) and the small radius otherwise. Spheres are added until the next one would make
+the particle volume exceed ``eta`` times the region's volume; that last one is discarded,
+so the density is slightly below ``eta``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def marked_radii(
+    rng: np.random.Generator,
+    region_volume: float,
+    density: float,
+    fraction_large: float,
+    r_large: float,
+    r_small: float,
+) -> np.ndarray:
+    """Radii [m] drawn one by one until the next would push the density above ``density``.
+
+    The i.i.d. marks are drawn in batches (twice the expected count) for speed; the
+    distribution is that of a one-by-one draw.
+    """
+    budget = density * region_volume
+    mean_volume = 4.0 / 3.0 * math.pi * (
+        fraction_large * r_large**3 + (1.0 - fraction_large) * r_small**3
+    )
+    batch = max(16, int(2.0 * budget / mean_volume) + 16)
+    chunks: list[np.ndarray] = []
+    total = 0.0
+    while True:
+        large = rng.random(batch) < fraction_large
+        radii = np.where(large, r_large, r_small)
+        cumulative = total + np.cumsum(4.0 / 3.0 * math.pi * radii**3)
+        over = np.flatnonzero(cumulative > budget)
+        if len(over):
+            chunks.append(radii[: over[0]])
+            return np.concatenate(chunks)
+        chunks.append(radii)
+        total = float(cumulative[-1])
+
+
+def uniform_in_shell(
+    rng: np.random.Generator, n: int, inner_radius: float, outer_radius: float
+) -> np.ndarray:
+    """``n`` points [m] uniform in the shell ``inner_radius <= |x| <= outer_radius``.
+
+    ``inner_radius = 0`` gives the uniform distribution on the ball.
+    """
+    direction = rng.standard_normal((n, 3))
+    direction /= np.linalg.norm(direction, axis=1)[:, None]
+    u = rng.random(n)
+    radius = (inner_radius**3 + u * (outer_radius**3 - inner_radius**3)) ** (1.0 / 3.0)
+    return direction * radius[:, None]
+
+
+def ball_volume(radius: float) -> float:
+    return 4.0 / 3.0 * math.pi * radius**3
