@@ -119,6 +119,46 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def compression_inputs(args: argparse.Namespace):
+    """Settings and direction from the config file (if any) and the command line."""
+    from wrapper.deck.settings import SimulationSettings, unit_direction
+
+    config: dict[str, Any] = read_toml(args.config) if args.config else {}
+    direction = config.pop("direction", (0.0, 0.0, 1.0))
+    settings = SimulationSettings.from_mapping(config)
+    changes = {
+        name: getattr(args, name)
+        for name in ("speed", "max_deformation", "timestep", "dump_every")
+        if getattr(args, name) is not None
+    }
+    if args.early_stop:
+        changes["early_stop"] = True
+    if changes:
+        settings = settings.replace("compression", **changes)
+    if args.direction is not None:
+        direction = args.direction
+    return settings, unit_direction(direction)
+
+
+def cmd_compress(args: argparse.Namespace) -> int:
+    from wrapper.run.compress import compress
+    from wrapper.run.driver import LammpsError
+
+    settings, direction = compression_inputs(args)
+    try:
+        record = compress(args.agglomerate, args.out, settings, direction, ranks=args.ranks)
+    except LammpsError as exc:
+        message = " ".join(str(exc).split())
+        sys.stderr.write(f"coreshell: error: {message} (log: {args.out}/log.lammps)\n")
+        return 1
+    deck = record["deck"]
+    print(
+        f"{args.out}: {record['steps_done']} of {deck['steps']} steps, dt {deck['timestep']:.3e} s, "
+        f"{record['wall_time']:.1f} s wall{' (stopped early)' if record['stopped_early'] else ''}"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -137,6 +177,20 @@ def build_parser() -> argparse.ArgumentParser:
     plot.add_argument("--normal", choices=("x", "y", "z"), default="z", help="normal of the cut")
     plot.add_argument("--offset", type=float, default=0.0, help="position of the cut [m]")
     plot.set_defaults(func=cmd_plot)
+
+    comp = sub.add_parser("compress", help="compress an agglomerate between two platens in LAMMPS")
+    comp.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    comp.add_argument("--out", required=True, help="run folder")
+    comp.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                      help="compression direction in the agglomerate's frame (default 0 0 1)")
+    comp.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.1)")
+    comp.add_argument("--max-deformation", type=float, help="final deformation (default 0.35)")
+    comp.add_argument("--timestep", type=float, help="time step [s] (default: automatic)")
+    comp.add_argument("--early-stop", action="store_true", help="stop soon after breakage")
+    comp.add_argument("--dump-every", type=int, help="sphere and bond dumps every N steps")
+    comp.add_argument("--ranks", type=int, default=1, help="MPI ranks (mpiexec of the wheel)")
+    comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
+    comp.set_defaults(func=cmd_compress)
     return parser
 
 

@@ -30,6 +30,12 @@ def json_text(data: Any) -> str:
     return json.dumps(_clean(data), indent=2, sort_keys=True) + "\n"
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_text_atomic(path: Path, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
@@ -37,6 +43,7 @@ def write_text_atomic(path: Path, text: str) -> None:
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
             fh.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -44,22 +51,61 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
-@contextmanager
-def staged_directory(out_dir: Path) -> Iterator[Path]:
-    """Yield a temporary folder beside ``out_dir``; on success move its files into ``out_dir``.
-
-    If the body raises, nothing reaches ``out_dir`` (it is not even created). Each file is
-    moved with ``os.replace``, so a reader never sees a half-written file.
-    """
+def new_stage(out_dir: Path) -> Path:
+    """A fresh temporary folder beside ``out_dir`` to build a result in."""
     out_dir = Path(out_dir)
     parent = out_dir.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     stage = Path(tempfile.mkdtemp(dir=parent, prefix=f".{out_dir.name}.", suffix=".tmp"))
+    os.chmod(stage, 0o777 & ~_umask())  # mkdtemp makes it private; a result is not
+    return stage
+
+
+def check_replaceable(out_dir: Path, own_files: set[str]) -> None:
+    """Refuse to overwrite a folder that holds anything but this tool's own files."""
+    from wrapper.errors import ParameterError
+
+    out_dir = Path(out_dir)
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise ParameterError(f"{out_dir} exists and is not a folder")
+        foreign = sorted(p.name for p in out_dir.iterdir() if p.name not in own_files)
+        if foreign:
+            raise ParameterError(
+                f"{out_dir} already holds other files ({', '.join(foreign[:3])}); "
+                "choose a new folder or remove it"
+            )
+
+
+def publish(stage: Path, out_dir: Path) -> None:
+    """Put the finished ``stage`` folder in place of ``out_dir`` (renames only).
+
+    A previous result in ``out_dir`` is moved aside first and removed afterwards, so a
+    reader sees either the old folder or the new one, never a mixture.
+    """
+    stage, out_dir = Path(stage), Path(out_dir)
+    if out_dir.exists():
+        old = Path(tempfile.mkdtemp(dir=out_dir.resolve().parent, prefix=f".{out_dir.name}.", suffix=".old"))
+        os.rmdir(old)
+        os.rename(out_dir, old)
+        os.rename(stage, out_dir)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.rename(stage, out_dir)
+
+
+@contextmanager
+def staged_directory(out_dir: Path, own_files: set[str] | None = None) -> Iterator[Path]:
+    """Yield a temporary folder beside ``out_dir``; on success it becomes ``out_dir``.
+
+    If the body raises, nothing reaches ``out_dir`` (it is not even created).
+    """
+    if own_files is not None:
+        check_replaceable(out_dir, own_files)
+    stage = new_stage(out_dir)
     try:
         yield stage
-        out_dir.mkdir(parents=True, exist_ok=True)
-        for item in sorted(stage.iterdir()):
-            os.replace(item, out_dir / item.name)
+        publish(stage, out_dir)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 

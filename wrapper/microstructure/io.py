@@ -27,6 +27,8 @@ from wrapper.microstructure.parameters import AgglomerateParameters, PackingSett
 PARTICLE_COLUMNS = ("id", "x", "y", "z", "radius", "region")
 BOND_COLUMNS = ("i", "j", "radius", "length")
 FILES = ("particles.csv", "bonds.csv", "summary.json", "agglomerate.dump")
+#: Files that may sit in an agglomerate folder besides FILES (made by `coreshell plot`).
+EXTRA_FILES = ("cut.png",)
 
 
 def particles_csv(agg: Agglomerate) -> str:
@@ -65,7 +67,7 @@ def dump_text(agg: Agglomerate, timestep: int = 0) -> str:
 def write_agglomerate(agg: Agglomerate, out_dir: str | Path) -> Path:
     """Write the agglomerate's files into ``out_dir`` (atomically: all or nothing new)."""
     out_dir = Path(out_dir)
-    with staged_directory(out_dir) as stage:
+    with staged_directory(out_dir, set(FILES) | set(EXTRA_FILES)) as stage:
         (stage / "particles.csv").write_text(particles_csv(agg), encoding="utf-8")
         (stage / "bonds.csv").write_text(bonds_csv(agg), encoding="utf-8")
         (stage / "agglomerate.dump").write_text(dump_text(agg), encoding="utf-8")

@@ -1,0 +1,143 @@
+"""Rendering the compression deck: snapshot, numbers only, physics of the coefficients."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import jinja2
+import numpy as np
+import pytest
+
+from lammps_cases import four_spheres
+from wrapper.deck.physics import bond_coefficients, rayleigh_timestep, rotation_to_z
+from wrapper.deck.render import TEMPLATE, _template_dir, environment, render_deck
+from wrapper.deck.settings import (
+    BinderMaterial,
+    ParticleMaterial,
+    SimulationSettings,
+    effective_wall_modulus,
+    unit_direction,
+)
+from wrapper.errors import ParameterError
+
+SNAPSHOTS = Path(__file__).parent / "snapshots"
+
+
+def test_deck_matches_reviewed_snapshot():
+    deck = render_deck(four_spheres(), SimulationSettings(), (0.3, -0.2, 0.9))
+    for name, text in (("in.compress", deck.text), ("agglomerate.data", deck.data)):
+        path = SNAPSHOTS / name
+        if os.environ.get("COREHELL_UPDATE_SNAPSHOTS"):
+            path.write_text(text)
+        assert text == path.read_text(), f"{name} differs from the reviewed snapshot"
+
+
+def test_every_template_output_is_filtered_to_a_number():
+    # Static check of the template: each {{ ... }} ends in the `num` or `int` filter.
+    env = environment()
+    source = (_template_dir() / TEMPLATE).read_text()
+    ast = env.parse(source)
+    outputs = [node for out in ast.find_all(jinja2.nodes.Output) for node in out.nodes
+               if not isinstance(node, jinja2.nodes.TemplateData)]
+    assert outputs
+    for node in outputs:
+        assert isinstance(node, jinja2.nodes.Filter) and node.name in ("num", "int"), node
+
+
+@pytest.mark.parametrize("bad", ["0.1; shell rm -rf /", "1e-3", b"1", None, float("nan"), True])
+def test_text_cannot_enter_a_deck(bad):
+    with pytest.raises(TypeError):
+        environment().from_string("{{ x | num }}").render(x=bad)
+
+
+@pytest.mark.parametrize(
+    "section, key, value",
+    [
+        ("compression", "speed", "0.1\nshell touch /tmp/pwned"),
+        ("binder", "youngs_modulus", "4e8"),
+        ("contact", "friction", [0.3]),
+        ("compression", "early_stop", "yes"),
+        ("compression", "dump_every", 1.5),
+    ],
+)
+def test_settings_refuse_text(section, key, value):
+    with pytest.raises(ParameterError):
+        SimulationSettings().replace(section, **{key: value})
+
+
+def test_unknown_settings_keys():
+    with pytest.raises(ParameterError, match="unknown"):
+        SimulationSettings.from_mapping({"compression": {"sped": 1.0}})
+    with pytest.raises(ParameterError, match="unknown"):
+        SimulationSettings.from_mapping({"platen": {}})
+
+
+@pytest.mark.parametrize("bad", [(0, 0, 0), (1, 0), "z", (1, "a", 0)])
+def test_bad_directions(bad):
+    with pytest.raises(ParameterError):
+        unit_direction(bad)
+
+
+@pytest.mark.parametrize("d", [(0, 0, 1), (1, 0, 0), (0, 1, 0), (0, 0, -1), (1, 2, 3), (-0.3, 0.1, -0.9)])
+def test_rotation_maps_direction_to_z(d):
+    u = np.array(unit_direction(d))
+    q = rotation_to_z(tuple(u))
+    np.testing.assert_allclose(q @ u, [0, 0, 1], atol=1e-15)
+    np.testing.assert_allclose(q @ q.T, np.eye(3), atol=1e-14)
+    assert np.linalg.det(q) == pytest.approx(1.0)
+
+
+def test_identity_rotation_is_exact():
+    assert np.array_equal(rotation_to_z((0.0, 0.0, 1.0)), np.eye(3))
+
+
+def test_beam_mapping_and_limits():
+    binder, particles = BinderMaterial(), ParticleMaterial()
+    rb, length, r = np.array([1e-4]), np.array([6e-4]), np.array([2.5e-4])
+    c = bond_coefficients(rb, length, r, r, binder, particles)
+    area, inertia = math.pi * 1e-8, math.pi * 1e-16 / 4
+    g = 4e8 / (2 * 1.3)
+    assert c.kr[0] == pytest.approx(4e8 * area / 6e-4)
+    assert c.ks[0] == pytest.approx(g * area / 6e-4)
+    assert c.kb[0] == pytest.approx(4e8 * inertia / 6e-4)
+    assert c.kt[0] == pytest.approx(g * 2 * inertia / 6e-4)
+    assert c.fcr[0] == pytest.approx(5e7 * area)
+    assert c.tcb[0] == pytest.approx(5e7 * inertia / 1e-4)
+    assert c.tct[0] == pytest.approx(5e7 * 2 * inertia / 1e-4)
+    # Row order is LAMMPS's reading order: ... Fcr Fcs Tct Tcb ...
+    row = c.rows()[0]
+    assert row[6] == pytest.approx(c.tct[0]) and row[7] == pytest.approx(c.tcb[0])
+    # Normal damping is the damping ratio times critical: 2 zeta sqrt(k m*).
+    m = 2500 * 4 / 3 * math.pi * 2.5e-4**3
+    assert c.gn[0] == pytest.approx(2 * 0.1 * math.sqrt(c.kr[0] * m / 2))
+
+
+def test_rayleigh_timestep_of_paper_glass():
+    # 0.25 mm glass sphere: about 2.7e-7 s.
+    assert rayleigh_timestep(0.25e-3, ParticleMaterial()) == pytest.approx(2.74e-7, rel=0.01)
+
+
+def test_wall_modulus_reproduces_glass_steel_contact():
+    p, w = ParticleMaterial(), SimulationSettings().wall
+    e_fix = effective_wall_modulus(p, w)
+    e_star_lammps = e_fix / (2 * (1 - p.poisson_ratio**2))
+    e_star = 1 / ((1 - 0.21**2) / 6e10 + (1 - 0.3**2) / 2.1e11)
+    assert e_star_lammps == pytest.approx(e_star)
+
+
+def test_deck_geometry_and_steps():
+    agg = four_spheres()
+    settings = SimulationSettings().replace("compression", speed=0.5, max_deformation=0.3)
+    deck = render_deck(agg, settings, (0, 0, 1))
+    m = deck.meta
+    assert m["z_bottom"] == pytest.approx(np.min(agg.positions[:, 2] - agg.radii))
+    assert m["z_top"] == pytest.approx(np.max(agg.positions[:, 2] + agg.radii))
+    assert m["max_travel"] >= 0.3 * m["height"]
+    assert m["max_travel"] < 0.3 * m["height"] + m["chunk"] * 0.5 * m["timestep"]
+    assert m["steps"] == m["chunk"] * m["n_chunks"]
+    assert m["timestep"] == pytest.approx(0.2 * min(m["timestep_rayleigh"], m["timestep_bonds"]))
+    fixed = render_deck(agg, settings.replace("compression", timestep=1e-9), (0, 0, 1))
+    assert fixed.meta["timestep"] == 1e-9
+    assert "timestep        1e-09" in fixed.text

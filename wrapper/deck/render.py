@@ -1,0 +1,239 @@
+"""Render the compression deck (Jinja template) and the LAMMPS data file.
+
+The split follows ASE's calculators: this module only *writes the input*; running it is
+``wrapper.run``, reading what LAMMPS wrote is ``wrapper.run.outputs`` and
+``wrapper.analysis``. A :class:`Deck` is immutable and holds the exact texts written to
+``in.compress`` and ``agglomerate.data``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from wrapper.deck.physics import (
+    bond_coefficients,
+    bond_timestep,
+    rayleigh_timestep,
+    rotation_to_z,
+)
+from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
+from wrapper.fileio import fmt
+from wrapper.microstructure.agglomerate import Agglomerate
+
+DECK_NAME = "in.compress"
+DATA_NAME = "agglomerate.data"
+TEMPLATE = "compress.lmp.j2"
+
+
+def _template_dir() -> Path:
+    """The templates shipped with the package (``wrapper.templates``) or the checkout's."""
+    try:
+        path = Path(str(resources.files("wrapper.templates")))
+        if (path / TEMPLATE).is_file():
+            return path
+    except ModuleNotFoundError:
+        pass
+    return Path(__file__).resolve().parents[2] / "templates"
+
+
+def _num(value: Any) -> str:
+    """Jinja filter: a finite real number as exact text; anything else is refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"only numbers may be rendered into a LAMMPS deck, got {value!r}")
+    if not math.isfinite(value):
+        raise TypeError(f"non-finite number {value!r} cannot be rendered into a LAMMPS deck")
+    return fmt(value) if isinstance(value, (float, np.floating)) else str(int(value))
+
+
+def _int(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"only integers may be rendered here, got {value!r}")
+    return str(int(value))
+
+
+@lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(_template_dir())),
+        undefined=jinja2.StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+    )
+    env.filters["num"] = _num
+    env.filters["int"] = _int
+    return env
+
+
+@dataclass(frozen=True)
+class Deck:
+    """A rendered compression: the deck, the data file and the numbers they were made from.
+
+    ``meta`` holds the resolved numbers (SI units) that ``run.json`` records: time step and
+    its limits, steps, sampling interval, platen positions, initial height, rotation.
+    """
+
+    text: str
+    data: str
+    meta: dict[str, Any]
+
+    @property
+    def setup_text(self) -> str:
+        """Everything before the run section (the driver issues its chunks itself)."""
+        return setup_part(self.text)
+
+    def write(self, folder: Path) -> None:
+        (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
+        (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
+
+
+RUN_MARKER = "# --- run ---"
+#: Steps of one chunk, in samples: progress and early-stop checks happen between chunks.
+SAMPLES_PER_CHUNK = 10
+
+
+def setup_part(deck_text: str) -> str:
+    """The part of a rendered deck before its run section."""
+    head, sep, _ = deck_text.partition(RUN_MARKER)
+    if not sep:
+        raise ValueError("not a coreshell compression deck: no run section")
+    return head
+
+
+def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, density: float,
+              r_large: float, box: np.ndarray) -> str:
+    """LAMMPS data file (``atom_style bpm/sphere``): ``id mol type diameter density x y z``.
+
+    Atom ids are particles.csv ids + 1; type 1 = large, 2 = small; bond k has type k.
+    """
+    n, m = len(radii), len(bonds)
+    lines = [
+        "coreshell agglomerate (SI units)",
+        "",
+        f"{n} atoms",
+        f"{m} bonds",
+        "2 atom types",
+        f"{max(m, 1)} bond types",
+        "",
+        f"{fmt(box[0, 0])} {fmt(box[0, 1])} xlo xhi",
+        f"{fmt(box[1, 0])} {fmt(box[1, 1])} ylo yhi",
+        f"{fmt(box[2, 0])} {fmt(box[2, 1])} zlo zhi",
+        "",
+        "Atoms # bpm/sphere",
+        "",
+    ]
+    for k in range(n):
+        kind = 1 if radii[k] == r_large else 2
+        x, y, z = positions[k]
+        lines.append(f"{k + 1} 1 {kind} {fmt(2 * radii[k])} {fmt(density)} {fmt(x)} {fmt(y)} {fmt(z)}")
+    if m:
+        lines += ["", "Bonds", ""]
+        lines += [f"{k + 1} {k + 1} {i + 1} {j + 1}" for k, (i, j) in enumerate(bonds)]
+    return "\n".join(lines) + "\n"
+
+
+def render_deck(
+    agg: Agglomerate,
+    settings: SimulationSettings = SimulationSettings(),
+    direction: Any = (0.0, 0.0, 1.0),
+) -> Deck:
+    """Render the deck and data file for compressing ``agg`` along ``direction``.
+
+    The agglomerate is rotated so that the unit vector ``direction`` (in its own frame)
+    becomes +z; the platens are perpendicular to z, the lower one touching the lowest
+    sphere, the upper one the highest.
+    """
+    d = unit_direction(direction)
+    comp, part, binder, contact = settings.compression, settings.particles, settings.binder, settings.contact
+    rotation = rotation_to_z(d)
+    positions = agg.positions @ rotation.T
+    radii = agg.radii
+    z_bottom = float(np.min(positions[:, 2] - radii))
+    z_top = float(np.max(positions[:, 2] + radii))
+    height = z_top - z_bottom
+
+    i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
+    coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], binder, part)
+    dt_rayleigh = rayleigh_timestep(float(radii.min()), part)
+    dt_bonds = bond_timestep(coeffs)
+    dt_auto = comp.timestep_factor * min(dt_rayleigh, dt_bonds)
+    timestep = comp.timestep if comp.timestep is not None else dt_auto
+
+    travel = comp.max_deformation * height
+    steps = int(math.ceil(travel / (comp.speed * timestep)))
+    sample_every = max(1, int(round(comp.sample_deformation * height / (comp.speed * timestep))))
+    # Whole chunks of whole samples, so the last recorded sample is the last step.
+    chunk = sample_every * SAMPLES_PER_CHUNK
+    n_chunks = max(1, int(math.ceil(steps / chunk)))
+    steps = n_chunks * chunk
+
+    r_small, r_max = float(radii.min()), float(radii.max())
+    skin = 0.2 * r_small
+    max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
+    comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
+    reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
+    box = np.array([[-reach, reach], [-reach, reach], [z_bottom - 2 * r_max, z_top + 2 * r_max]])
+
+    # Rolling spring damping: a fraction of critical for the smallest sphere's rolling mode,
+    # whose effective mass is I / R*^2 = 0.4 m r^2 / (r/2)^2 = 1.6 m for equal spheres.
+    m_small = part.density * 4.0 / 3.0 * math.pi * r_small**3
+    rolling_damping = 2.0 * contact.rolling_damping_ratio * math.sqrt(contact.rolling_stiffness * 1.6 * m_small)
+
+    values = dict(
+        n_atoms=len(radii),
+        n_bonds=len(agg.bonds),
+        direction=d,
+        comm_cutoff=comm_cutoff,
+        particle_E=part.youngs_modulus,
+        particle_nu=part.poisson_ratio,
+        restitution=contact.restitution,
+        friction=contact.friction,
+        rolling_stiffness=contact.rolling_stiffness,
+        rolling_damping=rolling_damping,
+        rolling_friction=2.0 * contact.rolling_friction,
+        wall_E=effective_wall_modulus(part, settings.wall),
+        bond_rows=coeffs.rows(),
+        skin=skin,
+        timestep=timestep,
+        speed=comp.speed,
+        z_bottom=z_bottom,
+        z_top=z_top,
+        height=height,
+        sample_every=sample_every,
+        dump_every=comp.dump_every,
+        thermo_every=max(1, (steps // 50 // sample_every) * sample_every),
+        steps=steps,
+        chunk=chunk,
+        n_chunks=n_chunks,
+        travel=steps * comp.speed * timestep,
+        max_deformation=comp.max_deformation,
+    )
+    text = environment().get_template(TEMPLATE).render(**values)
+    data = data_file(positions, radii, agg.bonds, part.density, agg.parameters.r_large, box)
+    meta = {
+        "direction": list(d),
+        "rotation": rotation.tolist(),
+        "timestep": timestep,
+        "timestep_auto": dt_auto,
+        "timestep_rayleigh": dt_rayleigh,
+        "timestep_bonds": dt_bonds,
+        "steps": steps,
+        "sample_every": sample_every,
+        "chunk": chunk,
+        "n_chunks": n_chunks,
+        "z_bottom": z_bottom,
+        "z_top": z_top,
+        "height": height,
+        "speed": comp.speed,
+        "max_travel": steps * comp.speed * timestep,
+        "n_atoms": len(radii),
+        "n_bonds": len(agg.bonds),
+    }
+    return Deck(text=text, data=data, meta=meta)

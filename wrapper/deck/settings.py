@@ -1,0 +1,250 @@
+"""Settings of a compression simulation: materials, contacts, bonds, platens, loading.
+
+Everything is SI (m, kg, s, N, Pa). The paper gives the glass particles and the HPMC binder
+(Table 1); every other value is a documented default the paper leaves open (see
+``docs/compression.md``), configurable from a TOML file with the sections ``[particles]``,
+``[binder]``, ``[contact]``, ``[wall]`` and ``[compression]``.
+
+Only numbers (and booleans for switches) are accepted: these values end up in a LAMMPS
+deck, and LAMMPS has a ``shell`` command, so no text may pass.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from wrapper.errors import ParameterError
+from wrapper.microstructure.parameters import check_integer, check_number, reject_unknown_keys
+
+
+def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str, ...] = ()) -> None:
+    """Coerce every float field to float (rejecting text); check simple ranges."""
+    for f in dataclasses.fields(obj):
+        value = getattr(obj, f.name)
+        if f.type in ("float", float):
+            object.__setattr__(obj, f.name, check_number(f.name, value))
+        elif f.type in ("float | None",) and value is not None:
+            object.__setattr__(obj, f.name, check_number(f.name, value))
+        elif f.type in ("bool", bool):
+            if not isinstance(value, bool):
+                raise ParameterError(f"{f.name} must be true or false, got {value!r}")
+        elif f.type in ("int", int):
+            object.__setattr__(obj, f.name, check_integer(f.name, value, 0))
+    for name in positive:
+        value = getattr(obj, name)
+        if value is not None and value <= 0:
+            raise ParameterError(f"{name} must be > 0, got {value:g}")
+    for name in fractions:
+        value = getattr(obj, name)
+        if not 0.0 <= value <= 1.0:
+            raise ParameterError(f"{name} must lie in [0, 1], got {value:g}")
+
+
+def _poisson(name: str, value: float) -> None:
+    if not -1.0 < value < 0.5:
+        raise ParameterError(f"{name} must lie in (-1, 0.5), got {value:g}")
+
+
+class _FromMapping:
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]):
+        if not isinstance(data, Mapping):
+            raise ParameterError(f"[{cls.section}] must be a table")  # type: ignore[attr-defined]
+        reject_unknown_keys(
+            f"[{cls.section}]", data, {f.name for f in dataclasses.fields(cls)}  # type: ignore[attr-defined]
+        )
+        return cls(**dict(data))
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+
+@dataclass(frozen=True)
+class ParticleMaterial(_FromMapping):
+    """Primary particles: glass (paper, Table 1)."""
+
+    section = "particles"
+    density: float = 2500.0  # kg/m^3
+    youngs_modulus: float = 6e10  # Pa
+    poisson_ratio: float = 0.21
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("density", "youngs_modulus"))
+        _poisson("poisson_ratio", self.poisson_ratio)
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+
+@dataclass(frozen=True)
+class BinderMaterial(_FromMapping):
+    """The binder of the solid bonds: HPMC (paper, Table 1).
+
+    ``poisson_ratio`` and ``damping_ratio`` are not in the paper. ``damping_ratio`` is the
+    fraction of the critical damping of each bond's own spring-mass system applied to its
+    four modes (LAMMPS gn, gs, gr, gt); MUSEN's elastic bond has none, but undamped bonds
+    let the energy of one break cascade through the network (``../shared/notes/model.md``).
+    """
+
+    section = "binder"
+    youngs_modulus: float = 4e8  # Pa
+    poisson_ratio: float = 0.3
+    normal_strength: float = 5e7  # Pa
+    tangential_strength: float = 5e7  # Pa
+    damping_ratio: float = 0.1
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("youngs_modulus", "normal_strength", "tangential_strength"))
+        _poisson("poisson_ratio", self.poisson_ratio)
+        if self.damping_ratio < 0:
+            raise ParameterError(f"damping_ratio must be >= 0, got {self.damping_ratio:g}")
+
+    @property
+    def shear_modulus(self) -> float:
+        return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+
+@dataclass(frozen=True)
+class ContactSettings(_FromMapping):
+    """Hertz-Mindlin contacts between spheres and with the platens (not in the paper).
+
+    Defaults from MUSEN's glass example: restitution 0.9, sliding friction 0.45, rolling
+    friction 0.05. ``rolling_friction`` has MUSEN's meaning (torque limit mu_r |F_n| r);
+    LAMMPS limits the rolling torque to mu R* |F_n| with R* the effective radius, so the
+    deck passes 2 mu_r (exact for equal spheres). The rolling spring of LAMMPS's ``sds``
+    model needs a stiffness [N/m] and a damping ratio of its own.
+    """
+
+    section = "contact"
+    restitution: float = 0.9
+    friction: float = 0.45
+    rolling_friction: float = 0.05
+    rolling_stiffness: float = 1e5  # N/m
+    rolling_damping_ratio: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("rolling_stiffness",))
+        if not 0.0 < self.restitution <= 1.0:
+            raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
+        for name in ("friction", "rolling_friction", "rolling_damping_ratio"):
+            if getattr(self, name) < 0:
+                raise ParameterError(f"{name} must be >= 0, got {getattr(self, name):g}")
+
+
+@dataclass(frozen=True)
+class WallMaterial(_FromMapping):
+    """The two platens (not in the paper): steel by default."""
+
+    section = "wall"
+    youngs_modulus: float = 2.1e11  # Pa
+    poisson_ratio: float = 0.3
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("youngs_modulus",))
+        _poisson("poisson_ratio", self.poisson_ratio)
+
+
+@dataclass(frozen=True)
+class CompressionSettings(_FromMapping):
+    """The loading: the upper platen moves down at constant speed.
+
+    Attributes
+    ----------
+    speed : platen speed [m/s].
+    max_deformation : stop when platen travel / initial height reaches this [-].
+    timestep : time step [s]; ``None``: ``timestep_factor`` x the smaller of the Rayleigh
+        time step of the smallest sphere and the bonds' oscillation time.
+    timestep_factor : safety factor of the automatic time step [-].
+    sample_deformation : deformation between two recorded samples [-] (force curve rows).
+    early_stop : stop once the agglomerate counts as broken and the deformation has passed
+        the breakage point by ``early_stop_margin``.
+    early_stop_margin : deformation past the breakage point before an early stop [-].
+    dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
+    """
+
+    section = "compression"
+    speed: float = 0.1
+    max_deformation: float = 0.35
+    timestep: float | None = None
+    timestep_factor: float = 0.2
+    sample_deformation: float = 1e-4
+    early_stop: bool = False
+    early_stop_margin: float = 0.02
+    dump_every: int = 0
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self, positive=("speed", "timestep", "timestep_factor", "sample_deformation")
+        )
+        if not 0.0 < self.max_deformation < 1.0:
+            raise ParameterError(f"max_deformation must lie in (0, 1), got {self.max_deformation:g}")
+        if self.timestep_factor > 1.0:
+            raise ParameterError(f"timestep_factor must be <= 1, got {self.timestep_factor:g}")
+        if self.sample_deformation >= self.max_deformation:
+            raise ParameterError("sample_deformation must be smaller than max_deformation")
+        if self.early_stop_margin < 0:
+            raise ParameterError(f"early_stop_margin must be >= 0, got {self.early_stop_margin:g}")
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """All settings of one compression, grouped as in the TOML file."""
+
+    particles: ParticleMaterial = field(default_factory=ParticleMaterial)
+    binder: BinderMaterial = field(default_factory=BinderMaterial)
+    contact: ContactSettings = field(default_factory=ContactSettings)
+    wall: WallMaterial = field(default_factory=WallMaterial)
+    compression: CompressionSettings = field(default_factory=CompressionSettings)
+
+    _SECTIONS = {
+        "particles": ParticleMaterial,
+        "binder": BinderMaterial,
+        "contact": ContactSettings,
+        "wall": WallMaterial,
+        "compression": CompressionSettings,
+    }
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> "SimulationSettings":
+        reject_unknown_keys("settings section", data, set(cls._SECTIONS))
+        return cls(**{k: cls._SECTIONS[k].from_mapping(v) for k, v in data.items()})
+
+    def replace(self, section: str, **changes: Any) -> "SimulationSettings":
+        """A copy with some values of one section changed (validated again)."""
+        current = getattr(self, section).to_dict()
+        reject_unknown_keys(f"[{section}]", changes, set(current))
+        new = self._SECTIONS[section](**{**current, **changes})
+        return dataclasses.replace(self, **{section: new})
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: getattr(self, k).to_dict() for k in self._SECTIONS}
+
+
+def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:
+    """Young's modulus [Pa] to give LAMMPS's wall fix so the glass-wall contact is right.
+
+    A ``fix wall/gran`` with ``hertz/material`` uses its own E and nu for both bodies:
+    E* = E / (2 (1 - nu^2)). The true E* of particle against wall is
+    ((1 - nu_p^2)/E_p + (1 - nu_w^2)/E_w)^-1; with the particle's nu in the fix, the
+    fix's E that reproduces it is 2 (1 - nu_p^2) E*.
+    """
+    e_star = 1.0 / (
+        (1.0 - particles.poisson_ratio**2) / particles.youngs_modulus
+        + (1.0 - wall.poisson_ratio**2) / wall.youngs_modulus
+    )
+    return 2.0 * (1.0 - particles.poisson_ratio**2) * e_star
+
+
+def unit_direction(direction: Any) -> tuple[float, float, float]:
+    """Validate a compression direction (three numbers, not all zero) and normalise it."""
+    if isinstance(direction, (str, bytes)) or not hasattr(direction, "__len__") or len(direction) != 3:
+        raise ParameterError(f"direction must be three numbers, got {direction!r}")
+    d = [check_number("direction", v) for v in direction]
+    norm = math.sqrt(sum(v * v for v in d))
+    if norm == 0.0:
+        raise ParameterError("direction must not be the zero vector")
+    return (d[0] / norm, d[1] / norm, d[2] / norm)

@@ -1,0 +1,13 @@
+"""Stage 3 of the pipeline: running decks through the ``lammps`` Python module.
+
+``lammps_loader``  imports the wheel's module with MPICH loaded (the libmpi fix)
+``driver``         runs a deck in chunks: progress bar, early stop, LAMMPS errors
+``worker``         the same driver on each MPI rank (``--ranks N``)
+``outputs``        force.txt / broken_bonds.txt -> force.csv / broken_bonds.csv
+``compress``       one compression: agglomerate folder -> run folder
+"""
+
+from wrapper.run.compress import compress
+from wrapper.run.driver import LammpsError
+
+__all__ = ["LammpsError", "compress"]

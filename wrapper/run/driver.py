@@ -1,0 +1,156 @@
+"""Execute a rendered deck through the ``lammps`` Python module, in chunks.
+
+The driver runs the deck's setup as written, then issues the run commands of the deck's
+run section one by one: a first ``run CHUNK post no`` and ``run CHUNK pre no post no``
+for each further chunk, exactly as the deck's own loop does for plain ``lmp``. (A chunked
+run is not bit-identical to one long run: each chunk's setup recomputes forces, e.g. the
+moving platen's velocity; so the deck chunks too.) Between chunks the driver updates the
+progress bar and, if asked, checks the breakage criterion for an early stop.
+
+The same code runs in this process or, for ``--ranks N``, on every rank of
+``mpiexec -n N python -m wrapper.run.worker``; every decision is taken from data all ranks
+share (gathered bonds and radii), so the ranks stay in step.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from wrapper.analysis.fragments import fragment_labels, fragment_state
+from wrapper.errors import CoreShellError
+from wrapper.run.lammps_loader import new_lammps
+
+LOG_NAME = "log.lammps"
+
+
+class LammpsError(CoreShellError, RuntimeError):
+    """LAMMPS stopped with an error; ``log_tail`` holds the last lines of its log."""
+
+    def __init__(self, message: str, log_tail: str = "") -> None:
+        super().__init__(message)
+        self.log_tail = log_tail
+
+
+def log_tail(path: Path, lines: int = 25) -> str:
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return "".join(deque(fh, maxlen=lines))
+    except OSError:
+        return ""
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """What the driver needs besides the deck (all from ``Deck.meta``)."""
+
+    steps: int
+    sample_every: int
+    chunk: int
+    height: float  # m
+    speed: float  # m/s
+    timestep: float  # s
+    max_deformation: float
+    early_stop: bool
+    early_stop_margin: float
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    steps_done: int
+    stopped_early: bool
+    wall_time: float  # s
+    lammps_version: int
+    breakage_detected_at: float | None  # deformation at the chunk that first saw breakage
+
+
+@contextlib.contextmanager
+def working_directory(path: Path) -> Iterator[None]:
+    previous = os.getcwd()
+    os.chdir(path)
+    try:
+        yield
+    finally:
+        os.chdir(previous)
+
+
+def _progress(total: float, enabled: bool | None):
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=round(total * 100, 3), unit="%", desc="deformation", leave=False,
+                bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} % [{elapsed}<{remaining}]")
+
+
+def _intact_pairs(lmp) -> np.ndarray:
+    n, data = lmp.gather_bonds()
+    arr = np.ctypeslib.as_array(data).reshape(-1, 3)[:n] if n else np.empty((0, 3), dtype=np.int64)
+    arr = arr[arr[:, 0] > 0]
+    return arr[:, 1:].astype(np.int64) - 1
+
+
+def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None = None) -> RunOutcome:
+    """Run the deck in ``folder`` (LAMMPS's relative output paths land there).
+
+    Raises :class:`LammpsError` with the log's last lines if LAMMPS fails.
+    """
+    folder = Path(folder)
+    t0 = time.perf_counter()
+    with working_directory(folder):
+        lmp = None
+        try:
+            lmp = new_lammps(LOG_NAME)
+            rank = lmp.extract_setting("world_rank")
+            version = lmp.version()
+            lmp.commands_string(setup_text)
+            volumes = None
+            if plan.early_stop:
+                radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
+                volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
+            bar = _progress(plan.max_deformation, progress) if rank == 0 else None
+            done, stopped, detected = 0, False, None
+            while done < plan.steps:
+                lmp.command(f"run {plan.chunk} post no" if done == 0 else f"run {plan.chunk} pre no post no")
+                done += plan.chunk
+                deformation = done * plan.timestep * plan.speed / plan.height
+                if bar is not None:
+                    bar.update(round(deformation * 100, 3) - bar.n)
+                if plan.early_stop and volumes is not None:
+                    state = fragment_state(fragment_labels(len(volumes), _intact_pairs(lmp)), volumes)
+                    if state.broken and detected is None:
+                        detected = deformation
+                    if detected is not None and deformation >= detected + plan.early_stop_margin:
+                        stopped = done < plan.steps
+                        break
+            if bar is not None:
+                bar.close()
+        except CoreShellError:
+            raise
+        except Exception as exc:  # LAMMPS errors arrive as plain Exceptions
+            if lmp is not None:
+                with contextlib.suppress(Exception):
+                    lmp.close()
+                lmp = None
+            raise LammpsError(f"LAMMPS failed: {exc}", log_tail(folder / LOG_NAME)) from None
+        finally:
+            if lmp is not None:
+                lmp.close()
+    return RunOutcome(
+        steps_done=done,
+        stopped_early=stopped,
+        wall_time=time.perf_counter() - t0,
+        lammps_version=int(version),
+        breakage_detected_at=detected,
+    )

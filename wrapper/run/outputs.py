@@ -1,0 +1,140 @@
+"""Read what a compression deck wrote and turn it into the tool's CSV files.
+
+The deck itself records (so a kept deck run by plain ``lmp`` or ``mpiexec -n N lmp``
+leaves the same raw files):
+
+``force.txt``          ``fix print``: step time displacement deformation force_top
+                       force_bottom bonds_intact (SI units; compressive load positive)
+``broken_bonds.txt``   ``dump local`` of ``store/local``: step id1 id2 of each broken bond
+
+From them this module writes ``force.csv``
+(``time,displacement,deformation,force_top,force_bottom,bonds_intact``) and
+``broken_bonds.csv`` (``time,i,j`` with the ids of particles.csv, ``i < j``).
+Chunked runs may print a boundary step twice; a step is kept once (the last print), a
+broken bond once (its first record).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from wrapper.errors import DataError
+from wrapper.fileio import fmt, write_text_atomic
+
+FORCE_RAW = "force.txt"
+BROKEN_RAW = "broken_bonds.txt"
+FORCE_CSV = "force.csv"
+BROKEN_CSV = "broken_bonds.csv"
+FORCE_COLUMNS = ("time", "displacement", "deformation", "force_top", "force_bottom", "bonds_intact")
+BROKEN_COLUMNS = ("time", "i", "j")
+
+
+@dataclass(frozen=True)
+class ForceCurve:
+    """Samples of a compression, sorted by step (SI units: s, m, -, N, N, count)."""
+
+    step: np.ndarray
+    time: np.ndarray
+    displacement: np.ndarray
+    deformation: np.ndarray
+    force_top: np.ndarray
+    force_bottom: np.ndarray
+    bonds_intact: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+    @property
+    def timestep(self) -> float:
+        """The constant time step [s] the samples imply (time / step)."""
+        k = int(np.argmax(self.step))
+        if self.step[k] <= 0:
+            raise DataError("force curve has no sample after step 0")
+        return float(self.time[k] / self.step[k])
+
+
+@dataclass(frozen=True)
+class BrokenBonds:
+    """Broken bonds: step and time [s] of the break and the two particles.csv ids (i < j)."""
+
+    step: np.ndarray
+    time: np.ndarray
+    i: np.ndarray
+    j: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.step)
+
+
+def _load_rows(path: Path, ncols: int) -> np.ndarray:
+    if not path.is_file():
+        raise DataError(f"{path} is missing")
+    rows = []
+    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        parts = line.split()
+        if len(parts) != ncols:
+            raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {ncols}")
+        try:
+            rows.append([float(p) for p in parts])
+        except ValueError:
+            raise DataError(f"{path}: line {number} is not numeric") from None
+    return np.array(rows, dtype=float).reshape(-1, ncols)
+
+
+def read_force_raw(folder: Path) -> ForceCurve:
+    data = _load_rows(Path(folder) / FORCE_RAW, 7)
+    if len(data) == 0:
+        raise DataError(f"{Path(folder) / FORCE_RAW} holds no sample")
+    # Keep the last print of each step, in step order.
+    step = data[:, 0].astype(np.int64)
+    order = np.lexsort((np.arange(len(step)), step))
+    step_sorted = step[order]
+    last = np.append(step_sorted[1:] != step_sorted[:-1], True)
+    data = data[order][last]
+    return ForceCurve(
+        step=data[:, 0].astype(np.int64),
+        time=data[:, 1],
+        displacement=data[:, 2],
+        deformation=data[:, 3],
+        force_top=data[:, 4],
+        force_bottom=data[:, 5],
+        bonds_intact=data[:, 6].astype(np.int64),
+    )
+
+
+def read_broken_raw(folder: Path, timestep: float) -> BrokenBonds:
+    path = Path(folder) / BROKEN_RAW
+    data = _load_rows(path, 3) if path.exists() else np.empty((0, 3))
+    step = data[:, 0].astype(np.int64)
+    a, b = data[:, 1].astype(np.int64) - 1, data[:, 2].astype(np.int64) - 1
+    i, j = np.minimum(a, b), np.maximum(a, b)
+    order = np.lexsort((j, i, step))
+    step, i, j = step[order], i[order], j[order]
+    _, first = np.unique(np.stack([i, j], axis=1), axis=0, return_index=True)
+    keep = np.sort(first)
+    step, i, j = step[keep], i[keep], j[keep]
+    return BrokenBonds(step=step, time=step * timestep, i=i, j=j)
+
+
+def write_csvs(folder: Path) -> tuple[ForceCurve, BrokenBonds]:
+    """Parse the raw files of ``folder`` and write force.csv and broken_bonds.csv there."""
+    folder = Path(folder)
+    curve = read_force_raw(folder)
+    broken = read_broken_raw(folder, curve.timestep)
+    lines = [",".join(FORCE_COLUMNS)]
+    for k in range(len(curve)):
+        lines.append(
+            f"{fmt(curve.time[k])},{fmt(curve.displacement[k])},{fmt(curve.deformation[k])},"
+            f"{fmt(curve.force_top[k])},{fmt(curve.force_bottom[k])},{int(curve.bonds_intact[k])}"
+        )
+    write_text_atomic(folder / FORCE_CSV, "\n".join(lines) + "\n")
+    lines = [",".join(BROKEN_COLUMNS)]
+    lines += [f"{fmt(t)},{a},{b}" for t, a, b in zip(broken.time, broken.i, broken.j)]
+    write_text_atomic(folder / BROKEN_CSV, "\n".join(lines) + "\n")
+    return curve, broken
