@@ -1,0 +1,81 @@
+"""Benchmark of one compression of the paper's agglomerate.
+
+Prints JSON: steps per second of the driver (lammps Python module, in this process) and
+its overhead against the plain ``lmp`` executable on the same deck for the same steps,
+measured alternately in one run (medians of --repeats each).
+
+    .venv/bin/python benchmarks/bench_compress.py [--repeats 3] [--deformation 0.004]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from wrapper import AgglomerateParameters, generate_agglomerate  # noqa: E402
+from wrapper.deck.settings import SimulationSettings  # noqa: E402
+from wrapper.microstructure.io import write_agglomerate  # noqa: E402
+from wrapper.run import compress  # noqa: E402
+from wrapper.run.lammps_loader import lmp_executable  # noqa: E402
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--deformation", type=float, default=0.004)
+    args = parser.parse_args()
+
+    work = Path(tempfile.mkdtemp(prefix="bench_compress."))
+    try:
+        agg = generate_agglomerate(AgglomerateParameters(core_mixing=0.7), 0)
+        write_agglomerate(agg, work / "agg")
+        settings = SimulationSettings().replace("compression", max_deformation=args.deformation)
+        ours, plain, totals = [], [], []
+        record = None
+        for k in range(args.repeats):
+            t0 = time.perf_counter()
+            record = compress(work / "agg", work / f"run{k}", settings, progress=False)
+            totals.append(time.perf_counter() - t0)
+            ours.append(record["wall_time"])
+            rerun = work / f"lmp{k}"
+            rerun.mkdir()
+            for name in ("in.compress", "agglomerate.data"):
+                shutil.copy(work / f"run{k}" / name, rerun / name)
+            t0 = time.perf_counter()
+            subprocess.run([lmp_executable(), "-in", "in.compress", "-log", "log.lammps", "-screen", "none"],
+                           cwd=rerun, check=True)
+            plain.append(time.perf_counter() - t0)
+        steps = record["steps_done"]
+        result = {
+            "benchmark": "compress",
+            "case": "paper agglomerate r=4 mm, m_C=0.7, seed 0, default settings",
+            "spheres": agg.n_particles,
+            "bonds": len(agg.bonds),
+            "steps": steps,
+            "timestep_s": record["deck"]["timestep"],
+            "repeats": args.repeats,
+            "driver_run_s_median": statistics.median(ours),
+            "compress_total_s_median": statistics.median(totals),
+            "lmp_executable_s_median": statistics.median(plain),
+            "steps_per_s_driver": steps / statistics.median(ours),
+            "steps_per_s_lmp": steps / statistics.median(plain),
+            "overhead_driver_vs_lmp": statistics.median(ours) / statistics.median(plain) - 1.0,
+            "overhead_total_vs_lmp": statistics.median(totals) / statistics.median(plain) - 1.0,
+            "target_overhead": 0.03,
+        }
+        print(json.dumps(result, indent=2))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
