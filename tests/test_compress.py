@@ -218,3 +218,21 @@ def test_cli_compress_with_config(agg_dir, tmp_path):
     assert record["settings"]["compression"]["speed"] == 2.0
     assert record["settings"]["contact"]["friction"] == 0.3
     assert record["deck"]["direction"] == [0.0, 1.0, 0.0]
+
+
+def test_analyze_real_run(run_dir, agg_dir):
+    from wrapper.analysis.run_analysis import analyze_run
+
+    result = analyze_run(run_dir)
+    force, broken = _tables(run_dir)
+    agg = read_agglomerate(agg_dir)
+    assert result.n_bonds == len(agg.bonds)
+    assert result.peak_force == pytest.approx(force.force_top.max())
+    if result.broken:
+        assert 0 < result.deformation_at_breakage <= force.deformation.iloc[-1]
+        assert 0 < result.breakage_force <= result.peak_force
+        assert result.breakage_energy > 0
+        assert result.n_fragments >= 2 and result.largest_fragment_fraction <= 0.9
+    else:
+        assert result.n_broken_bonds == len(broken)
+    assert (run_dir / "breakage.json").exists() and (run_dir / "force.png").exists()

@@ -159,6 +159,21 @@ def cmd_compress(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from wrapper.analysis.run_analysis import analyze_run
+
+    result = analyze_run(args.run, platen=args.platen, plot=not args.no_plot)
+    if result.broken:
+        print(
+            f"{args.run}: broken at deformation {result.deformation_at_breakage:.4f}, "
+            f"force {result.breakage_force:.4g} N, energy {result.breakage_energy:.4g} J, "
+            f"{result.n_fragments} fragments (largest {result.largest_fragment_fraction:.3f})"
+        )
+    else:
+        print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -191,6 +206,13 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--ranks", type=int, default=1, help="MPI ranks (mpiexec of the wheel)")
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.set_defaults(func=cmd_compress)
+
+    ana = sub.add_parser("analyze", help="breakage of a run folder: breakage.json and force.png")
+    ana.add_argument("run", help="run folder (from `coreshell compress` or a kept deck run by lmp)")
+    ana.add_argument("--platen", choices=("top", "bottom", "mean"), default="top",
+                     help="whose force gives breakage force and energy (default: the moving top)")
+    ana.add_argument("--no-plot", action="store_true", help="skip force.png")
+    ana.set_defaults(func=cmd_analyze)
     return parser
 
 

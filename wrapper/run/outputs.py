@@ -138,3 +138,52 @@ def write_csvs(folder: Path) -> tuple[ForceCurve, BrokenBonds]:
     lines += [f"{fmt(t)},{a},{b}" for t, a, b in zip(broken.time, broken.i, broken.j)]
     write_text_atomic(folder / BROKEN_CSV, "\n".join(lines) + "\n")
     return curve, broken
+
+
+@dataclass(frozen=True)
+class DataFileContents:
+    """Spheres and bonds of a coreshell LAMMPS data file (ids shifted to start at 0)."""
+
+    radii: np.ndarray  # m, in atom-id order
+    positions: np.ndarray  # m, in the compression frame
+    bonds: np.ndarray  # (m, 2), i < j
+
+
+def read_data_file(path: Path) -> DataFileContents:
+    """Read ``agglomerate.data`` (``Atoms # bpm/sphere`` and ``Bonds`` sections)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path} is missing")
+    lines = path.read_text(encoding="utf-8").splitlines()
+
+    def section(title: str) -> list[str]:
+        try:
+            start = next(k for k, line in enumerate(lines) if line.split("#")[0].strip() == title)
+        except StopIteration:
+            return []
+        body = []
+        for line in lines[start + 2:]:
+            if not line.strip():
+                break
+            body.append(line)
+        return body
+
+    try:
+        atoms = np.array([[float(v) for v in line.split()[:8]] for line in section("Atoms")])
+        bond_rows = np.array([[int(v) for v in line.split()[:4]] for line in section("Bonds")], dtype=np.int64)
+    except ValueError as exc:
+        raise DataError(f"{path}: {exc}") from None
+    if atoms.ndim != 2 or atoms.shape[1] != 8:
+        raise DataError(f"{path}: no Atoms section in bpm/sphere format")
+    order = np.argsort(atoms[:, 0])
+    atoms = atoms[order]
+    if not np.array_equal(atoms[:, 0], np.arange(1, len(atoms) + 1)):
+        raise DataError(f"{path}: atom ids must be 1..N")
+    bonds = bond_rows.reshape(-1, 4)[:, 2:] - 1
+    if bonds.size and (bonds.min() < 0 or bonds.max() >= len(atoms)):
+        raise DataError(f"{path}: a bond names an unknown atom")
+    return DataFileContents(
+        radii=atoms[:, 3] / 2.0,
+        positions=atoms[:, 5:8].copy(),
+        bonds=np.sort(bonds, axis=1),
+    )

@@ -1,0 +1,207 @@
+"""Breakage of one compression run (paper, Section 4.1).
+
+From the recorded force curve, the initial bond network and the broken-bond times:
+
+* fragments at every recorded sample (intact bonds = initial bonds minus those broken at
+  or before the sample's step), computed for all samples at once by adding the broken
+  bonds back in reverse time order with a union-find;
+* the agglomerate is broken at the **first sample** with at least two non-debris
+  fragments (>= 4 spheres) the largest of which holds at most 90 % of the agglomerate's
+  volume (the sum of all sphere volumes);
+* deformation and displacement at that sample; breakage force = the maximum platen force
+  up to it; breakage energy = the integral of that force over the platen displacement
+  from 0 to it (trapezoidal rule on the samples).
+
+The force is the moving (top) platen's by default (``platen="bottom"`` or ``"mean"`` are
+the alternatives). A run that never breaks is reported as unbroken, with the breakage
+characteristics ``None``, never zero.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from wrapper.analysis.fragments import MAX_LARGEST_FRACTION, MIN_FRAGMENT_PARTICLES, fragment_labels
+from wrapper.errors import ParameterError
+from wrapper.run.outputs import BrokenBonds, ForceCurve
+
+PLATENS = ("top", "bottom", "mean")
+
+
+@dataclass(frozen=True)
+class FragmentHistory:
+    """Per sample: non-debris fragment count, largest fragment's volume fraction, broken."""
+
+    n_fragments: np.ndarray
+    largest_fraction: np.ndarray
+    broken: np.ndarray
+    n_broken_bonds: np.ndarray
+
+
+def fragment_history(
+    n_particles: int,
+    bonds: np.ndarray,
+    volumes: np.ndarray,
+    broken_sample: np.ndarray,
+    n_samples: int,
+    *,
+    min_particles: int = MIN_FRAGMENT_PARTICLES,
+    max_largest_fraction: float = MAX_LARGEST_FRACTION,
+) -> FragmentHistory:
+    """Fragment state at every sample.
+
+    Parameters
+    ----------
+    n_particles : number of spheres.
+    bonds : (m, 2) initial bonds (sphere indices).
+    volumes : (n,) sphere volumes [m^3].
+    broken_sample : (m,) index of the first sample at which each bond counts as broken
+        (``n_samples`` or more: never broken within the record).
+    n_samples : number of samples.
+    """
+    bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+    broken_sample = np.asarray(broken_sample, dtype=np.int64)
+    total = float(np.sum(volumes))
+    final = broken_sample >= n_samples
+    labels = fragment_labels(n_particles, bonds[final])
+
+    # Union-find over the final fragments, adding back bonds in reverse order of breaking.
+    n_comp = int(labels.max()) + 1 if n_particles else 0
+    parent = list(range(n_comp))
+    size = np.bincount(labels, minlength=n_comp).tolist()
+    vol = np.bincount(labels, weights=volumes, minlength=n_comp).tolist()
+    count = sum(1 for s in size if s >= min_particles)
+    largest = max((v for s, v in zip(size, vol) if s >= min_particles), default=0.0)
+
+    def find(a: int) -> int:
+        root = a
+        while parent[root] != root:
+            root = parent[root]
+        while parent[a] != root:
+            parent[a], a = root, parent[a]
+        return root
+
+    order = np.argsort(broken_sample, kind="stable")
+    ks = broken_sample[order]
+    ai, bi = labels[bonds[order, 0]].tolist(), labels[bonds[order, 1]].tolist()
+    n_frag = np.empty(n_samples, dtype=np.int64)
+    frac = np.empty(n_samples)
+    n_broken = np.empty(n_samples, dtype=np.int64)
+    pos = int(np.searchsorted(ks, n_samples, side="left"))  # bonds broken within the record
+    for k in range(n_samples - 1, -1, -1):
+        n_frag[k] = count
+        frac[k] = largest / total if total > 0 else 0.0
+        n_broken[k] = pos
+        # Bonds that break at sample k were intact at sample k - 1.
+        while pos > 0 and ks[pos - 1] == k:
+            pos -= 1
+            ra, rb = find(ai[pos]), find(bi[pos])
+            if ra == rb:
+                continue
+            if size[ra] >= min_particles:
+                count -= 1
+            if size[rb] >= min_particles:
+                count -= 1
+            if size[ra] < size[rb]:
+                ra, rb = rb, ra
+            parent[rb] = ra
+            size[ra] += size[rb]
+            vol[ra] += vol[rb]
+            if size[ra] >= min_particles:
+                count += 1
+                largest = max(largest, vol[ra])
+    broken = (n_frag >= 2) & (frac <= max_largest_fraction)
+    return FragmentHistory(n_fragments=n_frag, largest_fraction=frac, broken=broken, n_broken_bonds=n_broken)
+
+
+@dataclass(frozen=True)
+class Breakage:
+    """Breakage characteristics of one run (SI units: m, -, N, J, s)."""
+
+    broken: bool
+    deformation_at_breakage: float | None
+    displacement_at_breakage: float | None
+    time_at_breakage: float | None
+    breakage_force: float | None
+    breakage_energy: float | None
+    n_fragments: int
+    largest_fragment_fraction: float
+    n_broken_bonds: int
+    n_bonds: int
+    peak_force: float
+    final_deformation: float
+    platen: str
+    min_fragment_particles: int = MIN_FRAGMENT_PARTICLES
+    max_largest_fraction: float = MAX_LARGEST_FRACTION
+
+    def to_dict(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["units"] = "SI: deformation -, displacement m, time s, force N, energy J"
+        data["fragments_at"] = "breakage" if self.broken else "end of run"
+        return data
+
+
+def platen_force(curve: ForceCurve, platen: str = "top") -> np.ndarray:
+    if platen not in PLATENS:
+        raise ParameterError(f"platen must be one of {', '.join(PLATENS)}, got {platen!r}")
+    if platen == "top":
+        return curve.force_top
+    if platen == "bottom":
+        return curve.force_bottom
+    return 0.5 * (curve.force_top + curve.force_bottom)
+
+
+def breakage_energy(displacement: np.ndarray, force: np.ndarray, upto: int) -> float:
+    """Integral of the force [N] over the displacement [m] from sample 0 to ``upto`` [J]."""
+    d, f = displacement[: upto + 1], force[: upto + 1]
+    return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(d)))
+
+
+def analyze_breakage(
+    curve: ForceCurve,
+    broken: BrokenBonds,
+    bonds: np.ndarray,
+    volumes: np.ndarray,
+    *,
+    platen: str = "top",
+) -> tuple[Breakage, FragmentHistory]:
+    """Breakage characteristics from a force curve, broken bonds and the initial network."""
+    force = platen_force(curve, platen)
+    n = len(volumes)
+    index = {(int(a), int(b)): k for k, (a, b) in enumerate(np.sort(bonds, axis=1))}
+    broken_sample = np.full(len(bonds), len(curve), dtype=np.int64)
+    sample_of = np.searchsorted(curve.step, broken.step, side="left")
+    lo, hi = np.minimum(broken.i, broken.j), np.maximum(broken.i, broken.j)
+    for a, b, k in zip(lo.tolist(), hi.tolist(), sample_of.tolist()):
+        key = index.get((a, b))
+        if key is None:
+            raise ParameterError(f"broken bond ({a}, {b}) is not a bond of the agglomerate")
+        broken_sample[key] = min(broken_sample[key], k)
+    history = fragment_history(n, bonds, volumes, broken_sample, len(curve))
+    hits = np.flatnonzero(history.broken)
+    k = int(hits[0]) if len(hits) else None
+    at = k if k is not None else len(curve) - 1
+    result = Breakage(
+        broken=k is not None,
+        deformation_at_breakage=float(curve.deformation[k]) if k is not None else None,
+        displacement_at_breakage=float(curve.displacement[k]) if k is not None else None,
+        time_at_breakage=float(curve.time[k]) if k is not None else None,
+        breakage_force=float(np.max(force[: k + 1])) if k is not None else None,
+        breakage_energy=breakage_energy(curve.displacement, force, k) if k is not None else None,
+        n_fragments=int(history.n_fragments[at]),
+        largest_fragment_fraction=float(history.largest_fraction[at]),
+        n_broken_bonds=int(history.n_broken_bonds[at]),
+        n_bonds=len(bonds),
+        peak_force=float(np.max(force)),
+        final_deformation=float(curve.deformation[-1]),
+        platen=platen,
+    )
+    return result, history
+
+
+def sphere_volumes(radii: np.ndarray) -> np.ndarray:
+    return 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3

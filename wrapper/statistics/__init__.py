@@ -1,0 +1,20 @@
+"""Stage 5 of the pipeline: statistics over directions and agglomerates (paper, Section 4).
+
+``directions``        directions evenly spread on the half sphere
+``mark_correlation``  the paper's kernel estimator of the mark correlation function
+``summary``           means per agglomerate, relative breakage energy statistics (Table 3)
+``figures``           Figures 5-8 and Table 3
+"""
+
+from wrapper.statistics.directions import angular_distance, directions
+from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation
+from wrapper.statistics.summary import agglomerate_means, relative_energy_statistics
+
+__all__ = [
+    "agglomerate_means",
+    "angular_distance",
+    "default_bandwidth",
+    "directions",
+    "mark_correlation",
+    "relative_energy_statistics",
+]
