@@ -174,6 +174,60 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_value(text: str) -> Any:
+    """A --set / --select value: a TOML value if it parses as one, else the text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def cmd_study_run(args: argparse.Namespace) -> int:
+    from wrapper.campaign.runner import run_study
+    from wrapper.campaign.study import Study
+
+    select = {}
+    for item in args.select or []:
+        key, sep, values = item.partition("=")
+        if not sep:
+            raise ParameterError(f"--select {item!r}: expected KEY=V1,V2,...")
+        select[key] = [_parse_value(v) for v in values.split(",")]
+    overrides = {}
+    for item in args.set or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ParameterError(f"--set {item!r}: expected SECTION.KEY=VALUE")
+        overrides[key] = _parse_value(value)
+    study = Study.from_toml(args.study).scaled(
+        agglomerates=args.agglomerates, directions=args.directions, select=select, overrides=overrides
+    )
+    if args.workers is not None and args.workers < 1:
+        raise ParameterError("--workers must be >= 1")
+    counts = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
+                       retry_failed=args.retry_failed)
+    print(f"{args.out}: {counts['finished']} finished, {counts['failed']} failed, "
+          f"{counts['missing']} missing of {counts['planned']} runs")
+    return 0 if counts["missing"] == 0 else 1
+
+
+def cmd_study_status(args: argparse.Namespace) -> int:
+    from wrapper.campaign.runner import load_study, study_counts
+
+    counts = study_counts(load_study(args.folder), Path(args.folder))
+    print(f"planned {counts['planned']}, finished {counts['finished']}, failed {counts['failed']}, "
+          f"missing {counts['missing']}")
+    for run_id, err in counts["failed_runs"]:
+        print(f"failed {run_id}: {err[0] if err else ''}")
+    return 0
+
+
+def cmd_study_report(args: argparse.Namespace) -> int:
+    from wrapper.campaign.report import study_report
+
+    print(study_report(args.folder, compare=args.compare))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -213,6 +267,29 @@ def build_parser() -> argparse.ArgumentParser:
                      help="whose force gives breakage force and energy (default: the moving top)")
     ana.add_argument("--no-plot", action="store_true", help="skip force.png")
     ana.set_defaults(func=cmd_analyze)
+
+    study = sub.add_parser("study", help="run, inspect and report studies (campaigns of runs)")
+    ssub = study.add_subparsers(dest="study_command", required=True, parser_class=_Parser)
+    srun = ssub.add_parser("run", help="run (or resume) a study")
+    srun.add_argument("study", help="study TOML file, or a shipped study: table2, homogeneous, anisotropy, radius, demo")
+    srun.add_argument("--out", required=True, help="study folder")
+    srun.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    srun.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://head:8786")
+    srun.add_argument("--agglomerates", type=int, help="agglomerates per parameter set (scale down)")
+    srun.add_argument("--directions", type=int, help="directions per agglomerate (scale down)")
+    srun.add_argument("--select", action="append", metavar="KEY=V1,V2",
+                      help="keep only these values of a swept key (repeatable)")
+    srun.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
+                      help="override a setting, e.g. compression.speed=0.5 (repeatable)")
+    srun.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    srun.set_defaults(func=cmd_study_run)
+    sstat = ssub.add_parser("status", help="finished, failed and missing runs of a study folder")
+    sstat.add_argument("folder")
+    sstat.set_defaults(func=cmd_study_status)
+    srep = ssub.add_parser("report", help="figures, tables and REPORT.md of a study folder")
+    srep.add_argument("folder")
+    srep.add_argument("--compare", help="a core-shell study folder to draw over a homogeneous one")
+    srep.set_defaults(func=cmd_study_report)
     return parser
 
 

@@ -35,7 +35,7 @@ PLAN_JSON = "plan.json"
 OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
-    FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png",
+    FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
 }
 
 

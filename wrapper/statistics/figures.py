@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from wrapper.fileio import write_text_atomic
-from wrapper.statistics.summary import table_markdown
+from wrapper.statistics.summary import TABLE3_FORMATS, table_markdown
 
 PANELS = (
     ("breakage_energy", "breakage energy [mJ]", 1e3),
@@ -136,5 +136,5 @@ def write_table3(stats: pd.DataFrame, folder: str | Path, name: str = "table3") 
     folder = Path(folder)
     csv_path, md_path = folder / f"{name}.csv", folder / f"{name}.md"
     write_text_atomic(csv_path, stats.to_csv(index=False))
-    write_text_atomic(md_path, table_markdown(stats))
+    write_text_atomic(md_path, table_markdown(stats, formats=TABLE3_FORMATS))
     return csv_path, md_path

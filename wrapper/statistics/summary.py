@@ -67,19 +67,27 @@ def relative_energy_statistics(table: pd.DataFrame, group: str = "radius") -> pd
         n_runs=("relative_energy", "size"),
         n_agglomerates=("agglomerate", "nunique"),
     )
-    return stats.reset_index()
+    return stats.reset_index().astype({"n_runs": int, "n_agglomerates": int})
+
+#: Formats of the Table 3 columns (three decimals, as in the paper).
+TABLE3_FORMATS = {"minimum": ".3f", "maximum": ".3f", "variance": ".3f"}
 
 
-def table_markdown(frame: pd.DataFrame, floatfmt: str = ".3f") -> str:
-    """A small Markdown table (no extra dependency)."""
+def table_markdown(frame: pd.DataFrame, floatfmt: str = ".4g", formats: dict[str, str] | None = None) -> str:
+    """A small Markdown table (no extra dependency); ``formats`` per column override."""
+    formats = formats or {}
     cols = list(frame.columns)
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, row in frame.iterrows():
         cells = []
         for c in cols:
             v = row[c]
-            if isinstance(v, (float, np.floating)):
-                cells.append("" if np.isnan(v) else format(v, floatfmt))
+            if isinstance(v, (bool, np.bool_)):
+                cells.append(str(bool(v)))
+            elif isinstance(v, (int, np.integer)):
+                cells.append(str(int(v)))
+            elif isinstance(v, (float, np.floating)):
+                cells.append("" if np.isnan(v) else format(v, formats.get(c, floatfmt)))
             else:
                 cells.append(str(v))
         lines.append("| " + " | ".join(cells) + " |")

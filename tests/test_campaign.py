@@ -1,0 +1,209 @@
+"""Studies: definition, seeds, local pool, Dask, resuming after SIGKILL, failures, report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+
+from wrapper.campaign.runner import run_study, study_counts
+from wrapper.campaign.study import Study, shipped_studies
+from wrapper.errors import ParameterError
+
+TINY = """
+[study]
+name = "tiny"
+seed = 7
+agglomerates = 1
+directions = 2
+
+[agglomerate]
+radius = 0.6e-3
+r_large = 0.16e-3
+r_small = 0.08e-3
+core_mixing = [0.3, 0.7]
+
+[compression]
+speed = 2.0
+max_deformation = 0.06
+"""
+
+COMPARED = ["run_id", "agglomerate", "agglomerate_seed", "core_mixing", "direction_x", "direction_y",
+            "direction_z", "status", "broken", "peak_force", "final_deformation", "n_broken_bonds", "steps"]
+
+
+@pytest.fixture(scope="module")
+def tiny_toml(tmp_path_factory):
+    path = tmp_path_factory.mktemp("study") / "tiny.toml"
+    path.write_text(TINY)
+    return path
+
+
+@pytest.fixture(scope="module")
+def local_run(tiny_toml):
+    out = tiny_toml.parent / "local"
+    counts = run_study(Study.from_toml(tiny_toml), out, workers=2, progress=False)
+    return out, counts
+
+
+def _table(out):
+    return pd.read_csv(out / "results.csv").sort_values("run_id").reset_index(drop=True)
+
+
+def test_local_pool_runs_everything_once(local_run):
+    out, counts = local_run
+    assert counts["planned"] == 4 and counts["finished"] == 4 and counts["missing"] == 0
+    table = _table(out)
+    assert len(table) == 4 and table.run_id.is_unique
+    assert set(table.core_mixing) == {0.3, 0.7}
+    assert (table.status == "ok").all()
+    parquet = pd.read_parquet(out / "results.parquet").sort_values("run_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(parquet[COMPARED], table[COMPARED], check_dtype=False)
+    for run_id in table.run_id:
+        folder = out / "runs" / run_id
+        for name in ("in.compress", "force.csv", "broken_bonds.csv", "breakage.json", "result.json"):
+            assert (folder / name).is_file()
+
+
+def test_resume_runs_nothing_again(local_run, tiny_toml):
+    out, _ = local_run
+    before = {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/result.json")}
+    counts = run_study(Study.from_toml(tiny_toml), out, workers=2, progress=False)
+    assert counts["ran_now"] == {"finished": 0, "failed": 0}
+    assert before == {p: p.stat().st_mtime_ns for p in (out / "runs").glob("*/result.json")}
+
+
+def test_dask_local_cluster_equals_local_pool(local_run, tiny_toml):
+    distributed = pytest.importorskip("distributed")
+    out, _ = local_run
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        dask_out = tiny_toml.parent / "dask"
+        counts = run_study(Study.from_toml(tiny_toml), dask_out, scheduler=cluster.scheduler_address,
+                           progress=False)
+    assert counts["finished"] == 4
+    pd.testing.assert_frame_equal(_table(dask_out)[COMPARED], _table(out)[COMPARED])
+
+
+def test_sigkill_and_resume(local_run, tiny_toml):
+    out = tiny_toml.parent / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "wrapper.cli", "study", "run", str(tiny_toml), "--out", str(out),
+                             "--workers", "1"], start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / "runs").glob("*/result.json")):
+        time.sleep(0.2)
+    time.sleep(0.5)  # well inside the next run
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = len(list((out / "runs").glob("*/result.json")))
+    assert 1 <= done_before < 4
+    counts = run_study(Study.from_toml(tiny_toml), out, workers=2, progress=False)
+    assert counts["finished"] == 4 and counts["missing"] == 0
+    assert counts["ran_now"]["finished"] == 4 - done_before
+    table = _table(out)
+    assert len(table) == 4 and table.run_id.is_unique
+    pd.testing.assert_frame_equal(table[COMPARED], _table(local_run[0])[COMPARED])
+    assert not [p for p in (out / "runs").iterdir() if p.name.endswith((".tmp", ".old"))]
+
+
+def test_failed_runs_are_recorded_and_others_go_on(tiny_toml):
+    # A time step far too large makes LAMMPS fail; an impossible packing fails generation.
+    text = TINY.replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.3]") + "timestep = 1e-5\n"
+    study = Study.from_mapping(__import__("tomllib").loads(text))
+    out = tiny_toml.parent / "failing"
+    counts = run_study(study, out, workers=2, progress=False)
+    assert counts["failed"] == 2 and counts["missing"] == 0
+    result = json.loads(next((out / "runs").glob("*/result.json")).read_text())
+    assert result["status"] == "failed" and "LAMMPS" in result["error"] and "ERROR" in result["log_tail"]
+    table = _table(out)
+    assert (table.status == "failed").all() and table.error.str.contains("LAMMPS").all()
+    proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "status", str(out)],
+                          capture_output=True, text=True)
+    assert "failed 2" in proc.stdout and proc.returncode == 0
+
+
+def test_agglomerate_failure_fails_its_runs_only(tmp_path):
+    text = TINY.replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.3]\ndensity = [0.56, 0.66]").replace(
+        "max_deformation = 0.06", "max_deformation = 0.02")
+    data = __import__("tomllib").loads(text)
+    data["packing"] = {"max_iterations": 3000}
+    study = Study.from_mapping(data)
+    counts = run_study(study, tmp_path / "s", workers=2, progress=False)
+    table = _table(tmp_path / "s")
+    assert counts["finished"] == 2 and counts["failed"] == 2
+    failed = table[table.status == "failed"]
+    assert (failed.density == 0.66).all() and failed.error.str.contains("agglomerate not generated").all()
+
+
+def test_report_of_a_study(local_run):
+    out, _ = local_run
+    proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "report", str(out)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    text = (out / "REPORT.md").read_text()
+    assert "Study `tiny`" in text and "4 finished" in text
+    assert (out / "report" / "agglomerate_means.csv").exists()
+
+
+def test_shipped_studies_match_the_paper():
+    assert set(shipped_studies()) >= {"table2", "homogeneous", "anisotropy", "radius", "demo"}
+    table2 = Study.from_toml("table2")
+    assert len(table2.run_plan()) == 11 * 10 * 20
+    assert table2.sweep["core_mixing"] == [round(0.1 * k, 1) for k in range(11)]
+    homo = Study.from_toml("homogeneous")
+    for agg in homo.agglomerate_plan()[::10]:
+        p = agg.parameters
+        assert p.core_mixing == p.shell_mixing == p.mixing
+    assert len(Study.from_toml("anisotropy").run_plan()) == 100
+    assert Study.from_toml("radius").sweep["radius"] == [3e-3, 4e-3, 5e-3]
+
+
+def test_scaling_down_keeps_seeds_and_run_ids(tiny_toml):
+    full = Study.from_toml("table2")
+    small = full.scaled(agglomerates=2, select={"core_mixing": [0.2, 0.9]})
+    by_index = {a.index: a for a in full.agglomerate_plan()}
+    for agg in small.agglomerate_plan():
+        assert by_index[agg.index].seed == agg.seed and by_index[agg.index].key == agg.key
+    assert len(small.run_plan()) == 2 * 2 * 20
+    full_ids = {r.run_id for r in full.run_plan()}
+    assert {r.run_id for r in small.run_plan()} <= full_ids
+    faster = full.scaled(overrides={"compression.speed": 0.5})
+    assert {r.run_id for r in faster.run_plan()}.isdisjoint(full_ids)
+    seeds = [a.seed for a in full.agglomerate_plan()]
+    assert len(set(seeds)) == len(seeds)
+
+
+@pytest.mark.parametrize(
+    "data, message",
+    [
+        ({"study": {"nme": "x"}}, "unknown"),
+        ({"agglomerate": {"radius": "4e-3"}}, "must be a number"),
+        ({"agglomerate": {"radiuss": 4e-3}}, "unknown"),
+        ({"compression": {"speed": -1}}, "speed"),
+        ({"study": {"directions": 0}}, ">= 1"),
+        ({"study": {"name": "../evil"}}, "name"),
+        ({"agglomerate": {"core_mixing": [0.2], "shell_mixing": 0.4}}, "outside"),
+    ],
+)
+def test_bad_study_definitions(data, message):
+    with pytest.raises(ParameterError, match=message):
+        Study.from_mapping(data)
+
+
+def test_cli_bad_study(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study]\nagglomerates = 'many'\n")
+    proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "run", str(bad), "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1
+    assert not (tmp_path / "o").exists()
+    proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "run", "table2", "--out", str(tmp_path / "o"),
+                           "--select", "core_mixing=0.15"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "not among" in proc.stderr

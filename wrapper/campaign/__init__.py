@@ -1,0 +1,8 @@
+"""Stage 6 of the pipeline: campaigns of thousands of compressions.
+
+``study``   the study definition (TOML), its parameter sweep, seeds and run identities
+``task``    one task in a fresh process: generate an agglomerate, or compress and analyse
+``runner``  the coordinator: local process pool or Dask, resumable, progress, counts
+``table``   the study table (results.csv, results.parquet)
+``report``  the figures and tables of a study and its REPORT.md
+"""

@@ -1,0 +1,120 @@
+"""``coreshell study report DIR``: the figures and tables of a study and its REPORT.md.
+
+What is drawn depends on what the study varies:
+
+* core mixing ratio (core-shell): Figure 5 (means per agglomerate against m_C);
+* overall mixing ratio of homogeneous agglomerates: Figure 6 (optionally with a core-shell
+  study's means over it, ``compare``);
+* ten or more directions: Figure 7 (directions, dot size by energy) and Figure 8 (mark
+  correlation) for each agglomerate (the first three);
+* always: the agglomerate means (CSV and Markdown) and the relative breakage energy
+  statistics per radius (the paper's Table 3).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from wrapper.campaign.runner import load_study, study_counts
+from wrapper.campaign.table import study_table
+from wrapper.fileio import write_text_atomic
+from wrapper.statistics import agglomerate_means, default_bandwidth, mark_correlation, relative_energy_statistics
+from wrapper.statistics import figures
+from wrapper.statistics.summary import TABLE3_FORMATS, table_markdown
+
+REPORT_MD = "REPORT.md"
+KEEP = ("radius", "mixing", "core_mixing", "shell_mixing", "core_radius", "agglomerate_seed")
+
+
+def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path:
+    """Write ``DIR/report/`` (figures, tables) and ``DIR/REPORT.md``; return the latter."""
+    out = Path(out_dir)
+    study = load_study(out)
+    table = study_table(study, out)
+    counts = study_counts(study, out)
+    folder = out / "report"
+    folder.mkdir(exist_ok=True)
+    lines = [
+        f"# Study `{study.name}`",
+        "",
+        f"{study.agglomerates} agglomerate(s) per parameter set, {study.directions} direction(s) each; "
+        f"master seed {study.seed}.",
+        f"Runs: {counts['planned']} planned, {counts['finished']} finished, {counts['failed']} failed, "
+        f"{counts['missing']} missing.",
+        "",
+        "Swept: " + ", ".join(f"`{k}` = {v}" for k, v in study.sweep.items() if len(v) > 1) or "nothing",
+        "",
+        f"Compression: {_settings_line(study.simulation.compression.to_dict())}.",
+        "",
+    ]
+    ok = table[table["status"] == "ok"] if len(table) else table
+    if len(ok) == 0:
+        lines.append("No finished run yet.")
+        report = out / REPORT_MD
+        write_text_atomic(report, "\n".join(lines) + "\n")
+        return report
+
+    means = agglomerate_means(ok, keep=KEEP).sort_values(["radius", "mixing", "core_mixing", "agglomerate_seed"])
+    means.to_csv(folder / "agglomerate_means.csv", index=False)
+    n_broken = int(ok["broken"].sum())
+    lines += [f"Broken: {n_broken} of {len(ok)} finished runs (the others reached the final "
+              "deformation unbroken and are left out of the means).", ""]
+
+    if not study.homogeneous and means["core_mixing"].nunique() > 1:
+        figures.figure5(means, folder / "figure5.png")
+        lines += ["## Breakage against the core mixing ratio (Figure 5)", "", "![Figure 5](report/figure5.png)", ""]
+    if study.homogeneous and means["mixing"].nunique() > 1:
+        core_shell = None
+        if compare is not None:
+            other = load_study(compare)
+            other_table = study_table(other, Path(compare))
+            core_shell = agglomerate_means(other_table[other_table["status"] == "ok"], keep=KEEP)
+        figures.figure6(means, folder / "figure6.png", core_shell=core_shell)
+        lines += ["## Homogeneous agglomerates (Figure 6)", "", "![Figure 6](report/figure6.png)", ""]
+
+    if study.directions >= 10:
+        lines += ["## Anisotropy (Figures 7 and 8)", ""]
+        r = np.linspace(0.0, math.pi / 2, 200)
+        for n, (agg, group) in enumerate(ok.groupby("agglomerate", sort=False)):
+            if n >= 3:
+                break
+            d = group[["direction_x", "direction_y", "direction_z"]].to_numpy()
+            e = group["breakage_energy"].to_numpy(dtype=float)
+            figures.figure7(d, e, folder / f"figure7_{agg}.png")
+            lines += [f"Agglomerate `{agg}` ({len(group)} directions, {int(group['broken'].sum())} broken):", "",
+                      f"![Figure 7](report/figure7_{agg}.png)"]
+            broken = np.isfinite(e)
+            if broken.sum() >= 10:
+                h = default_bandwidth(2 * int(broken.sum()))
+                theta = mark_correlation(d[broken], e[broken], r, h)
+                figures.figure8(r, theta, folder / f"figure8_{agg}.png", h)
+                pd.DataFrame({"r_rad": r, "theta": theta}).to_csv(folder / f"mark_correlation_{agg}.csv", index=False)
+                lines.append(f"![Figure 8](report/figure8_{agg}.png)")
+            lines.append("")
+
+    if n_broken:
+        stats = relative_energy_statistics(ok, group="radius")
+        figures.write_table3(stats, folder)
+        lines += ["## Relative breakage energy (Table 3)", "",
+                  "Energy of each direction / mean energy of its agglomerate, pooled per radius [m].", "",
+                  table_markdown(stats, formats=TABLE3_FORMATS), ""]
+
+    shown = means[["agglomerate", *[k for k in ("radius", "mixing", "core_mixing") if k in means],
+                   "n_directions", "n_broken", "breakage_energy", "breakage_force", "deformation_at_breakage"]]
+    lines += ["## Means per agglomerate (SI units: J, N, -)", "", table_markdown(shown, ".4g"), ""]
+    if counts["failed_runs"]:
+        lines += ["## Failed runs", ""]
+        lines += [f"- `{run_id}`: {err[0] if err else ''}" for run_id, err in counts["failed_runs"][:50]]
+        lines.append("")
+    report = out / REPORT_MD
+    write_text_atomic(report, "\n".join(lines) + "\n")
+    return report
+
+
+def _settings_line(compression: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in compression.items() if v is not None)

@@ -1,0 +1,228 @@
+"""Run a study: a local process pool by default, a Dask distributed cluster on request.
+
+Layout of a study folder::
+
+    DIR/study.json                     the resolved study (what is planned)
+    DIR/agglomerates/<key>/            one folder per agglomerate (coreshell generate)
+    DIR/runs/<run_id>/                 one folder per compression (deck, curves, breakage,
+                                       result.json)
+    DIR/results.csv, results.parquet   the study table, written by the coordinator alone
+
+Every task runs in a fresh Python process (``python -m wrapper.campaign.task``): LAMMPS
+holds process-wide state, and a crash of one run cannot take the others down. Locally the
+processes are started by a pool of N threads; with ``scheduler`` each task is submitted to
+a Dask cluster, whose worker starts the same process (the study folder must be on a file
+system the workers share).
+
+Resuming: a run whose ``result.json`` exists is not run again (``retry_failed`` reruns the
+failed ones); its identity is the hash of everything that determines it. A study killed at
+any moment and started again ends with every run present exactly once: results are written
+atomically, run folders are published by rename, and a run being worked on is locked.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import contextlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from wrapper.campaign.study import PlannedAgglomerate, PlannedRun, Study
+from wrapper.campaign.table import write_table
+from wrapper.campaign.task import RESULT_JSON
+from wrapper.errors import ParameterError
+from wrapper.fileio import json_text, write_text_atomic
+
+STUDY_JSON = "study.json"
+TABLE_INTERVAL = 5.0  # s between rewrites of the study table while running
+
+
+def execute_in_subprocess(job: dict[str, Any]) -> dict[str, Any]:
+    """Run one task in a fresh interpreter and return its result (locally or on a worker)."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    fd, path = tempfile.mkstemp(suffix=".json", prefix="coreshell-job-")
+    with os.fdopen(fd, "w") as fh:
+        json.dump(job, fh)
+    started = time.perf_counter()
+    try:
+        proc = subprocess.run([sys.executable, "-m", "wrapper.campaign.task", path],
+                              capture_output=True, text=True, env=env)
+    finally:
+        os.unlink(path)
+    elapsed = time.perf_counter() - started
+    if proc.returncode == 0 and proc.stdout.strip():
+        result = json.loads(proc.stdout.strip().splitlines()[-1])
+        result["process_time"] = elapsed  # the task's process, start to end [s]
+        return result
+    result = {"status": "failed", "error": f"task process exited with code {proc.returncode}",
+              "log_tail": (proc.stderr or "")[-3000:]}
+    if job["kind"] == "run":
+        # The process died before it could record itself (e.g. a crash inside LAMMPS).
+        folder = Path(job["folder"])
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(folder / RESULT_JSON, json_text({**result, "run_id": job["run_id"],
+                                                          "direction": job["direction"]}))
+    return result
+
+
+def read_result(folder: Path) -> dict[str, Any] | None:
+    path = folder / RESULT_JSON
+    if not path.is_file():
+        return None
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return None  # an unreadable result counts as missing and is run again
+
+
+def _clean_stale(out: Path) -> None:
+    """Remove temporary folders of tasks that were killed (``.name.xxxx.tmp`` / ``.old``)."""
+    for sub in ("agglomerates", "runs"):
+        folder = out / sub
+        if folder.is_dir():
+            for p in folder.iterdir():
+                if p.name.startswith(".") and (p.name.endswith(".tmp") or p.name.endswith(".old")):
+                    shutil.rmtree(p, ignore_errors=True)
+
+
+def _agglomerate_job(out: Path, agg: PlannedAgglomerate, study: Study) -> dict[str, Any]:
+    return {"kind": "agglomerate", "folder": str(out / agg.folder), "parameters": agg.parameters.to_dict(),
+            "packing": study.packing.to_dict(), "seed": agg.seed}
+
+
+def _run_job(out: Path, run: PlannedRun, study: Study) -> dict[str, Any]:
+    return {"kind": "run", "run_id": run.run_id, "folder": str(out / run.folder),
+            "agglomerate_folder": str(out / run.agglomerate.folder),
+            "simulation": study.simulation.to_dict(), "direction": list(run.direction)}
+
+
+@contextlib.contextmanager
+def _executor(workers: int, scheduler: Any) -> Iterator[tuple[Callable, Callable]]:
+    """(submit(job) -> future, as_completed(futures)) for the local pool or a Dask cluster."""
+    if scheduler is None:
+        with cf.ThreadPoolExecutor(max_workers=workers) as pool:
+            yield (lambda job: pool.submit(execute_in_subprocess, job)), cf.as_completed
+        return
+    try:
+        from distributed import Client, as_completed
+    except ImportError:  # pragma: no cover - distributed is a dependency
+        raise ParameterError("--scheduler needs the 'distributed' package") from None
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    try:
+        yield (lambda job: client.submit(execute_in_subprocess, job, pure=False)), as_completed
+    finally:
+        if client is not scheduler:
+            client.close()
+
+
+def _progress_bar(total: int, enabled: bool | None):
+    if enabled is None:
+        enabled = sys.stderr.isatty()
+    if not enabled or total == 0:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="study")
+
+
+def study_counts(study: Study, out: Path) -> dict[str, Any]:
+    """Finished (ok), failed and missing runs of a study folder."""
+    counts = {"planned": 0, "finished": 0, "failed": 0, "missing": 0, "failed_runs": []}
+    for run in study.run_plan():
+        counts["planned"] += 1
+        result = read_result(out / run.folder)
+        if result is None:
+            counts["missing"] += 1
+        elif result.get("status") == "ok":
+            counts["finished"] += 1
+        else:
+            counts["failed"] += 1
+            counts["failed_runs"].append((run.run_id, str(result.get("error", "")).splitlines()[0:1]))
+    return counts
+
+
+def load_study(out: str | Path) -> Study:
+    path = Path(out) / STUDY_JSON
+    if not path.is_file():
+        raise ParameterError(f"{path} is missing: not a study folder")
+    return Study.from_dict(json.loads(path.read_text(encoding="utf-8")))
+
+
+def run_study(
+    study: Study,
+    out_dir: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: Any = None,
+    progress: bool | None = None,
+    retry_failed: bool = False,
+) -> dict[str, Any]:
+    """Run every missing task of ``study`` into ``out_dir``; return the final counts.
+
+    ``workers``: processes of the local pool (default: the CPU count). ``scheduler``: the
+    address of a Dask scheduler (``tcp://host:8786``) or a ``distributed.Client``.
+    """
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ParameterError("workers must be >= 1")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "agglomerates").mkdir(exist_ok=True)
+    (out / "runs").mkdir(exist_ok=True)
+    write_text_atomic(out / STUDY_JSON, json_text(study.to_dict()))
+    _clean_stale(out)
+
+    runs = study.run_plan()
+    todo = []
+    for run in runs:
+        result = read_result(out / run.folder)
+        if result is None or (retry_failed and result.get("status") != "ok"):
+            todo.append(run)
+    needed = {run.agglomerate.key: run.agglomerate for run in todo}
+    agg_todo = [a for a in needed.values() if not (out / a.folder / "summary.json").exists()]
+
+    done = {"finished": 0, "failed": 0}
+    bar = _progress_bar(len(todo), progress)
+    last_table = time.monotonic()
+    with _executor(workers, scheduler) as (submit, as_completed):
+        failed_aggs: dict[str, str] = {}
+        futures = {submit(_agglomerate_job(out, a, study)): a for a in agg_todo}
+        for fut in as_completed(list(futures)):
+            result = fut.result()
+            if result.get("status") != "ok":
+                failed_aggs[futures[fut].key] = result.get("error", "agglomerate generation failed")
+        run_futures = {}
+        for run in todo:
+            if run.agglomerate.key in failed_aggs:
+                result = {"status": "failed", "run_id": run.run_id, "direction": list(run.direction),
+                          "error": f"agglomerate not generated: {failed_aggs[run.agglomerate.key]}"}
+                (out / run.folder).mkdir(parents=True, exist_ok=True)
+                write_text_atomic(out / run.folder / RESULT_JSON, json_text(result))
+                done["failed"] += 1
+                if bar is not None:
+                    bar.update(1)
+                continue
+            run_futures[submit(_run_job(out, run, study))] = run
+        for fut in as_completed(list(run_futures)):
+            result = fut.result()
+            done["finished" if result.get("status") == "ok" else "failed"] += 1
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(finished=done["finished"], failed=done["failed"],
+                                remaining=len(todo) - done["finished"] - done["failed"])
+            if time.monotonic() - last_table > TABLE_INTERVAL:
+                write_table(study, out)
+                last_table = time.monotonic()
+    if bar is not None:
+        bar.close()
+    write_table(study, out)
+    counts = study_counts(study, out)
+    counts["ran_now"] = done
+    return counts

@@ -1,0 +1,295 @@
+"""A study: agglomerate parameters to sweep, agglomerates per set, directions, settings.
+
+A study is a TOML file::
+
+    [study]
+    name = "table2"
+    seed = 20240601          # master seed: every agglomerate's seed derives from it
+    agglomerates = 10        # per parameter set
+    directions = 20          # per agglomerate, spread over the half sphere
+    homogeneous = false      # true: core_mixing = shell_mixing = mixing (the paper's [14])
+
+    [agglomerate]            # AgglomerateParameters keys; a list sweeps (Cartesian product)
+    core_mixing = [0.0, 0.1, 0.2]
+    radius = 4e-3
+
+    [packing]                # optional PackingSettings
+    [compression]            # optional sections of SimulationSettings:
+    [particles]              #   particles, binder, contact, wall, compression
+    ...
+
+Seeds: agglomerate ``a`` of the parameter set whose swept values (keys with a list of
+more than one value, in alphabetical order) have the indices ``(i1, i2, ...)`` in their
+lists gets the seed drawn from
+``SeedSequence(seed, spawn_key=(i1, i2, ..., a))``. A scaled-down study (fewer values,
+agglomerates or directions) therefore builds exactly the same agglomerates as the full one.
+
+Every run is identified by the hash of everything that determines it (agglomerate
+parameters, packing, seed, simulation settings, direction, a schema version): a run whose
+result exists with the same hash is not run again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from wrapper.deck.settings import SimulationSettings
+from wrapper.errors import ParameterError
+from wrapper.microstructure.parameters import (
+    AgglomerateParameters,
+    PackingSettings,
+    check_integer,
+    reject_unknown_keys,
+)
+from wrapper.statistics.directions import directions as spread_directions
+
+SCHEMA = 1
+STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous"}
+SECTIONS = {"study", "agglomerate", "packing", *SimulationSettings._SECTIONS}
+AGGLOMERATE_KEYS = {f.name for f in dataclasses.fields(AgglomerateParameters)}
+
+
+def digest(data: Any) -> str:
+    """Short SHA-256 of the canonical JSON of ``data`` (sorted keys, exact floats)."""
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class PlannedAgglomerate:
+    key: str
+    index: tuple[int, ...]  # value indices of the swept keys, then the agglomerate number
+    values: dict[str, Any]  # the swept values of its parameter set
+    parameters: AgglomerateParameters
+    seed: int
+
+    @property
+    def folder(self) -> str:
+        return f"agglomerates/{self.key}"
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    run_id: str
+    agglomerate: PlannedAgglomerate
+    direction_index: int
+    direction: tuple[float, float, float]
+
+    @property
+    def folder(self) -> str:
+        return f"runs/{self.run_id}"
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study definition (see the module docstring)."""
+
+    name: str
+    seed: int
+    agglomerates: int
+    directions: int
+    sweep: dict[str, list[Any]]
+    homogeneous: bool = False
+    packing: PackingSettings = field(default_factory=PackingSettings)
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    selected: dict[str, list[int]] = field(default_factory=dict)  # key -> kept value indices
+
+    # ---------------------------------------------------------------- building
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any]) -> "Study":
+        reject_unknown_keys("study section", data, SECTIONS)
+        head = data.get("study", {})
+        if not isinstance(head, Mapping):
+            raise ParameterError("[study] must be a table")
+        reject_unknown_keys("[study]", head, STUDY_KEYS)
+        name = head.get("name", "study")
+        if not isinstance(name, str) or not name.replace("-", "").replace("_", "").isalnum():
+            raise ParameterError("[study] name must be letters, digits, '-' or '_'")
+        homogeneous = head.get("homogeneous", False)
+        if not isinstance(homogeneous, bool):
+            raise ParameterError("[study] homogeneous must be true or false")
+        table = data.get("agglomerate", {})
+        if not isinstance(table, Mapping):
+            raise ParameterError("[agglomerate] must be a table")
+        reject_unknown_keys("[agglomerate]", table, AGGLOMERATE_KEYS)
+        sweep = {k: list(v) if isinstance(v, list) else [v] for k, v in sorted(table.items())}
+        for key, values in sweep.items():
+            if not values:
+                raise ParameterError(f"[agglomerate] {key} has an empty list")
+        sim = {k: v for k, v in data.items() if k in SimulationSettings._SECTIONS}
+        study = cls(
+            name=name,
+            seed=check_integer("[study] seed", head.get("seed", 0), 0),
+            agglomerates=check_integer("[study] agglomerates", head.get("agglomerates", 1), 1),
+            directions=check_integer("[study] directions", head.get("directions", 1), 1),
+            sweep=sweep,
+            homogeneous=homogeneous,
+            packing=PackingSettings.from_mapping(data.get("packing", {})),
+            simulation=SimulationSettings.from_mapping(sim),
+        )
+        study.agglomerate_plan()  # validates every parameter set now
+        return study
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Study":
+        path = Path(path)
+        if not path.is_file():
+            shipped = shipped_study(str(path))
+            if shipped is None:
+                raise ParameterError(f"study file {path} does not exist (shipped: {', '.join(shipped_studies())})")
+            path = shipped
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as exc:
+            raise ParameterError(f"{path} is not valid TOML: {exc}") from None
+        return cls.from_mapping(data)
+
+    def scaled(
+        self,
+        *,
+        agglomerates: int | None = None,
+        directions: int | None = None,
+        select: Mapping[str, list[Any]] | None = None,
+        overrides: Mapping[str, Any] | None = None,
+    ) -> "Study":
+        """A smaller (or changed) study for a quick look; seeds stay those of the full study."""
+        study = self
+        if agglomerates is not None:
+            study = dataclasses.replace(study, agglomerates=check_integer("agglomerates", agglomerates, 1))
+        if directions is not None:
+            study = dataclasses.replace(study, directions=check_integer("directions", directions, 1))
+        if select:
+            kept = dict(study.selected)
+            for key, values in select.items():
+                if key not in study.sweep:
+                    raise ParameterError(f"--select {key}: the study does not sweep {key}")
+                indices = []
+                for v in values:
+                    matches = [i for i, w in enumerate(study.sweep[key]) if _same(v, w)]
+                    if not matches:
+                        raise ParameterError(f"--select {key}={v!r}: not among {study.sweep[key]}")
+                    indices.append(matches[0])
+                kept[key] = sorted(set(indices))
+            study = dataclasses.replace(study, selected=kept)
+        for dotted, value in (overrides or {}).items():
+            section, _, key = dotted.partition(".")
+            if section == "packing":
+                study = dataclasses.replace(study, packing=PackingSettings(**{**study.packing.to_dict(), key: value}))
+            elif section in SimulationSettings._SECTIONS and key:
+                study = dataclasses.replace(study, simulation=study.simulation.replace(section, **{key: value}))
+            else:
+                raise ParameterError(f"--set {dotted}: expected SECTION.KEY with a section of "
+                                     f"{', '.join(sorted(SimulationSettings._SECTIONS))} or packing")
+        study.agglomerate_plan()
+        return study
+
+    # ---------------------------------------------------------------- planning
+    def parameter_sets(self) -> list[tuple[tuple[int, ...], dict[str, Any]]]:
+        """(value indices of the keys that really sweep, values of all keys) per set."""
+        keys = list(self.sweep)
+        ranges = [self.selected.get(k, range(len(self.sweep[k]))) for k in keys]
+        swept = [len(self.sweep[k]) > 1 for k in keys]
+        sets = []
+        for index in itertools.product(*ranges):
+            key_index = tuple(i for i, s in zip(index, swept) if s)
+            sets.append((key_index, {k: self.sweep[k][i] for k, i in zip(keys, index)}))
+        return sets
+
+    def _parameters(self, values: dict[str, Any]) -> AgglomerateParameters:
+        values = dict(values)
+        if self.homogeneous:
+            for key in ("core_mixing", "shell_mixing"):
+                if key in values:
+                    raise ParameterError(f"a homogeneous study sets {key} = mixing; do not give it")
+            base = AgglomerateParameters()
+            m = values.get("mixing", base.mixing)
+            radius = values.get("radius", base.radius)
+            values.update(core_mixing=m, shell_mixing=m)
+            # Any core radius fits; the one of the paper's core-shell agglomerates (formula
+            # (1) with ratio 1/2) keeps the generation procedure identical to them.
+            values.setdefault("core_radius", radius * 0.5 ** (1.0 / 3.0))
+        elif "core_radius" not in values:
+            base = AgglomerateParameters()
+            mc = values.get("core_mixing", base.core_mixing)
+            ms = values.get("shell_mixing", 1.0 - mc if isinstance(mc, (int, float)) else None)
+            if isinstance(mc, (int, float)) and isinstance(ms, (int, float)) and math.isclose(mc, ms):
+                # m_C = m_S: no difference between core and shell, any core radius fits;
+                # use the paper's r (1/2)^(1/3) so the procedure matches the other m_C.
+                values["core_radius"] = values.get("radius", base.radius) * 0.5 ** (1.0 / 3.0)
+        return AgglomerateParameters.from_mapping(values)
+
+    def agglomerate_plan(self) -> list[PlannedAgglomerate]:
+        plan = []
+        for index, values in self.parameter_sets():
+            params = self._parameters(values)
+            for a in range(self.agglomerates):
+                key_index = (*index, a)
+                ss = np.random.SeedSequence(self.seed, spawn_key=key_index)
+                seed = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))  # fits int64
+                key = digest({"schema": SCHEMA, "parameters": params.to_dict(),
+                              "packing": self.packing.to_dict(), "seed": seed})
+                plan.append(PlannedAgglomerate(key, key_index, values, params, seed))
+        return plan
+
+    def run_plan(self) -> list[PlannedRun]:
+        dirs = spread_directions(self.directions)
+        sim = self.simulation.to_dict()
+        runs = []
+        for agg in self.agglomerate_plan():
+            for k, d in enumerate(dirs):
+                direction = tuple(float(c) for c in d)
+                run_id = digest({"schema": SCHEMA, "agglomerate": agg.key, "simulation": sim,
+                                 "direction": list(direction)})
+                runs.append(PlannedRun(run_id, agg, k, direction))  # type: ignore[arg-type]
+        return runs
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "seed": self.seed,
+            "agglomerates": self.agglomerates,
+            "directions": self.directions,
+            "homogeneous": self.homogeneous,
+            "sweep": self.sweep,
+            "selected": self.selected,
+            "packing": self.packing.to_dict(),
+            "simulation": self.simulation.to_dict(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> "Study":
+        return cls(
+            name=data["name"], seed=data["seed"], agglomerates=data["agglomerates"],
+            directions=data["directions"], sweep={k: list(v) for k, v in data["sweep"].items()},
+            homogeneous=data["homogeneous"], packing=PackingSettings.from_mapping(data["packing"]),
+            simulation=SimulationSettings.from_mapping(data["simulation"]),
+            selected={k: list(v) for k, v in data.get("selected", {}).items()},
+        )
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-15)
+    return a == b
+
+
+def shipped_studies() -> list[str]:
+    folder = resources.files("wrapper.campaign") / "studies"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def shipped_study(name: str) -> Path | None:
+    """Path of a shipped study by name (``table2``, ``homogeneous``, ...), or None."""
+    candidate = resources.files("wrapper.campaign") / "studies" / f"{Path(name).stem}.toml"
+    return Path(str(candidate)) if candidate.is_file() and Path(name).suffix in ("", ".toml") and not Path(name).parent.parts else None

@@ -1,0 +1,80 @@
+"""The study table: one row per planned run that has a result (SI units).
+
+Columns: ``run_id``, ``study``, ``agglomerate`` (its key), ``agglomerate_seed``, every
+agglomerate parameter (``radius`` [m], ``mixing``, ``core_mixing``, ``shell_mixing``,
+``r_large`` [m], ``r_small`` [m], ``density``, ``binder``, ``bond_radius_ratio``,
+``core_radius`` [m]), ``direction_index``, ``direction_x/y/z`` (unit vector in the
+agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
+``displacement_at_breakage`` [m], ``time_at_breakage`` [s], ``breakage_force`` [N],
+``breakage_energy`` [J], ``n_fragments``, ``largest_fragment_fraction``,
+``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``steps``,
+``stopped_early``, ``wall_time`` [s], ``error``. Written only by the coordinator, as
+``results.csv`` and ``results.parquet``, each atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pandas as pd
+
+if TYPE_CHECKING:
+    from wrapper.campaign.study import Study
+
+RESULTS_CSV = "results.csv"
+RESULTS_PARQUET = "results.parquet"
+BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage", "time_at_breakage",
+                 "breakage_force", "breakage_energy", "n_fragments", "largest_fragment_fraction",
+                 "n_broken_bonds", "peak_force", "final_deformation")
+
+
+def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
+    from wrapper.campaign.runner import read_result
+
+    rows = []
+    for run in study.run_plan():
+        result = read_result(out / run.folder)
+        if result is None:
+            continue
+        agg = run.agglomerate
+        row: dict[str, Any] = {"run_id": run.run_id, "study": study.name, "agglomerate": agg.key,
+                               "agglomerate_seed": agg.seed}
+        row.update(agg.parameters.to_dict())
+        row.update(direction_index=run.direction_index, direction_x=run.direction[0],
+                   direction_y=run.direction[1], direction_z=run.direction[2],
+                   status=result.get("status", "failed"))
+        breakage = result.get("breakage") or {}
+        for key in BREAKAGE_KEYS:
+            row[key] = breakage.get(key)
+        row["broken"] = bool(breakage.get("broken", False))
+        row.update(steps=result.get("steps"), stopped_early=result.get("stopped_early"),
+                   wall_time=result.get("wall_time"), error=(result.get("error") or "").splitlines()[0:1] or [""])
+        row["error"] = row["error"][0]
+        rows.append(row)
+    return rows
+
+
+def study_table(study: "Study", out: Path) -> pd.DataFrame:
+    frame = pd.DataFrame(study_rows(study, Path(out)))
+    for key in ("deformation_at_breakage", "displacement_at_breakage", "time_at_breakage", "breakage_force",
+                "breakage_energy", "largest_fragment_fraction", "peak_force", "final_deformation",
+                "core_radius", "wall_time"):
+        if key in frame:
+            frame[key] = pd.to_numeric(frame[key], errors="coerce").astype(float)
+    return frame
+
+
+def write_table(study: "Study", out: Path) -> pd.DataFrame:
+    out = Path(out)
+    frame = study_table(study, out)
+    tmp_csv = out / f".{RESULTS_CSV}.tmp"
+    frame.to_csv(tmp_csv, index=False)
+    os.replace(tmp_csv, out / RESULTS_CSV)
+    tmp_pq = out / f".{RESULTS_PARQUET}.tmp"
+    frame.to_parquet(tmp_pq, index=False)
+    os.replace(tmp_pq, out / RESULTS_PARQUET)
+    return frame

@@ -1,0 +1,99 @@
+"""One task of a study, run in a fresh process: ``python -m wrapper.campaign.task JOB.json``.
+
+LAMMPS keeps process-wide state (MPI), so every compression gets its own interpreter. A
+task is either ``agglomerate`` (generate and write an agglomerate folder) or ``run``
+(compress one agglomerate along one direction, analyse it, write ``result.json``). The
+task records failures itself (status ``failed``, the error and the log's last lines);
+it exits 0 whenever it managed to write its result.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import sys
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+from wrapper.fileio import json_text, write_text_atomic
+
+RESULT_JSON = "result.json"
+
+
+def run_agglomerate(job: dict[str, Any]) -> dict[str, Any]:
+    from wrapper.microstructure import AgglomerateParameters, PackingSettings, generate_agglomerate
+    from wrapper.microstructure.io import write_agglomerate
+
+    folder = Path(job["folder"])
+    if (folder / "summary.json").exists():
+        return {"status": "ok", "skipped": True}
+    params = AgglomerateParameters.from_mapping(job["parameters"])
+    packing = PackingSettings.from_mapping(job["packing"])
+    agg = generate_agglomerate(params, job["seed"], packing=packing)
+    write_agglomerate(agg, folder)
+    return {"status": "ok", "n_particles": agg.n_particles, "n_bonds": len(agg.bonds)}
+
+
+def run_compression(job: dict[str, Any]) -> dict[str, Any]:
+    run_dir = Path(job["folder"])
+    run_dir.parent.mkdir(parents=True, exist_ok=True)
+    # A killed coordinator may leave an orphaned task on the same run: the lock makes
+    # the second one wait and then find the finished result.
+    with open(run_dir.parent / f".{run_dir.name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        previous = run_dir / RESULT_JSON
+        if previous.exists():
+            with contextlib.suppress(ValueError):
+                old = json.loads(previous.read_text())
+                if old.get("status") == "ok":
+                    return old
+        return _compress_and_analyze(job, run_dir)
+
+
+def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
+    from wrapper.analysis.run_analysis import analyze_run
+    from wrapper.deck.settings import SimulationSettings
+    from wrapper.run.compress import compress
+    from wrapper.run.driver import LammpsError
+
+    settings = SimulationSettings.from_mapping(job["simulation"])
+    t0 = time.time()
+    result: dict[str, Any] = {"run_id": job["run_id"], "direction": job["direction"]}
+    try:
+        record = compress(job["agglomerate_folder"], run_dir, settings, job["direction"], progress=False)
+        breakage = analyze_run(run_dir, plot=job.get("plot", True))
+        result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
+                      stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
+                      run_wall_time=record["wall_time"])
+    except LammpsError as exc:
+        result.update(status="failed", error=str(exc), log_tail=exc.log_tail)
+    except Exception as exc:  # any other failure is recorded too, and the study goes on
+        result.update(status="failed", error=f"{type(exc).__name__}: {exc}",
+                      log_tail="".join(traceback.format_exc().splitlines(keepends=True)[-15:]))
+    result["wall_time"] = time.time() - t0
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(run_dir / RESULT_JSON, json_text(result))
+    return result
+
+
+def execute(job: dict[str, Any]) -> dict[str, Any]:
+    if job["kind"] == "agglomerate":
+        try:
+            return run_agglomerate(job)
+        except Exception as exc:
+            return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+    return run_compression(job)
+
+
+def main(argv: list[str]) -> int:
+    job = json.loads(Path(argv[0]).read_text())
+    result = execute(job)
+    sys.stdout.write(json.dumps(result, default=str) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main(sys.argv[1:]))
