@@ -4,7 +4,9 @@ of 1 on 2 cores; coordination cost per run <= 0.5 s).
 A tiny study (about 150-sphere agglomerates, short compressions) is run with 1 and with 2
 local workers, alternately, the agglomerates generated beforehand so that only runs are
 timed. Coordination cost per run = (wall time with 1 worker - sum of the task processes'
-own times) / runs: planning, submitting, collecting, writing the table. Prints JSON.
+own times, from start to exit) / runs: planning, submitting, collecting, writing the
+table. ``task_process_s_per_run`` is the rest: the fresh process and the run itself.
+Prints JSON.
 
     .venv/bin/python benchmarks/bench_campaign.py [--repeats 3] [--runs-per-agglomerate 6]
 """
@@ -20,7 +22,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from wrapper.campaign.runner import read_result, run_study
+from wrapper.campaign.runner import run_study
 from wrapper.campaign.study import Study
 
 TINY = """
@@ -45,13 +47,10 @@ max_deformation = 0.08
 def timed_run(study: Study, out: Path, agglomerates: Path, workers: int) -> tuple[float, float]:
     shutil.copytree(agglomerates, out / "agglomerates")
     t0 = time.perf_counter()
-    run_study(study, out, workers=workers, progress=False)
+    counts = run_study(study, out, workers=workers, progress=False)
     wall = time.perf_counter() - t0
-    process = 0.0
-    for run in study.run_plan():
-        result = read_result(out / run.folder)
-        process += result.get("process_time", result.get("wall_time", 0.0))
-    return wall, process
+    assert counts["finished"] == counts["planned"], counts
+    return wall, counts["process_time"]
 
 
 def main() -> None:

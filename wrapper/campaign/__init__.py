@@ -2,6 +2,7 @@
 
 ``study``   the study definition (TOML), its parameter sweep, seeds and run identities
 ``task``    one task in a fresh process: generate an agglomerate, or compress and analyse
+``launcher`` a warm process that forks a fresh child per task (the local pool)
 ``runner``  the coordinator: local process pool or Dask, resumable, progress, counts
 ``table``   the study table (results.csv, results.parquet)
 ``report``  the figures and tables of a study and its REPORT.md

@@ -8,11 +8,12 @@ Layout of a study folder::
                                        result.json)
     DIR/results.csv, results.parquet   the study table, written by the coordinator alone
 
-Every task runs in a fresh Python process (``python -m wrapper.campaign.task``): LAMMPS
-holds process-wide state, and a crash of one run cannot take the others down. Locally the
-processes are started by a pool of N threads; with ``scheduler`` each task is submitted to
-a Dask cluster, whose worker starts the same process (the study folder must be on a file
-system the workers share).
+Every task runs in a fresh process: LAMMPS holds process-wide state, and a crash of one
+run cannot take the others down. Locally a pool of N threads runs them, each thread
+forking them from its warm launcher (``wrapper.campaign.launcher``: the package already
+imported, no start-up cost per run); with ``scheduler`` each task is submitted to a Dask
+cluster, whose worker starts a new interpreter (``python -m wrapper.campaign.task``) for
+it. The study folder must be on a file system the workers share.
 
 Resuming: a run whose ``result.json`` exists is not run again (``retry_failed`` reruns the
 failed ones); its identity is the hash of everything that determines it. A study killed at
@@ -30,6 +31,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -44,25 +46,84 @@ STUDY_JSON = "study.json"
 TABLE_INTERVAL = 5.0  # s between rewrites of the study table while running
 
 
-def execute_in_subprocess(job: dict[str, Any]) -> dict[str, Any]:
-    """Run one task in a fresh interpreter and return its result (locally or on a worker)."""
+class _Launcher:
+    """One warm launcher process (``wrapper.campaign.launcher``) per worker thread."""
+
+    def __init__(self) -> None:
+        env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "wrapper.campaign.launcher"], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True, env=env)
+        if self.proc.stdout.readline().strip() != "ready":
+            raise RuntimeError("the task launcher did not start")
+
+    def run(self, job_path: str, result_path: str) -> int:
+        self.proc.stdin.write(f"{job_path} {result_path}\n")
+        self.proc.stdin.flush()
+        answer = self.proc.stdout.readline()
+        if not answer:
+            raise RuntimeError("the task launcher died")
+        return int(answer)
+
+    def close(self) -> None:
+        with contextlib.suppress(Exception):
+            self.proc.stdin.close()
+            self.proc.wait(timeout=10)
+
+
+_local = threading.local()
+_launchers: list[_Launcher] = []
+_launchers_lock = threading.Lock()
+
+
+def _run_fresh(job_path: str, result_path: str, warm: bool) -> tuple[int, str]:
+    """Run the task in a fresh process: forked by this thread's launcher if ``warm``."""
+    if warm:
+        for _ in range(2):  # a dead launcher is replaced once
+            launcher = getattr(_local, "launcher", None)
+            try:
+                if launcher is None:
+                    launcher = _local.launcher = _Launcher()
+                    with _launchers_lock:
+                        _launchers.append(launcher)
+                return launcher.run(job_path, result_path), ""
+            except (RuntimeError, OSError, ValueError):
+                _local.launcher = None
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    fd, path = tempfile.mkstemp(suffix=".json", prefix="coreshell-job-")
+    done = subprocess.run([sys.executable, "-m", "wrapper.campaign.task", job_path, result_path],
+                          capture_output=True, text=True, env=env)
+    return done.returncode, done.stderr
+
+
+def close_launchers() -> None:
+    with _launchers_lock:
+        while _launchers:
+            _launchers.pop().close()
+
+
+def execute_in_subprocess(job: dict[str, Any], warm: bool = False) -> dict[str, Any]:
+    """Run one task in a fresh process and return its result (locally or on a worker).
+
+    ``warm``: fork it from this thread's launcher (the local pool); otherwise start a new
+    interpreter (Dask workers).
+    """
+    fd, job_path = tempfile.mkstemp(suffix=".json", prefix="coreshell-job-")
     with os.fdopen(fd, "w") as fh:
         json.dump(job, fh)
+    result_path = job_path[:-5] + ".result.json"
     started = time.perf_counter()
     try:
-        proc = subprocess.run([sys.executable, "-m", "wrapper.campaign.task", path],
-                              capture_output=True, text=True, env=env)
+        code, stderr = _run_fresh(job_path, result_path, warm)
+        elapsed = time.perf_counter() - started
+        if code == 0 and os.path.exists(result_path):
+            result = json.loads(Path(result_path).read_text())
+            result["process_time"] = elapsed  # the task's fresh process, start to end [s]
+            return result
     finally:
-        os.unlink(path)
-    elapsed = time.perf_counter() - started
-    if proc.returncode == 0 and proc.stdout.strip():
-        result = json.loads(proc.stdout.strip().splitlines()[-1])
-        result["process_time"] = elapsed  # the task's process, start to end [s]
-        return result
-    result = {"status": "failed", "error": f"task process exited with code {proc.returncode}",
-              "log_tail": (proc.stderr or "")[-3000:]}
+        for path in (job_path, result_path):
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+    result = {"status": "failed", "error": f"task process exited with code {code}",
+              "log_tail": (stderr or "")[-3000:]}
     if job["kind"] == "run":
         # The process died before it could record itself (e.g. a crash inside LAMMPS).
         folder = Path(job["folder"])
@@ -107,8 +168,11 @@ def _run_job(out: Path, run: PlannedRun, study: Study) -> dict[str, Any]:
 def _executor(workers: int, scheduler: Any) -> Iterator[tuple[Callable, Callable]]:
     """(submit(job) -> future, as_completed(futures)) for the local pool or a Dask cluster."""
     if scheduler is None:
-        with cf.ThreadPoolExecutor(max_workers=workers) as pool:
-            yield (lambda job: pool.submit(execute_in_subprocess, job)), cf.as_completed
+        try:
+            with cf.ThreadPoolExecutor(max_workers=workers) as pool:
+                yield (lambda job: pool.submit(execute_in_subprocess, job, True)), cf.as_completed
+        finally:
+            close_launchers()
         return
     try:
         from distributed import Client, as_completed
@@ -189,6 +253,7 @@ def run_study(
     agg_todo = [a for a in needed.values() if not (out / a.folder / "summary.json").exists()]
 
     done = {"finished": 0, "failed": 0}
+    process_time = 0.0
     bar = _progress_bar(len(todo), progress)
     last_table = time.monotonic()
     with _executor(workers, scheduler) as (submit, as_completed):
@@ -213,6 +278,7 @@ def run_study(
         for fut in as_completed(list(run_futures)):
             result = fut.result()
             done["finished" if result.get("status") == "ok" else "failed"] += 1
+            process_time += result.get("process_time", 0.0)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(finished=done["finished"], failed=done["failed"],
@@ -225,4 +291,5 @@ def run_study(
     write_table(study, out)
     counts = study_counts(study, out)
     counts["ran_now"] = done
+    counts["process_time"] = process_time  # sum over the runs done now [s]
     return counts

@@ -1,4 +1,5 @@
-"""One task of a study, run in a fresh process: ``python -m wrapper.campaign.task JOB.json``.
+"""One task of a study, run in a fresh process: ``python -m wrapper.campaign.task JOB RESULT``,
+or a child forked by ``wrapper.campaign.launcher``.
 
 LAMMPS keeps process-wide state (MPI), so every compression gets its own interpreter. A
 task is either ``agglomerate`` (generate and write an agglomerate folder) or ``run``
@@ -64,7 +65,7 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     result: dict[str, Any] = {"run_id": job["run_id"], "direction": job["direction"]}
     try:
         record = compress(job["agglomerate_folder"], run_dir, settings, job["direction"], progress=False)
-        breakage = analyze_run(run_dir, plot=job.get("plot", True))
+        breakage = analyze_run(run_dir, plot=job.get("plot", False))
         result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
                       stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
                       run_wall_time=record["wall_time"])
@@ -89,9 +90,10 @@ def execute(job: dict[str, Any]) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> int:
+    """``python -m wrapper.campaign.task JOB.json RESULT.json``"""
     job = json.loads(Path(argv[0]).read_text())
     result = execute(job)
-    sys.stdout.write(json.dumps(result, default=str) + "\n")
+    write_text_atomic(Path(argv[1]), json.dumps(result, default=str))
     return 0
 
 
