@@ -108,7 +108,7 @@ def test_dumps_are_readable_frames(run_dir, agg_dir):
     frames = [k for k, line in enumerate(text) if line == "ITEM: TIMESTEP"]
     assert len(frames) == record["deck"]["steps"] // 1000 + 1
     assert text[frames[0] + 3] == str(agg.n_particles)
-    assert text[frames[0] + 8].split()[2:] == ["id", "type", "radius", "x", "y", "z"]
+    assert text[frames[0] + 8].split()[2:8] == ["id", "type", "radius", "x", "y", "z"]
     bonds = (run_dir / "bonds.dump").read_text().splitlines()
     counts = [int(bonds[k + 3]) for k, line in enumerate(bonds) if line == "ITEM: TIMESTEP"]
     assert counts[0] == len(agg.bonds) and counts[-1] < counts[0]

@@ -228,6 +228,20 @@ def cmd_study_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    from wrapper.validation.cases import CASES
+    from wrapper.validation.report import validate
+
+    cases = args.cases.split(",") if args.cases else None
+    for name in cases or []:
+        if name not in CASES:
+            raise ParameterError(f"unknown case {name!r} (cases: {', '.join(CASES)})")
+    rows = validate(cases, Path(args.report) if args.report else None)
+    failed = [r for r in rows if not r.passed]
+    print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
+    return 0 if not failed else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -290,6 +304,11 @@ def build_parser() -> argparse.ArgumentParser:
     srep.add_argument("folder")
     srep.add_argument("--compare", help="a core-shell study folder to draw over a homogeneous one")
     srep.set_defaults(func=cmd_study_report)
+
+    val = sub.add_parser("validate", help="compare the LAMMPS decks with the reference integrator")
+    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy")
+    val.add_argument("--report", help="write a Markdown report with plots (e.g. docs/validation.md)")
+    val.set_defaults(func=cmd_validate)
     return parser
 
 

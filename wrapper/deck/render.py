@@ -108,10 +108,13 @@ def setup_part(deck_text: str) -> str:
 
 
 def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, density: float,
-              r_large: float, box: np.ndarray) -> str:
+              r_large: float, box: np.ndarray, velocities: np.ndarray | None = None,
+              angular_velocities: np.ndarray | None = None) -> str:
     """LAMMPS data file (``atom_style bpm/sphere``): ``id mol type diameter density x y z``.
 
     Atom ids are particles.csv ids + 1; type 1 = large, 2 = small; bond k has type k.
+    Initial velocities [m/s] and angular velocities [rad/s], if given, go to a
+    ``Velocities`` section (``id vx vy vz wx wy wz``).
     """
     n, m = len(radii), len(bonds)
     lines = [
@@ -120,7 +123,7 @@ def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, densi
         f"{n} atoms",
         f"{m} bonds",
         "2 atom types",
-        f"{max(m, 1)} bond types",
+        f"{m} bond types",
         "",
         f"{fmt(box[0, 0])} {fmt(box[0, 1])} xlo xhi",
         f"{fmt(box[1, 0])} {fmt(box[1, 1])} ylo yhi",
@@ -133,6 +136,11 @@ def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, densi
         kind = 1 if radii[k] == r_large else 2
         x, y, z = positions[k]
         lines.append(f"{k + 1} 1 {kind} {fmt(2 * radii[k])} {fmt(density)} {fmt(x)} {fmt(y)} {fmt(z)}")
+    if velocities is not None or angular_velocities is not None:
+        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=float)
+        ang = np.zeros((n, 3)) if angular_velocities is None else np.asarray(angular_velocities, dtype=float)
+        lines += ["", "Velocities", ""]
+        lines += [f"{k + 1} " + " ".join(fmt(c) for c in (*vel[k], *ang[k])) for k in range(n)]
     if m:
         lines += ["", "Bonds", ""]
         lines += [f"{k + 1} {k + 1} {i + 1} {j + 1}" for k, (i, j) in enumerate(bonds)]
@@ -143,21 +151,30 @@ def render_deck(
     agg: Agglomerate,
     settings: SimulationSettings = SimulationSettings(),
     direction: Any = (0.0, 0.0, 1.0),
+    *,
+    velocities: np.ndarray | None = None,
+    angular_velocities: np.ndarray | None = None,
+    steps: int | None = None,
+    sample_every: int | None = None,
 ) -> Deck:
     """Render the deck and data file for compressing ``agg`` along ``direction``.
 
     The agglomerate is rotated so that the unit vector ``direction`` (in its own frame)
     becomes +z; the platens are perpendicular to z, the lower one touching the lowest
-    sphere, the upper one the highest.
+    sphere, the upper one the highest (or ``platen_gap`` away). ``velocities`` and
+    ``angular_velocities`` (n, 3), in the agglomerate's frame, start the spheres moving;
+    ``steps`` and ``sample_every`` fix the run length and sampling instead of deriving
+    them from the deformation (the validation cases use these).
     """
     d = unit_direction(direction)
     comp, part, binder, contact = settings.compression, settings.particles, settings.binder, settings.contact
     rotation = rotation_to_z(d)
     positions = agg.positions @ rotation.T
     radii = agg.radii
-    z_bottom = float(np.min(positions[:, 2] - radii))
-    z_top = float(np.max(positions[:, 2] + radii))
-    height = z_top - z_bottom
+    gap = comp.platen_gap
+    height = float(np.max(positions[:, 2] + radii) - np.min(positions[:, 2] - radii))
+    z_bottom = float(np.min(positions[:, 2] - radii)) - gap
+    z_top = float(np.max(positions[:, 2] + radii)) + gap
 
     i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
     coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], binder, part)
@@ -166,9 +183,11 @@ def render_deck(
     dt_auto = comp.timestep_factor * min(dt_rayleigh, dt_bonds)
     timestep = comp.timestep if comp.timestep is not None else dt_auto
 
-    travel = comp.max_deformation * height
-    steps = int(math.ceil(travel / (comp.speed * timestep)))
-    sample_every = max(1, int(round(comp.sample_deformation * height / (comp.speed * timestep))))
+    travel = comp.max_deformation * height + 2.0 * gap
+    if steps is None:
+        steps = int(math.ceil(travel / (comp.speed * timestep)))
+    if sample_every is None:
+        sample_every = max(1, int(round(comp.sample_deformation * height / (comp.speed * timestep))))
     # Whole chunks of whole samples, so the last recorded sample is the last step.
     chunk = sample_every * SAMPLES_PER_CHUNK
     n_chunks = max(1, int(math.ceil(steps / chunk)))
@@ -213,10 +232,13 @@ def render_deck(
         chunk=chunk,
         n_chunks=n_chunks,
         travel=steps * comp.speed * timestep,
+        platen_gap=gap,
         max_deformation=comp.max_deformation,
     )
     text = environment().get_template(TEMPLATE).render(**values)
-    data = data_file(positions, radii, agg.bonds, part.density, agg.parameters.r_large, box)
+    rotate = (lambda a: None if a is None else np.asarray(a, dtype=float) @ rotation.T)
+    data = data_file(positions, radii, agg.bonds, part.density, agg.parameters.r_large, box,
+                     rotate(velocities), rotate(angular_velocities))
     meta = {
         "direction": list(d),
         "rotation": rotation.tolist(),
@@ -233,6 +255,7 @@ def render_deck(
         "height": height,
         "speed": comp.speed,
         "max_travel": steps * comp.speed * timestep,
+        "platen_gap": gap,
         "n_atoms": len(radii),
         "n_bonds": len(agg.bonds),
     }

@@ -164,6 +164,8 @@ class CompressionSettings(_FromMapping):
         the breakage point by ``early_stop_margin``.
     early_stop_margin : deformation past the breakage point before an early stop [-].
     dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
+    platen_gap : initial gap [m] between each platen and the agglomerate (0: touching);
+        the run then travels the gap plus ``max_deformation`` x the initial height.
     """
 
     section = "compression"
@@ -175,11 +177,14 @@ class CompressionSettings(_FromMapping):
     early_stop: bool = False
     early_stop_margin: float = 0.02
     dump_every: int = 0
+    platen_gap: float = 0.0
 
     def __post_init__(self) -> None:
         _check_fields(
             self, positive=("speed", "timestep", "timestep_factor", "sample_deformation")
         )
+        if self.platen_gap < 0:
+            raise ParameterError(f"platen_gap must be >= 0 m, got {self.platen_gap:g}")
         if not 0.0 < self.max_deformation < 1.0:
             raise ParameterError(f"max_deformation must lie in (0, 1), got {self.max_deformation:g}")
         if self.timestep_factor > 1.0:

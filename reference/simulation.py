@@ -1,0 +1,270 @@
+"""The reference DEM system: spheres, contacts, bonds, two platens, velocity Verlet.
+
+One step, in LAMMPS's order (``docs/model.md``):
+
+1. half kick of v and omega with the last forces, drift of x, Richardson update of the
+   orientation quaternions with the half-step omega;
+2. forces at the new positions (with the half-step velocities): sphere contacts, bonds
+   (a bond whose breakage sum reaches 1 breaks and acts no more), the fixed lower platen,
+   the moving upper platen;
+3. second half kick with the new forces.
+
+Before the first step the forces are computed once without touching the contact
+histories (LAMMPS's setup). ``resetup_every`` mimics a deck of several ``run`` commands
+with setup (``pre yes``), which recomputes the forces from the full-step velocities; the
+decks' chunks (``run N pre no``) do not. SI units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from reference import quaternion as quat
+from reference.bond import BondCoefficients, bond_forces
+from reference.contact import HISTORY, ContactModel, contact_forces, hertz_energy
+
+
+@dataclass
+class Sample:
+    step: int
+    time: float
+    displacement: float
+    force_top: float
+    force_bottom: float
+    bonds_intact: int
+
+
+@dataclass
+class Record:
+    """What a run recorded: samples of the platen forces and the broken bonds."""
+
+    samples: list[Sample] = field(default_factory=list)
+    broken: list[tuple[int, int, int]] = field(default_factory=list)  # (step, i, j), i < j
+
+    def array(self) -> np.ndarray:
+        """Samples as rows (step, time, displacement, force_top, force_bottom, bonds_intact)."""
+        return np.array([[s.step, s.time, s.displacement, s.force_top, s.force_bottom, s.bonds_intact]
+                         for s in self.samples], dtype=float).reshape(-1, 6)
+
+
+class Simulation:
+    """A bonded sphere packing between two platens perpendicular to z.
+
+    Parameters
+    ----------
+    positions, radii : (n, 3) and (n,) [m]; masses from ``density`` [kg/m^3].
+    bonds : (m, 2) sphere indices; ``bond_coefficients`` per bond.
+    pair_model, wall_model : contact coefficients between spheres and with the platens.
+    dt : time step [s].
+    z_bottom, z_top : initial platen heights [m]; the upper one moves at ``-speed`` [m/s].
+        ``platens=False`` leaves them out.
+    velocities, angular_velocities : initial values (default zero).
+    """
+
+    def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients,
+                 pair_model: ContactModel, wall_model: ContactModel, density: float, dt: float,
+                 z_bottom: float = 0.0, z_top: float = 0.0, speed: float = 0.0, *, platens: bool = True,
+                 velocities=None, angular_velocities=None, skin: float | None = None) -> None:
+        self.x = np.array(positions, dtype=float)
+        n = len(self.x)
+        self.radius = np.asarray(radii, dtype=float)
+        self.mass = density * 4.0 / 3.0 * np.pi * self.radius**3
+        self.inertia = 0.4 * self.radius**2 * self.mass
+        self.v = np.zeros((n, 3)) if velocities is None else np.array(velocities, dtype=float)
+        self.omega = np.zeros((n, 3)) if angular_velocities is None else np.array(angular_velocities, dtype=float)
+        self.q = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+        self.b1, self.b2 = np.minimum(bonds[:, 0], bonds[:, 1]), np.maximum(bonds[:, 0], bonds[:, 1])
+        self.bond_coefficients = bond_coefficients
+        self.alive = np.ones(len(bonds), dtype=bool)
+        self.r0_length = np.zeros(len(bonds))
+        self.r0_unit = np.zeros((len(bonds), 3))
+        self.pair_model, self.wall_model = pair_model, wall_model
+        self.dt = float(dt)
+        self.z_bottom, self.z_top, self.speed = float(z_bottom), float(z_top), float(speed)
+        self.platens = platens
+        self.step = 0
+        self.record = Record()
+        self.skin = 0.2 * float(self.radius.min()) if skin is None else skin
+        self._pairs = np.empty((0, 2), dtype=np.int64)
+        self._pair_history = np.zeros((0, HISTORY))
+        self._x_at_build = None
+        self.bottom_history = np.zeros((n, HISTORY))
+        self.top_history = np.zeros((n, HISTORY))
+        self._plane_shift_prev = 0.0
+        self._wall_velocity = 0.0
+        self.f = np.zeros((n, 3))
+        self.torque = np.zeros((n, 3))
+        self.force_top = self.force_bottom = 0.0
+        self._bonds_stored = False
+        self._compute_forces(update_history=False)
+
+    # ------------------------------------------------------------------ contacts
+    def _neighbours(self) -> None:
+        """Verlet list of sphere pairs within r_i + r_j + skin; histories carried over."""
+        if self._x_at_build is not None:
+            moved = np.max(np.sum((self.x - self._x_at_build) ** 2, axis=1), initial=0.0)
+            if moved <= (0.5 * self.skin) ** 2:
+                return
+        n = len(self.x)
+        i, j = np.triu_indices(n, 1)
+        d2 = np.sum((self.x[i] - self.x[j]) ** 2, axis=1)
+        near = d2 < (self.radius[i] + self.radius[j] + self.skin) ** 2
+        pairs = np.stack([i[near], j[near]], axis=1)
+        history = np.zeros((len(pairs), HISTORY))
+        if len(self._pairs) and len(pairs):
+            old = self._pairs[:, 0] * n + self._pairs[:, 1]
+            new = pairs[:, 0] * n + pairs[:, 1]
+            pos = np.searchsorted(old, new)
+            pos = np.minimum(pos, len(old) - 1)
+            found = old[pos] == new
+            history[found] = self._pair_history[pos[found]]
+        self._pairs, self._pair_history = pairs, history
+        self._x_at_build = self.x.copy()
+
+    def _pair_forces(self, update_history: bool) -> None:
+        self._neighbours()
+        if len(self._pairs) == 0:
+            return
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        dx = self.x[i] - self.x[j]
+        rsq = np.einsum("ij,ij->i", dx, dx)
+        radsum = self.radius[i] + self.radius[j]
+        touch = rsq < radsum**2
+        self._pair_history[~touch] = 0.0
+        if not touch.any():
+            return
+        ti, tj = i[touch], j[touch]
+        mi, mj = self.mass[ti], self.mass[tj]
+        res = contact_forces(dx[touch], np.sqrt(rsq[touch]), self.radius[ti], self.radius[tj], self.v[ti], self.v[tj],
+                             self.omega[ti], self.omega[tj], mi * mj / (mi + mj), self._pair_history[touch],
+                             self.pair_model, self.dt, update_history, pair=True)
+        self._pair_history[touch] = res.history
+        np.add.at(self.f, ti, res.force)
+        np.add.at(self.f, tj, -res.force)
+        np.add.at(self.torque, ti, res.torque_i)
+        np.add.at(self.torque, tj, res.torque_j)
+
+    def _bond_forces(self) -> None:
+        if not self._bonds_stored:
+            # The reference state: from the higher-index sphere to the lower-index one.
+            d = self.x[self.b1] - self.x[self.b2]
+            self.r0_length = np.sqrt(np.einsum("ij,ij->i", d, d))
+            self.r0_unit = d * (1.0 / self.r0_length)[:, None]
+            self._bonds_stored = True
+        idx = np.flatnonzero(self.alive)
+        if len(idx) == 0:
+            return
+        res = bond_forces(self.b1[idx], self.b2[idx], self.x, self.v, self.omega, self.q, self.r0_length[idx],
+                          self.r0_unit[idx], self.bond_coefficients.subset(idx))
+        breaks = res.breaking >= 1.0
+        for k in idx[breaks]:
+            self.record.broken.append((self.step, int(self.b1[k]), int(self.b2[k])))
+        self.alive[idx[breaks]] = False
+        act = ~breaks
+        a1, a2 = self.b1[idx][act], self.b2[idx][act]
+        np.add.at(self.f, a1, -res.force_on_2[act])
+        np.add.at(self.f, a2, res.force_on_2[act])
+        np.add.at(self.torque, a1, res.torque_on_1[act])
+        np.add.at(self.torque, a2, res.torque_on_2[act])
+
+    def _wall(self, dz: np.ndarray, touch: np.ndarray, history: np.ndarray, wall_velocity: float,
+              update_history: bool) -> float:
+        """Contacts with a plane; ``dz`` from the plane to the centres along z. Returns sum fz."""
+        history[~touch] = 0.0
+        idx = np.flatnonzero(touch)
+        if len(idx) == 0:
+            return 0.0
+        dx = np.zeros((len(idx), 3))
+        dx[:, 2] = dz[idx]
+        vwall = np.zeros((len(idx), 3))
+        vwall[:, 2] = wall_velocity
+        res = contact_forces(dx, np.abs(dz[idx]), self.radius[idx], np.zeros(len(idx)), self.v[idx], vwall,
+                             self.omega[idx], np.zeros((len(idx), 3)), self.mass[idx], history[idx],
+                             self.wall_model, self.dt, update_history, pair=False)
+        history[idx] = res.history
+        np.add.at(self.f, idx, res.force)
+        np.add.at(self.torque, idx, res.torque_i)
+        return float(res.force[:, 2].sum())
+
+    def _platen_forces(self, update_history: bool, setup: bool) -> None:
+        z = self.x[:, 2]
+        dz = z - self.z_bottom
+        self.force_bottom = self._wall(dz, dz * dz < self.radius**2, self.bottom_history, 0.0, update_history)
+        # The upper platen: a plane moving down; its velocity is the backward difference of
+        # its position (zero at the very first setup, as in LAMMPS).
+        shift = (-self.speed) * (self.step * self.dt)
+        if not setup or self.step == 0:
+            self._wall_velocity = (shift - self._plane_shift_prev) / self.dt if self.step > 0 else 0.0
+            self._plane_shift_prev = shift
+        gap = (self.z_top + shift) - z  # centre below the plane: gap >= 0
+        matched = gap >= 0.0
+        touch = matched & (gap < self.radius)
+        # Spheres beyond the plane are skipped with their history kept.
+        kept = self.top_history[~matched].copy()
+        total = self._wall(-gap, touch, self.top_history, self._wall_velocity, update_history)
+        self.top_history[~matched] = kept
+        self.force_top = -total
+
+    def _compute_forces(self, update_history: bool, setup: bool = True) -> None:
+        self.f[:] = 0.0
+        self.torque[:] = 0.0
+        self._pair_forces(update_history)
+        self._bond_forces()
+        if self.platens:
+            self._platen_forces(update_history, setup)
+
+    # ------------------------------------------------------------------ time stepping
+    def _sample(self) -> None:
+        t = self.step * self.dt
+        self.record.samples.append(Sample(self.step, t, self.speed * t, self.force_top, self.force_bottom,
+                                          int(self.alive.sum())))
+
+    def run(self, steps: int, *, sample_every: int = 1, resetup_every: int | None = None, callback=None) -> Record:
+        """Advance ``steps`` steps; sample every ``sample_every`` steps (and at step 0).
+
+        ``resetup_every``: recompute the forces every so many steps as LAMMPS's setup of a
+        new ``run`` does (full-step velocities, no history increments). The decks' chunks
+        (``run N pre no``) skip that setup, so they need none.
+        """
+        half = 0.5 * self.dt
+        if self.step == 0 and not self.record.samples:
+            self._sample()
+        for _ in range(steps):
+            if resetup_every and self.step > 0 and self.step % resetup_every == 0:
+                self._compute_forces(update_history=False, setup=True)  # a new `run` with setup
+            self.step += 1
+            self.v += (half / self.mass)[:, None] * self.f
+            self.x += self.dt * self.v
+            self.omega += (half / self.inertia)[:, None] * self.torque
+            self.q = quat.integrate(self.q, self.omega, self.dt)
+            self._compute_forces(update_history=True, setup=False)
+            self.v += (half / self.mass)[:, None] * self.f
+            self.omega += (half / self.inertia)[:, None] * self.torque
+            if self.step % sample_every == 0:
+                self._sample()
+            if callback is not None:
+                callback(self)
+        return self.record
+
+    # ------------------------------------------------------------------ energy
+    def kinetic_energy(self) -> float:
+        return float(0.5 * np.sum(self.mass * np.sum(self.v**2, axis=1))
+                     + 0.5 * np.sum(self.inertia * np.sum(self.omega**2, axis=1)))
+
+    def contact_energy(self) -> float:
+        """Elastic energy of the sphere contacts [J] (Hertz)."""
+        if len(self._pairs) == 0:
+            return 0.0
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        r = np.sqrt(np.sum((self.x[i] - self.x[j]) ** 2, axis=1))
+        ri, rj = self.radius[i], self.radius[j]
+        return float(hertz_energy(self.pair_model, ri + rj - r, ri * rj / (ri + rj)).sum())
+
+    def bond_normal_energy(self) -> float:
+        """Elastic energy of the bonds' normal springs, 0.5 Kr (r - r0)^2 [J]."""
+        d = self.x[self.b1] - self.x[self.b2]
+        stretch = np.sqrt(np.sum(d * d, axis=1)) - self.r0_length
+        return float(0.5 * np.sum((self.bond_coefficients.kr * stretch**2)[self.alive]))

@@ -1,0 +1,366 @@
+"""The validation cases: LAMMPS (the project's decks) against ``reference/`` and theory.
+
+Each case returns rows ``(case, quantity, lammps, reference, analytic, error, passed)``.
+``error`` is the relative difference that decides ``passed``: against the analytic value
+where there is one, otherwise between LAMMPS and the reference. Units are SI and named in
+the quantity.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+import reference
+from wrapper.deck.settings import SimulationSettings
+from wrapper.microstructure import AgglomerateParameters, generate_agglomerate
+from wrapper.validation.harness import hand_made, hertz_contact_time, relative_error, run_both
+
+R = 0.25e-3  # sphere radius of the one- and two-sphere cases [m]
+AWAY = {"platen_gap": 1e-3, "speed": 1e-6}  # platens that never reach the spheres
+
+
+@dataclass(frozen=True)
+class Plot:
+    """A figure of the validation report: series of (label, x, y, line style)."""
+
+    title: str
+    xlabel: str
+    ylabel: str
+    series: list
+
+
+@dataclass(frozen=True)
+class Row:
+    case: str
+    quantity: str
+    lammps: float | None
+    reference: float | None
+    analytic: float | None
+    error: float
+    tolerance: float
+
+    @property
+    def passed(self) -> bool:
+        return bool(np.isfinite(self.error) and self.error <= self.tolerance)
+
+
+def _row(case, quantity, lmp, ref, analytic=None, tol=1e-3, ref_tol=None) -> list[Row]:
+    """One row against theory (if any) and, with ``ref_tol``, one between the two codes."""
+    rows = []
+    if analytic is not None:
+        rows.append(Row(case, quantity, lmp, ref, analytic, relative_error(lmp, analytic), tol))
+        if ref_tol is not None:
+            rows.append(Row(case, quantity + " (LAMMPS vs reference)", lmp, ref, None, relative_error(ref, lmp), ref_tol))
+    else:
+        rows.append(Row(case, quantity, lmp, ref, None, relative_error(ref, lmp), tol if ref_tol is None else ref_tol))
+    return rows
+
+
+def _settings(**sections) -> SimulationSettings:
+    s = SimulationSettings()
+    for name, values in sections.items():
+        s = s.replace(name, **values)
+    return s
+
+
+# --------------------------------------------------------------------- 1. collision
+def _collision(e: float, dt: float = 2e-9, speed: float = 0.5, steps: int = 2500):
+    agg = hand_made([[-R - 2e-7, 0, 0], [R + 2e-7, 0, 0]], [R, R])
+    settings = _settings(contact={"restitution": e, "friction": 0.0},
+                         compression={**AWAY, "timestep": dt})
+    v = np.array([[speed, 0, 0], [-speed, 0, 0]])
+    both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v)
+
+    def measure(frames):
+        gap = np.linalg.norm(frames.x[:, 0] - frames.x[:, 1], axis=1) - 2 * R
+        touching = np.flatnonzero(gap < 0)
+        t_c = (touching[-1] - touching[0] + 1) * dt
+        vrel = frames.v[:, 0, 0] - frames.v[:, 1, 0]
+        return t_c, -vrel[-1] / vrel[0]
+
+    return both, measure(both.lammps_frames), measure(both.reference_frames)
+
+
+def case_collision(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    p = SimulationSettings().particles
+    m = p.density * 4 / 3 * math.pi * R**3
+    e_star = p.youngs_modulus / (2 * (1 - p.poisson_ratio**2))
+    both, (tl, el), (tr, er) = _collision(1.0)
+    t_hertz = hertz_contact_time(m / 2, 4 / 3 * e_star, R / 2, 1.0)
+    rows += _row("1 collision", "contact time, e = 1 [s]", tl, tr, t_hertz, tol=0.01, ref_tol=1e-6)
+    rows += _row("1 collision", "restitution, e = 1", el, er, 1.0, tol=1e-3, ref_tol=1e-6)
+    both, (tl, el), (tr, er) = _collision(0.5)
+    dt = both.meta["timestep"]
+    plots.append(Plot("1 collision, e = 0.5", "time [us]", "contact force on sphere 1 [N]", [
+        ("LAMMPS", both.lammps_frames.step * dt * 1e6, -both.lammps_frames.f[:, 0, 0], "-"),
+        ("reference", both.reference_frames.step * dt * 1e6, -both.reference_frames.f[:, 0, 0], "--")]))
+    rows += _row("1 collision", "restitution, e = 0.5", el, er, 0.5, tol=0.02, ref_tol=1e-6)
+    rows += _row("1 collision", "contact time, e = 0.5 [s]", tl, tr, None, ref_tol=1e-6)
+    return rows
+
+
+# --------------------------------------------------------------------- 2-3. one bond
+L0 = 2 * R + 1e-4  # bond length [m]
+WEAK = {"normal_strength": 5e6, "tangential_strength": 5e6, "damping_ratio": 0.0}
+
+
+def _bond_case(v=None, w=None, steps=600, dt=1e-8):
+    agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
+    settings = _settings(binder=WEAK, contact={"friction": 0.0}, compression={**AWAY, "timestep": dt})
+    ratios = []
+
+    both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
+    # The four breakage ratios along the reference trajectory, from its own bond model.
+    sim = both.simulation
+    frames = both.reference_frames
+    c = sim.bond_coefficients
+    for k in range(len(frames.step)):
+        res = reference.bond_forces(np.array([0]), np.array([1]), frames.x[k], frames.v[k], frames.omega[k],
+                                    _quaternions(both, k), sim.r0_length, sim.r0_unit, c)
+        ratios.append([res.normal[0] / c.fcr[0], res.shear[0] / c.fcs[0], res.bending[0] / c.tcb[0],
+                       res.twisting[0] / c.tct[0]])
+    return agg, settings, both, np.array(ratios)
+
+
+def _quaternions(both, k):
+    return both.quaternions[k]
+
+
+def _coefficients(settings):
+    b = settings.binder
+    a, i = math.pi * (0.4 * R) ** 2, math.pi * (0.4 * R) ** 4 / 4
+    return dict(EA=b.youngs_modulus * a, GA=b.shear_modulus * a, kr=b.youngs_modulus * a / L0,
+                ks=b.shear_modulus * a / L0, kb=b.youngs_modulus * i / L0, kt=b.shear_modulus * 2 * i / L0,
+                fcr=b.normal_strength * a, tct=b.tangential_strength * 2 * i / (0.4 * R),
+                tcb=b.normal_strength * i / (0.4 * R), fcs=b.tangential_strength * a)
+
+
+def _break_step(broken):
+    return broken[0][0] if broken else None
+
+
+def _slope(x, y):
+    return float(np.polyfit(x, y, 1)[0])
+
+
+def case_bond_tension(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    v = np.array([[-3.0, 0, 0], [3.0, 0, 0]])
+    _, settings, both, _ = _bond_case(v=v, steps=400)
+    k = _coefficients(settings)
+    rows: list[Row] = []
+
+    def stiffness(frames, broken_at):
+        strain = (frames.x[:, 1, 0] - frames.x[:, 0, 0] - L0) / L0
+        force = frames.f[:, 1, 0] * -1.0  # the bond pulls sphere 2 back: -fx is the tension
+        upto = min(broken_at, len(strain)) - 1
+        keep = slice(1, int(0.8 * upto))
+        return _slope(strain[keep], force[keep]), strain[broken_at - 1]
+
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    (sl, el), (sr, er) = stiffness(both.lammps_frames, bl), stiffness(both.reference_frames, br)
+    series = []
+    for label, frames, style in (("LAMMPS", both.lammps_frames, "-"), ("reference", both.reference_frames, "--")):
+        strain = (frames.x[:, 1, 0] - frames.x[:, 0, 0] - L0) / L0
+        series.append((label, strain * 100, -frames.f[:, 1, 0], style))
+    series.append(("E A x strain", series[0][1], k["EA"] * series[0][1] / 100, ":"))
+    plots.append(Plot("2 bond pulled apart", "strain [%]", "bond force [N]", series))
+    rows += _row("2 bond tension", "force / strain = E A [N]", sl, sr, k["EA"], tol=0.01, ref_tol=1e-6)
+    rows += _row("2 bond tension", "strain at breakage", el, er, WEAK["normal_strength"] / settings.binder.youngs_modulus,
+                 tol=0.02, ref_tol=1e-6)
+    rows.append(Row("2 bond tension", "breakage step", bl, br, None, relative_error(br, bl), 0.0))
+    return rows
+
+
+def _angle(frames, axis):
+    rel = frames.omega[:, 0, axis] - frames.omega[:, 1, axis]
+    return np.concatenate([[0.0], np.cumsum(0.5 * (rel[1:] + rel[:-1]))])
+
+
+def case_bond_modes(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    settings = _settings(binder=WEAK)
+    k = _coefficients(settings)
+
+    # Twist: equal and opposite spins about the bond axis.
+    w = np.array([[2e4, 0, 0], [-2e4, 0, 0]])
+    _, _, both, ratios = _bond_case(w=w, steps=800)
+    dt = both.meta["timestep"]
+
+    def twist(frames, broken_at):
+        psi = _angle(frames, 0) * dt
+        torque = -frames.torque[:, 0, 0]
+        keep = slice(1, int(0.8 * broken_at))
+        return _slope(psi[keep], torque[keep]), psi[broken_at - 1]
+
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    (sl, al), (sr, ar) = twist(both.lammps_frames, bl), twist(both.reference_frames, br)
+    plots.append(Plot("3 bond twisted", "twist angle [rad]", "torque on sphere 1 [N m]", [
+        ("LAMMPS", _angle(both.lammps_frames, 0) * dt, -both.lammps_frames.torque[:, 0, 0], "-"),
+        ("reference", _angle(both.reference_frames, 0) * dt, -both.reference_frames.torque[:, 0, 0], "--")]))
+    rows += _row("3 bond twist", "torque / angle = G J / L [N m/rad]", sl, sr, k["kt"], tol=0.01, ref_tol=1e-4)
+    rows += _row("3 bond twist", "angle at breakage [rad]", al, ar, k["tct"] / k["kt"], tol=0.02, ref_tol=1e-4)
+
+    # Bending: equal and opposite spins about an axis across the bond.
+    w = np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]])
+    _, _, both, ratios = _bond_case(w=w, steps=900)
+
+    def bend(frames, broken_at):
+        theta = _angle(frames, 1) * dt
+        torque = -frames.torque[:, 0, 1]
+        keep = slice(1, int(0.5 * broken_at))
+        return _slope(theta[keep], torque[keep]), theta[broken_at - 1]
+
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    (sl, al), (sr, ar) = bend(both.lammps_frames, bl), bend(both.reference_frames, br)
+    rows += _row("3 bond bending", "torque / angle = E I / L [N m/rad]", sl, sr, k["kb"], tol=0.01, ref_tol=1e-4)
+    rows += _row("3 bond bending", "angle at breakage [rad]", al, ar, None, ref_tol=1e-3)
+    rows += _rule_rows("3 bond bending", ratios, br)
+
+    # Shear: equal and opposite velocities across the bond. (The pair then turns as a
+    # dumbbell, so the shear does not grow to breakage; the stiffness is the check.)
+    v = np.array([[0, 1.0, 0], [0, -1.0, 0]])
+    _, _, both, ratios = _bond_case(v=v, steps=60)
+
+    def shear(frames):
+        disp = frames.x[:, 1, 1] - frames.x[:, 0, 1]
+        force = frames.f[:, 1, 1]
+        return abs(_slope(disp[1:20], force[1:20]))
+
+    sl, sr = shear(both.lammps_frames), shear(both.reference_frames)
+    rows += _row("3 bond shear", "initial force / displacement = G A / L [N/m]", sl, sr, k["ks"], tol=0.05, ref_tol=1e-4)
+
+    # Combined: tension and twist together.
+    v = np.array([[-1.5, 0, 0], [1.5, 0, 0]])
+    w = np.array([[1e4, 0, 0], [-1e4, 0, 0]])
+    _, _, both, ratios = _bond_case(v=v, w=w, steps=600)
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    rows.append(Row("3 tension + twist", "breakage step", bl, br, None, relative_error(br, bl), 0.0))
+    rows += _rule_rows("3 tension + twist", ratios, br)
+    return rows
+
+
+def _rule_rows(case: str, ratios: np.ndarray, broken_at: int) -> list[Row]:
+    """LAMMPS's linear sum against MUSEN's two criteria at the last intact step."""
+    fr, fs, tb, tt = ratios[broken_at - 1]
+    lammps_sum = max(0.0, fr + fs + tb + tt)
+    musen = max(fr + tb, fs + tt)  # normal+bending, shear+twisting (Fcr = sigma A etc.)
+    return [
+        Row(case, "LAMMPS breakage sum at the last intact step (< 1, next step >= 1)", lammps_sum, lammps_sum,
+            None, 0.0 if lammps_sum < 1.0 else math.inf, 0.0),
+        Row(case, "MUSEN's criterion there (MUSEN breaks at 1)", musen, musen, None, 0.0, math.inf),
+    ]
+
+
+# --------------------------------------------------------------------- 4. platen
+def case_platen(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    agg = hand_made([[0.0, 0.0, 0.0]], [R])
+    dt, speed, steps = 5e-8, 0.05, 4000
+    settings = _settings(compression={"timestep": dt, "speed": speed, "platen_gap": 0.0})
+    both = run_both(agg, settings, steps=steps, sample_every=20)
+    lmp, ref = both.lammps_samples, both.reference_samples
+    tail = slice(int(0.8 * len(lmp)), None)
+    e_star = 1 / ((1 - 0.21**2) / 6e10 + (1 - 0.3**2) / 2.1e11)
+    d = lmp[tail, 2]
+    analytic = float(np.mean(4 / 3 * e_star * math.sqrt(R) * (d / 2) ** 1.5))
+    hertz = 4 / 3 * e_star * math.sqrt(R) * (lmp[:, 2] / 2) ** 1.5
+    plots.append(Plot("4 sphere between the platens", "platen travel [um]", "upper platen force [N]", [
+        ("LAMMPS", lmp[:, 2] * 1e6, lmp[:, 4], "-"), ("reference", ref[:, 2] * 1e6, ref[:, 3], "--"),
+        ("Hertz, quasi-static", lmp[:, 2] * 1e6, hertz, ":")]))
+    rows = _row("4 platen", "upper platen force, last 20 % mean [N]", float(np.mean(lmp[tail, 4])),
+                float(np.mean(ref[tail, 3])), analytic, tol=0.03, ref_tol=1e-6)
+    rows += _row("4 platen", "lower platen force, last 20 % mean [N]", float(np.mean(lmp[tail, 5])),
+                 float(np.mean(ref[tail, 4])), analytic, tol=0.03, ref_tol=1e-6)
+    return rows
+
+
+# --------------------------------------------------------------------- 5. cluster
+CLUSTER = AgglomerateParameters(radius=0.45e-3, r_large=0.16e-3, r_small=0.08e-3, core_mixing=0.7)
+
+
+def cluster_run(steps: int = 3000, seed: int = 3):
+    agg = generate_agglomerate(CLUSTER, seed)
+    settings = _settings(compression={"speed": 2.0})
+    from wrapper.deck.render import render_deck
+
+    meta = render_deck(agg, settings).meta
+    return agg, run_both(agg, settings, steps=steps, sample_every=max(1, meta["sample_every"] // 4))
+
+
+def case_cluster(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    agg, both = cluster_run()
+    lmp, ref = both.lammps_samples, both.reference_samples
+    first = [b[0] for b in (both.lammps_broken[:1] + both.reference_broken[:1])]
+    upto = min(first) if first else int(lmp[-1, 0])
+    keep = lmp[:, 0] < upto
+    peak = float(np.max(np.abs(lmp[keep, 4])))
+    plots.append(Plot(f"5 cluster of {agg.n_particles} spheres (first break at step {upto})", "step",
+                      "upper platen force [N]", [("LAMMPS", lmp[:, 0], lmp[:, 4], "-"),
+                                                 ("reference", ref[:, 0], ref[:, 3], "--")]))
+    rms_top = float(np.sqrt(np.mean((lmp[keep, 4] - ref[keep, 3]) ** 2))) / peak
+    rms_bottom = float(np.sqrt(np.mean((lmp[keep, 5] - ref[keep, 4]) ** 2))) / peak
+    rows = [
+        Row("5 cluster", f"{agg.n_particles} spheres, {len(agg.bonds)} bonds, {int(lmp[-1, 0])} steps: "
+            "upper force RMS difference / peak, up to the first break", peak, peak, None, rms_top, 0.01),
+        Row("5 cluster", "lower force RMS difference / peak, up to the first break", peak, peak, None, rms_bottom, 0.01),
+    ]
+    n = min(5, len(both.lammps_broken), len(both.reference_broken))
+    same = [tuple(b[1:]) for b in both.lammps_broken[:n]] == [tuple(b[1:]) for b in both.reference_broken[:n]]
+    rows.append(Row("5 cluster", f"first {n} broken bonds identical (pairs)", float(n), float(n), None,
+                    0.0 if same and n > 0 else math.inf, 0.0))
+    if n:
+        rows.append(Row("5 cluster", "step of the first broken bond", both.lammps_broken[0][0],
+                        both.reference_broken[0][0], None,
+                        relative_error(both.reference_broken[0][0], both.lammps_broken[0][0]), 0.01))
+    return rows
+
+
+# --------------------------------------------------------------------- 6. energy
+def case_energy(plots: list | None = None, steps: int = 3000) -> list[Row]:
+    plots = [] if plots is None else plots
+    agg = generate_agglomerate(CLUSTER, 3)
+    settings = _settings(contact={"restitution": 1.0, "friction": 0.0, "rolling_friction": 0.0},
+                         binder={"damping_ratio": 0.0})
+    s = settings.to_dict()
+    pair, wall = reference.contact_models(s, float(agg.radii.min()))
+    full = reference.bond_coefficients(agg.radii, agg.bonds, agg.bond_radii, agg.bond_lengths, s)
+    zero = np.zeros_like(full.kr)
+    big = np.full_like(full.kr, 1e30)
+    # Normal springs only: their energy 0.5 Kr (r - r0)^2 is exact; no damping, no breakage.
+    coeffs = reference.BondCoefficients(kr=full.kr, ks=zero, kt=zero, kb=zero, fcr=big, fcs=big, tct=big, tcb=big,
+                                        gn=zero, gs=zero, gr=zero, gt=zero)
+    rng = np.random.default_rng(0)
+    from wrapper.deck.physics import rayleigh_timestep
+
+    dt = 0.2 * rayleigh_timestep(float(agg.radii.min()), settings.particles)
+    sim = reference.Simulation(agg.positions, agg.radii, agg.bonds, coeffs, pair, wall, settings.particles.density, dt,
+                               platens=False, velocities=rng.normal(0, 0.2, (agg.n_particles, 3)),
+                               angular_velocities=rng.normal(0, 2e3, (agg.n_particles, 3)))
+    energy = []
+    sim.run(steps, sample_every=steps + 1,
+            callback=lambda s: energy.append(s.kinetic_energy() + s.contact_energy() + s.bond_normal_energy())
+            if s.step % 10 == 0 else None)
+    e = np.array(energy)
+    drift = float(np.max(np.abs(e - e[0])) / e[0])
+    plots.append(Plot("6 energy of the reference without damping", "step", "(E - E0) / E0",
+                      [("reference", np.arange(1, len(e) + 1) * 10, (e - e[0]) / e[0], "-")]))
+    return [Row("6 energy", f"reference only, {agg.n_particles} spheres, no damping or friction, {steps} steps: "
+                "max |E - E0| / E0", None, drift, None, drift, 1e-3)]
+
+
+CASES = {
+    "collision": case_collision,
+    "tension": case_bond_tension,
+    "modes": case_bond_modes,
+    "platen": case_platen,
+    "cluster": case_cluster,
+    "energy": case_energy,
+}

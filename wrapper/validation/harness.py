@@ -1,0 +1,172 @@
+"""Run one small case both in LAMMPS (through the project's own deck and driver) and in
+the independent reference integrator (``reference/``), from the same agglomerate files
+and the same settings."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+import reference
+from wrapper.deck.render import render_deck
+from wrapper.deck.settings import SimulationSettings
+from wrapper.microstructure.agglomerate import CORE, Agglomerate
+from wrapper.microstructure.bonds import bond_volume
+from wrapper.microstructure.io import write_agglomerate
+from wrapper.microstructure.parameters import AgglomerateParameters, PackingSettings
+from wrapper.run.driver import RunPlan, execute
+from wrapper.run.outputs import read_broken_raw, read_force_raw
+
+
+def hand_made(positions, radii, bonds=(), bond_radius_ratio: float = 0.4) -> Agglomerate:
+    """An agglomerate of a few spheres placed by hand (SI units)."""
+    positions = np.asarray(positions, dtype=float)
+    radii = np.asarray(radii, dtype=float)
+    bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
+    i, j = bonds.T
+    lengths = np.linalg.norm(positions[i] - positions[j], axis=1)
+    bond_radii = bond_radius_ratio * np.minimum(radii[i], radii[j])
+    r_large = float(radii.max())
+    r_small = float(radii.min()) if radii.min() < r_large else 0.5 * r_large
+    extent = float(np.max(np.linalg.norm(positions, axis=1) + radii))
+    params = AgglomerateParameters(radius=max(extent * 1.01, 2.01 * r_large), r_large=r_large, r_small=r_small,
+                                   core_mixing=0.7)
+    return Agglomerate(
+        positions=positions, radii=radii, region=np.full(len(radii), CORE, np.int8), bonds=bonds,
+        bond_radii=bond_radii, bond_lengths=lengths, bond_volumes=bond_volume(lengths, radii[i], radii[j], bond_radii),
+        parameters=params, packing=PackingSettings(), core_radius=params.resolved_core_radius(), threshold=None, seed=0,
+    )
+
+
+@dataclass
+class Frames:
+    """Per-atom arrays of dump frames (ids in agglomerate order): x, v, omega, f, torque."""
+
+    step: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    omega: np.ndarray
+    f: np.ndarray
+    torque: np.ndarray
+
+
+def read_dump(path: Path, n: int) -> Frames:
+    lines = path.read_text().splitlines()
+    steps, rows = [], []
+    k = 0
+    while k < len(lines):
+        if lines[k] == "ITEM: TIMESTEP":
+            steps.append(int(lines[k + 1]))
+            body = np.array([[float(v) for v in line.split()] for line in lines[k + 9:k + 9 + n]])
+            rows.append(body[np.argsort(body[:, 0])])
+            k += 9 + n
+        else:
+            k += 1
+    data = np.array(rows)
+    return Frames(np.array(steps), data[:, :, 3:6], data[:, :, 6:9], data[:, :, 9:12], data[:, :, 12:15],
+                  data[:, :, 15:18])
+
+
+@dataclass
+class Both:
+    """A case run in both codes."""
+
+    lammps_samples: np.ndarray  # rows: step time displacement deformation force_top force_bottom bonds
+    lammps_broken: list[tuple[int, int, int]]
+    lammps_frames: Frames | None
+    reference_samples: np.ndarray  # rows: step time displacement force_top force_bottom bonds
+    reference_broken: list[tuple[int, int, int]]
+    reference_frames: Frames | None
+    meta: dict
+    simulation: reference.Simulation = field(repr=False, default=None)
+    quaternions: np.ndarray | None = None  # the reference's orientations at its frames
+
+
+def run_both(
+    agg: Agglomerate,
+    settings: SimulationSettings,
+    *,
+    steps: int,
+    sample_every: int = 1,
+    dump_every: int = 0,
+    velocities=None,
+    angular_velocities=None,
+    reference_bonds: reference.BondCoefficients | None = None,
+) -> Both:
+    """Run ``agg`` for ``steps`` steps in LAMMPS and in the reference, sampling alike."""
+    settings = settings.replace("compression", dump_every=dump_every)
+    work = Path(tempfile.mkdtemp(prefix="coreshell-validate."))
+    try:
+        deck = render_deck(agg, settings, (0.0, 0.0, 1.0), velocities=velocities,
+                           angular_velocities=angular_velocities, steps=steps, sample_every=sample_every)
+        run_dir = work / "run"
+        run_dir.mkdir()
+        deck.write(run_dir)
+        m = deck.meta
+        plan = RunPlan(steps=m["steps"], sample_every=m["sample_every"], chunk=m["chunk"], height=m["height"],
+                       speed=m["speed"], timestep=m["timestep"], max_deformation=1.0, early_stop=False,
+                       early_stop_margin=0.0)
+        execute(run_dir, deck.setup_text, plan, progress=False)
+        curve = read_force_raw(run_dir)
+        lammps = np.stack([curve.step, curve.time, curve.displacement, curve.deformation, curve.force_top,
+                           curve.force_bottom, curve.bonds_intact], axis=1)
+        broken = read_broken_raw(run_dir, m["timestep"])
+        lammps_broken = sorted(zip(broken.step.tolist(), broken.i.tolist(), broken.j.tolist()))
+        frames = read_dump(run_dir / "spheres.dump", agg.n_particles) if dump_every else None
+
+        # The reference reads the same agglomerate files and the same settings.
+        write_agglomerate(agg, work / "agg")
+        ref_agg = reference.read_agglomerate(work / "agg")
+        sim_settings = settings.to_dict()
+        pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
+        coeffs = reference_bonds or reference.bond_coefficients(
+            ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+        comp = sim_settings["compression"]
+        z = ref_agg.positions[:, 2]
+        gap = comp["platen_gap"]
+        sim = reference.Simulation(
+            ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
+            m["timestep"], float(np.min(z - ref_agg.radii)) - gap, float(np.max(z + ref_agg.radii)) + gap,
+            comp["speed"], velocities=velocities, angular_velocities=angular_velocities)
+        captured = []
+
+        def capture(s: reference.Simulation) -> None:
+            if dump_every and s.step % dump_every == 0:
+                captured.append((s.step, s.x.copy(), s.v.copy(), s.omega.copy(), s.f.copy(), s.torque.copy(),
+                                 s.q.copy()))
+
+        if dump_every:
+            capture(sim)
+        record = sim.run(m["steps"], sample_every=m["sample_every"], callback=capture)
+        ref_frames, quats = None, None
+        if captured:
+            ref_frames = Frames(np.array([c[0] for c in captured]), *(np.array([c[k] for c in captured])
+                                                                    for k in range(1, 6)))
+            quats = np.array([c[6] for c in captured])
+        return Both(lammps, lammps_broken, frames, record.array(), sorted(record.broken), ref_frames, m, sim, quats)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def relative_error(value: float, target: float) -> float:
+    if target == 0:
+        return abs(value)
+    return abs(value - target) / abs(target)
+
+
+def hertz_contact_time(meff: float, kn: float, reff: float, speed: float) -> float:
+    """Duration [s] of an elastic Hertz impact: 2 (delta_max / v) * int_0^1 dx / sqrt(1 - x^(5/2)).
+
+    F = kn sqrt(R*) d^(3/2), delta_max = (5 m* v^2 / (4 kn sqrt(R*)))^(2/5).
+    """
+    from scipy.integrate import quad
+
+    k = kn * math.sqrt(reff)
+    delta_max = (5.0 * meff * speed**2 / (4.0 * k)) ** 0.4
+    integral, _ = quad(lambda x: 1.0 / math.sqrt(1.0 - x**2.5), 0.0, 1.0, limit=200)
+    return 2.0 * delta_max / speed * integral
