@@ -7,13 +7,13 @@ Works on any folder the deck wrote, including a kept deck run by plain ``lmp`` o
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 from wrapper.analysis.breakage import Breakage, FragmentHistory, analyze_breakage, platen_force, sphere_volumes
 from wrapper.deck.render import DATA_NAME
 from wrapper.errors import DataError
 from wrapper.fileio import json_text, write_text_atomic
+from wrapper.plotting import pyplot, save_png
 from wrapper.run.outputs import (
     BROKEN_CSV,
     FORCE_CSV,
@@ -48,11 +48,7 @@ def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True) 
 
 def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, path: Path) -> Path:
     """Force against deformation with the breakage point marked (the paper's Figure 3)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=150)
     ax.plot(curve.deformation * 100, curve.force_top, lw=1.0, color="tab:blue", label="upper platen")
     ax.plot(curve.deformation * 100, curve.force_bottom, lw=0.8, color="tab:gray", alpha=0.7, label="lower platen")
@@ -75,11 +71,4 @@ def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, pa
     ax2.plot(curve.deformation * 100, curve.bonds_intact, color="tab:green", lw=0.8, alpha=0.6)
     ax2.set_ylabel("intact bonds", color="tab:green")
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
+    return save_png(fig, path)

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
 from wrapper.microstructure.agglomerate import Agglomerate
+from wrapper.plotting import pyplot, save_png
 
 
 def plot_cut(agg: Agglomerate, path: str | Path, *, normal: str = "z", offset: float = 0.0) -> Path:
@@ -17,10 +17,7 @@ def plot_cut(agg: Agglomerate, path: str | Path, *, normal: str = "z", offset: f
     ``sqrt(r^2 - d^2)``), coloured by size; the core radius and the agglomerate's outline
     are drawn as circles.
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
 
@@ -64,12 +61,4 @@ def plot_cut(agg: Agglomerate, path: str | Path, *, normal: str = "z", offset: f
         fontsize=8,
     )
     fig.tight_layout()
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
+    return save_png(fig, path)

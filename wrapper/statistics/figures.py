@@ -12,13 +12,13 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from wrapper.fileio import write_text_atomic
+from wrapper.plotting import pyplot, save_png
 from wrapper.statistics.summary import TABLE3_FORMATS, table_markdown
 
 PANELS = (
@@ -28,31 +28,10 @@ PANELS = (
 )
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _save(fig, path: Path) -> Path:
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
-    finally:
-        _pyplot().close(fig)
-        tmp.unlink(missing_ok=True)
-    return path
-
-
 def _three_panels(means: pd.DataFrame, x: str, xlabel: str, path: Path, title: str,
                   overlay: pd.DataFrame | None = None, overlay_x: str | None = None,
                   overlay_label: str = "") -> Path:
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), dpi=150)
     for ax, (col, label, scale) in zip(axes, PANELS):
         ax.plot(means[x], means[col] * scale, "o", ms=4, color="tab:blue", alpha=0.8, label="agglomerate mean")
@@ -67,7 +46,7 @@ def _three_panels(means: pd.DataFrame, x: str, xlabel: str, path: Path, title: s
     axes[0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def figure5(means: pd.DataFrame, path: str | Path) -> Path:
@@ -90,7 +69,7 @@ def figure6(means: pd.DataFrame, path: str | Path, core_shell: pd.DataFrame | No
 
 def figure7(directions: np.ndarray, energies: np.ndarray, path: str | Path) -> Path:
     """Directions on the half sphere (equal-area projection), dot area by breakage energy."""
-    plt = _pyplot()
+    plt = pyplot()
     d = np.asarray(directions, dtype=float)
     d = np.where(d[:, 2:3] < 0, -d, d)  # d and -d are the same experiment
     e = np.asarray(energies, dtype=float)
@@ -112,12 +91,12 @@ def figure7(directions: np.ndarray, energies: np.ndarray, path: str | Path) -> P
     ax.set_title(f"{len(d)} compression directions (equal-area view from +z)", fontsize=9)
     fig.colorbar(sc, ax=ax, shrink=0.7, label="breakage energy [mJ]")
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def figure8(r: np.ndarray, theta: np.ndarray, path: str | Path, bandwidth: float | None = None) -> Path:
     """The estimated mark correlation function against the angle [rad], up to pi/2."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=150)
     ax.plot(r, theta, color="tab:blue")
     ax.axhline(0.0, color="k", lw=0.8, ls="--")
@@ -128,7 +107,7 @@ def figure8(r: np.ndarray, theta: np.ndarray, path: str | Path, bandwidth: float
         ax.set_title(f"Epanechnikov kernel, h = {bandwidth:.3f} rad", fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def write_table3(stats: pd.DataFrame, folder: str | Path, name: str = "table3") -> tuple[Path, Path]:

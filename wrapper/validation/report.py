@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 from typing import Iterable
 
 from wrapper.fileio import write_text_atomic
+from wrapper.plotting import save_png, pyplot
 from wrapper.validation.cases import CASES, Plot, Row
 
 
@@ -45,12 +45,7 @@ def markdown_table(cells: list[list[str]]) -> str:
 
 
 def save_plot(plot: Plot, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5.5, 3.6), dpi=130)
+    fig, ax = pyplot().subplots(figsize=(5.5, 3.6), dpi=130)
     for label, x, y, style in plot.series:
         ax.plot(x, y, style, label=label, lw=1.2)
     ax.set_title(plot.title, fontsize=9)
@@ -59,13 +54,7 @@ def save_plot(plot: Plot, path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = path.with_name(f".{path.name}.tmp")
-    try:
-        fig.savefig(tmp, format="png")
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-    return path
+    return save_png(fig, path)
 
 
 def validate(cases: Iterable[str] | None = None, report: Path | None = None, echo=print) -> list[Row]:
