@@ -2,10 +2,14 @@
 
 The package follows the pipeline, one sub-package per stage:
 
-``microstructure``
-    Core-shell sphere packings (force-biased algorithm) and their bond networks.
+``microstructure``  core-shell sphere packings (force-biased algorithm) and bond networks
+``deck``            LAMMPS decks from Jinja templates (bonded-particle model, platens)
+``run``             running decks through the ``lammps`` module, recording what they write
+``analysis``        fragments, breakage criterion, breakage deformation, force, energy
+``statistics``      directions, mark correlation, means per agglomerate, the paper's figures
+``campaign``        studies of thousands of runs: local pool or Dask, resumable
+``validation``      the decks against the independent ``reference`` integrator
 
-Later stages (``deck``, ``run``, ``analysis``, ``statistics``, ``campaign``) build on it.
 All quantities are in SI units (m, kg, s, N, J, Pa).
 """
 

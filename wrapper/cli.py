@@ -243,7 +243,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="coreshell", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="coreshell", description="Core-shell agglomerates: microstructure, LAMMPS compression, breakage statistics (SI units).")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     gen = sub.add_parser("generate", help="generate a core-shell agglomerate")
