@@ -49,6 +49,13 @@ class Record:
                          for s in self.samples], dtype=float).reshape(-1, 6)
 
 
+def _scatter_add(target: np.ndarray, index: np.ndarray, values: np.ndarray) -> None:
+    """target[index] += values for (k, 3) values with repeated indices (bincount per axis)."""
+    n = len(target)
+    for axis in range(3):
+        target[:, axis] += np.bincount(index, weights=values[:, axis], minlength=n)
+
+
 class Simulation:
     """A bonded sphere packing between two platens perpendicular to z.
 
@@ -142,10 +149,10 @@ class Simulation:
                              self.omega[ti], self.omega[tj], mi * mj / (mi + mj), self._pair_history[touch],
                              self.pair_model, self.dt, update_history, pair=True)
         self._pair_history[touch] = res.history
-        np.add.at(self.f, ti, res.force)
-        np.add.at(self.f, tj, -res.force)
-        np.add.at(self.torque, ti, res.torque_i)
-        np.add.at(self.torque, tj, res.torque_j)
+        _scatter_add(self.f, ti, res.force)
+        _scatter_add(self.f, tj, -res.force)
+        _scatter_add(self.torque, ti, res.torque_i)
+        _scatter_add(self.torque, tj, res.torque_j)
 
     def _bond_forces(self) -> None:
         if not self._bonds_stored:
@@ -165,10 +172,10 @@ class Simulation:
         self.alive[idx[breaks]] = False
         act = ~breaks
         a1, a2 = self.b1[idx][act], self.b2[idx][act]
-        np.add.at(self.f, a1, -res.force_on_2[act])
-        np.add.at(self.f, a2, res.force_on_2[act])
-        np.add.at(self.torque, a1, res.torque_on_1[act])
-        np.add.at(self.torque, a2, res.torque_on_2[act])
+        _scatter_add(self.f, a1, -res.force_on_2[act])
+        _scatter_add(self.f, a2, res.force_on_2[act])
+        _scatter_add(self.torque, a1, res.torque_on_1[act])
+        _scatter_add(self.torque, a2, res.torque_on_2[act])
 
     def _wall(self, dz: np.ndarray, touch: np.ndarray, history: np.ndarray, wall_velocity: float,
               update_history: bool) -> float:
@@ -185,8 +192,8 @@ class Simulation:
                              self.omega[idx], np.zeros((len(idx), 3)), self.mass[idx], history[idx],
                              self.wall_model, self.dt, update_history, pair=False)
         history[idx] = res.history
-        np.add.at(self.f, idx, res.force)
-        np.add.at(self.torque, idx, res.torque_i)
+        _scatter_add(self.f, idx, res.force)
+        _scatter_add(self.torque, idx, res.torque_i)
         return float(res.force[:, 2].sum())
 
     def _platen_forces(self, update_history: bool, setup: bool) -> None:
