@@ -12,7 +12,7 @@ import time
 import pandas as pd
 import pytest
 
-from wrapper.campaign.runner import run_study, study_counts
+from wrapper.campaign.runner import run_study
 from wrapper.campaign.study import Study, shipped_studies
 from wrapper.errors import ParameterError
 

@@ -133,7 +133,7 @@ def _table():
     rows = []
     energies = {0: [1.0, 2.0, 3.0], 1: [2.0, 2.0, 2.0, np.nan], 2: [4.0, 6.0, 8.0]}
     for agg, values in energies.items():
-        for k, e in enumerate(values):
+        for e in values:
             rows.append(dict(agglomerate=agg, core_mixing=0.1 * agg, mixing=0.5, radius=3e-3 if agg < 2 else 4e-3,
                              broken=not np.isnan(e), breakage_energy=e, breakage_force=2 * e,
                              deformation_at_breakage=0.1 * e, direction_x=0, direction_y=0, direction_z=1))

@@ -14,12 +14,10 @@ agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import pandas as pd
 
 if TYPE_CHECKING:
