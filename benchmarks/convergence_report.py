@@ -51,6 +51,18 @@ def speed_table(runs: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(["core_mixing", "speed"])
 
 
+def timestep_table(coarse: pd.DataFrame, fine: pd.DataFrame) -> pd.DataFrame:
+    """Paired runs at two time-step factors: characteristics and their ratio (coarse / fine)."""
+    cols = ["breakage_energy", "breakage_force", "deformation_at_breakage"]
+    keep = ["core_mixing", "speed", *KEY, *cols]
+    c = coarse[coarse.broken.astype(bool)][keep]
+    f = fine[fine.broken.astype(bool)][keep]
+    m = c.merge(f, on=["core_mixing", "speed", *KEY], suffixes=("_dt0.2", "_dt0.1"))
+    for col in cols:
+        m[f"{col}_ratio"] = m[f"{col}_dt0.2"] / m[f"{col}_dt0.1"]
+    return m.sort_values(["core_mixing", "speed", *KEY])
+
+
 def plot_speed(runs: pd.DataFrame, path: Path) -> Path:
     plt = pyplot()
     ok = runs[(runs.status == "ok") & runs.broken.astype(bool)]
@@ -80,7 +92,7 @@ def plot_speed(runs: pd.DataFrame, path: Path) -> Path:
 def early_stop_table(full_dir: Path, early: pd.DataFrame) -> pd.DataFrame:
     full = study_table(load_study(full_dir), full_dir)
     cols = ["breakage_energy", "breakage_force", "deformation_at_breakage", "n_fragments", "wall_time", "steps"]
-    merged = full.set_index(KEY)[cols].join(early.set_index(KEY)[cols], rsuffix="_early", how="inner")
+    merged = full[[*KEY, *cols]].merge(early[[*KEY, *cols]], on=KEY, suffixes=("", "_early")).set_index(KEY)
     rows = []
     for key, r in merged.iterrows():
         rows.append({"agglomerate": key[0], "direction": key[1],
@@ -108,13 +120,16 @@ def main() -> None:
     sections = [HEADER]
     table = speed_table(runs)
     table.to_csv(args.out.parent / "convergence_speed.csv", index=False)
+    runs.to_csv(args.out.parent / "convergence_runs.csv", index=False)
     plot_speed(runs, images / "convergence_speed.png")
     sections += ["## Platen speed (time-step factor 0.2)", "",
                  table_markdown(table, ".4g"), "", "![speed](images/convergence_speed.png)", ""]
     if args.dt_dir and _runs(args.dt_dir).size:
-        both = pd.concat([runs, _runs(args.dt_dir)])
-        dt = speed_table(both[both.speed.isin(_runs(args.dt_dir).speed.unique())])
-        sections += ["## Time step (factor 0.2 against 0.1 of the Rayleigh step)", "", table_markdown(dt, ".4g"), ""]
+        dt = timestep_table(runs, _runs(args.dt_dir))
+        dt.to_csv(args.out.parent / "convergence_timestep.csv", index=False)
+        sections += ["## Time step (factor 0.2 against 0.1 of the Rayleigh step)", "",
+                     "Each row: one agglomerate and direction at one speed, both time steps.", "",
+                     table_markdown(dt, ".4g"), ""]
     if args.full_dir and (args.full_dir / "study.json").exists():
         early = runs[runs.speed == runs.speed.max()]
         es = early_stop_table(args.full_dir, early)
