@@ -32,10 +32,9 @@ def lammps_module():
     return lammps
 
 
-def new_lammps(log_file: str | os.PathLike, cwd: str | os.PathLike | None = None):
+def new_lammps(log_file: str | os.PathLike):
     """A LAMMPS instance writing its log to ``log_file`` and nothing to the screen."""
-    lmp = lammps_module().lammps(cmdargs=["-screen", "none", "-log", str(log_file), "-nocite"])
-    return lmp
+    return lammps_module().lammps(cmdargs=["-screen", "none", "-log", str(log_file), "-nocite"])
 
 
 def lmp_executable() -> str:
