@@ -208,25 +208,25 @@ class Study:
 
     def _parameters(self, values: dict[str, Any]) -> AgglomerateParameters:
         values = dict(values)
+        base = AgglomerateParameters()
+        # Where any core radius fits (m_C = m_S), use the paper's r (1/2)^(1/3), the core
+        # radius of all its core-shell agglomerates, so the generation procedure is the same.
+        def paper_core_radius() -> Any:  # evaluated only once the radius is known to be used
+            radius = values.get("radius", base.radius)
+            return radius * 0.5 ** (1.0 / 3.0) if isinstance(radius, (int, float)) else radius
+
         if self.homogeneous:
             for key in ("core_mixing", "shell_mixing"):
                 if key in values:
                     raise ParameterError(f"a homogeneous study sets {key} = mixing; do not give it")
-            base = AgglomerateParameters()
             m = values.get("mixing", base.mixing)
-            radius = values.get("radius", base.radius)
             values.update(core_mixing=m, shell_mixing=m)
-            # Any core radius fits; the one of the paper's core-shell agglomerates (formula
-            # (1) with ratio 1/2) keeps the generation procedure identical to them.
-            values.setdefault("core_radius", radius * 0.5 ** (1.0 / 3.0))
+            values.setdefault("core_radius", paper_core_radius())
         elif "core_radius" not in values:
-            base = AgglomerateParameters()
             mc = values.get("core_mixing", base.core_mixing)
             ms = values.get("shell_mixing", 1.0 - mc if isinstance(mc, (int, float)) else None)
             if isinstance(mc, (int, float)) and isinstance(ms, (int, float)) and math.isclose(mc, ms):
-                # m_C = m_S: no difference between core and shell, any core radius fits;
-                # use the paper's r (1/2)^(1/3) so the procedure matches the other m_C.
-                values["core_radius"] = values.get("radius", base.radius) * 0.5 ** (1.0 / 3.0)
+                values["core_radius"] = paper_core_radius()
         return AgglomerateParameters.from_mapping(values)
 
     def agglomerate_plan(self) -> list[PlannedAgglomerate]:

@@ -112,23 +112,18 @@ WEAK = {"normal_strength": 5e6, "tangential_strength": 5e6, "damping_ratio": 0.0
 def _bond_case(v=None, w=None, steps=600, dt=1e-8):
     agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
     settings = _settings(binder=WEAK, contact={"friction": 0.0}, compression={**AWAY, "timestep": dt})
-    ratios = []
-
     both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
     # The four breakage ratios along the reference trajectory, from its own bond model.
     sim = both.simulation
     frames = both.reference_frames
     c = sim.bond_coefficients
+    ratios = []
     for k in range(len(frames.step)):
         res = reference.bond_forces(np.array([0]), np.array([1]), frames.x[k], frames.v[k], frames.omega[k],
-                                    _quaternions(both, k), sim.r0_length, sim.r0_unit, c)
+                                    both.quaternions[k], sim.r0_length, sim.r0_unit, c)
         ratios.append([res.normal[0] / c.fcr[0], res.shear[0] / c.fcs[0], res.bending[0] / c.tcb[0],
                        res.twisting[0] / c.tct[0]])
     return agg, settings, both, np.array(ratios)
-
-
-def _quaternions(both, k):
-    return both.quaternions[k]
 
 
 def _coefficients(settings):
