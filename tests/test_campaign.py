@@ -180,6 +180,26 @@ def test_scaling_down_keeps_seeds_and_run_ids(tiny_toml):
     assert len(set(seeds)) == len(seeds)
 
 
+def test_fewer_directions_are_runs_of_the_full_study():
+    full = Study.from_toml("table2").scaled(agglomerates=1, select={"core_mixing": [0.3]})
+    by_id = {r.run_id: r for r in full.run_plan()}
+    previous: set[str] = set()
+    for k in (1, 2, 4, 10, 19):
+        small = full.scaled(directions=k)
+        ids = {r.run_id for r in small.run_plan()}
+        assert len(ids) == k and ids <= set(by_id)
+        assert previous <= ids  # nested: more directions only add runs
+        for r in small.run_plan():  # same index and vector as in the full study
+            assert by_id[r.run_id].direction_index == r.direction_index
+            assert by_id[r.run_id].direction == r.direction
+        previous = ids
+    again = Study.from_dict(full.scaled(directions=4).to_dict())
+    assert [r.run_id for r in again.run_plan()] == [r.run_id for r in full.scaled(directions=4).run_plan()]
+    assert len(full.scaled(directions=20).run_plan()) == 20
+    bigger = full.scaled(directions=30)  # more than the study has: a new, larger set
+    assert len(bigger.run_plan()) == 30 and bigger.direction_subset is None
+
+
 @pytest.mark.parametrize(
     "data, message",
     [

@@ -15,6 +15,7 @@ from wrapper.statistics import (
     directions,
     mark_correlation,
     relative_energy_statistics,
+    spread_order,
 )
 from wrapper.statistics.figures import figure5, figure6, figure7, figure8, write_table3
 from wrapper.statistics.mark_correlation import epanechnikov
@@ -52,6 +53,22 @@ def test_reflected_directions_are_symmetric():
     d = directions(50)
     both = np.concatenate([d, -d])
     np.testing.assert_allclose(both.sum(axis=0), 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("n", [7, 20, 100])
+def test_spread_order_gives_nested_well_spread_subsets(n):
+    points = directions(n)
+    order = spread_order(points)
+    assert sorted(order) == list(range(n)) and order[0] == 0
+    for k in (2, 4, max(2, n // 3)):
+        subset = points[order[:k]]
+        axial = np.arccos(np.clip(np.abs(subset @ subset.T), 0.0, 1.0))
+        np.fill_diagonal(axial, np.inf)
+        fresh = directions(k)
+        best = np.arccos(np.clip(np.abs(fresh @ fresh.T), 0.0, 1.0))
+        np.fill_diagonal(best, np.inf)
+        # as well spread as a fresh lattice of k points (within a third)
+        assert axial.min() > 0.66 * best.min()
 
 
 def test_angular_distance():

@@ -42,7 +42,8 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
     lines = [
         f"# Study `{study.name}`",
         "",
-        f"{study.agglomerates} agglomerate(s) per parameter set, {study.directions} direction(s) each; "
+        f"{study.agglomerates} agglomerate(s) per parameter set, {len(study.direction_indices)} direction(s) "
+        f"each{'' if study.direction_subset is None else f' (of the study{chr(39)}s {study.directions})'}; "
         f"master seed {study.seed}.",
         f"Runs: {counts['planned']} planned, {counts['finished']} finished, {counts['failed']} failed, "
         f"{counts['missing']} missing.",
@@ -77,7 +78,7 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
         figures.figure6(means, folder / "figure6.png", core_shell=core_shell)
         lines += ["## Homogeneous agglomerates (Figure 6)", "", "![Figure 6](report/figure6.png)", ""]
 
-    if study.directions >= 10:
+    if len(study.direction_indices) >= 10:
         lines += ["## Anisotropy (Figures 7 and 8)", ""]
         r = np.linspace(0.0, math.pi / 2, 200)
         for n, (agg, group) in enumerate(ok.groupby("agglomerate", sort=False)):

@@ -23,6 +23,9 @@ more than one value, in alphabetical order) have the indices ``(i1, i2, ...)`` i
 lists gets the seed drawn from
 ``SeedSequence(seed, spawn_key=(i1, i2, ..., a))``. A scaled-down study (fewer values,
 agglomerates or directions) therefore builds exactly the same agglomerates as the full one.
+Fewer directions are a nested, well spread subset of the full study's directions
+(``spread_order``), so a scaled-down study's runs are runs of the full study: running the
+full study (or more directions) later in the same folder only adds the missing runs.
 
 Every run is identified by the hash of everything that determines it (agglomerate
 parameters, packing, seed, simulation settings, direction, a schema version): a run whose
@@ -53,6 +56,7 @@ from wrapper.microstructure.parameters import (
     reject_unknown_keys,
 )
 from wrapper.statistics.directions import directions as spread_directions
+from wrapper.statistics.directions import spread_order
 
 SCHEMA = 1
 STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous"}
@@ -104,6 +108,15 @@ class Study:
     packing: PackingSettings = field(default_factory=PackingSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
     selected: dict[str, list[int]] = field(default_factory=dict)  # key -> kept value indices
+    # Kept indices of the ``directions`` directions (a scaled-down study), None: all of them.
+    direction_subset: tuple[int, ...] | None = None
+
+    @property
+    def direction_indices(self) -> list[int]:
+        """Indices (into the study's full set of directions) of the directions run."""
+        if self.direction_subset is None:
+            return list(range(self.directions))
+        return list(self.direction_subset)
 
     # ---------------------------------------------------------------- building
     @classmethod
@@ -168,7 +181,14 @@ class Study:
         if agglomerates is not None:
             study = dataclasses.replace(study, agglomerates=check_integer("agglomerates", agglomerates, 1))
         if directions is not None:
-            study = dataclasses.replace(study, directions=check_integer("directions", directions, 1))
+            k = check_integer("directions", directions, 1)
+            if k < study.directions:
+                # A nested, well spread subset of the study's own directions: the same runs
+                # as the full study, so a later, larger run of the study reuses them.
+                order = spread_order(spread_directions(study.directions))
+                study = dataclasses.replace(study, direction_subset=tuple(sorted(int(i) for i in order[:k])))
+            else:
+                study = dataclasses.replace(study, directions=k, direction_subset=None)
         if select:
             kept = dict(study.selected)
             for key, values in select.items():
@@ -247,8 +267,8 @@ class Study:
         sim = self.simulation.to_dict()
         runs = []
         for agg in self.agglomerate_plan():
-            for k, d in enumerate(dirs):
-                direction = tuple(float(c) for c in d)
+            for k in self.direction_indices:
+                direction = tuple(float(c) for c in dirs[k])
                 run_id = digest({"schema": SCHEMA, "agglomerate": agg.key, "simulation": sim,
                                  "direction": list(direction)})
                 runs.append(PlannedRun(run_id, agg, k, direction))  # type: ignore[arg-type]
@@ -260,6 +280,7 @@ class Study:
             "seed": self.seed,
             "agglomerates": self.agglomerates,
             "directions": self.directions,
+            "direction_subset": None if self.direction_subset is None else list(self.direction_subset),
             "homogeneous": self.homogeneous,
             "sweep": self.sweep,
             "selected": self.selected,
@@ -275,6 +296,7 @@ class Study:
             homogeneous=data["homogeneous"], packing=PackingSettings.from_mapping(data["packing"]),
             simulation=SimulationSettings.from_mapping(data["simulation"]),
             selected={k: list(v) for k, v in data.get("selected", {}).items()},
+            direction_subset=None if data.get("direction_subset") is None else tuple(data["direction_subset"]),
         )
 
 

@@ -6,7 +6,7 @@
 ``figures``           Figures 5-8 and Table 3
 """
 
-from wrapper.statistics.directions import angular_distance, directions
+from wrapper.statistics.directions import angular_distance, directions, spread_order
 from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation
 from wrapper.statistics.summary import agglomerate_means, relative_energy_statistics
 
@@ -17,4 +17,5 @@ __all__ = [
     "directions",
     "mark_correlation",
     "relative_energy_statistics",
+    "spread_order",
 ]

@@ -29,6 +29,28 @@ def directions(n: int) -> np.ndarray:
     return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
 
 
+def spread_order(points: np.ndarray) -> np.ndarray:
+    """Indices of ``points`` in farthest-point order for axial directions (d ~ -d).
+
+    Starts at index 0 and adds, each time, the point whose smallest axial angle
+    arccos|d . e| to the points taken so far is the largest (ties: the lowest index).
+    Every prefix of the order is a well spread subset, and the subset of k points is
+    contained in the subset of k + 1: a study scaled down to k of its n directions runs
+    exactly the runs the full study runs, and more directions later only add runs.
+    """
+    points = check_unit_vectors(points)
+    n = len(points)
+    order = [0]
+    gap = np.full(n, np.inf)
+    for _ in range(n - 1):
+        last = points[order[-1]]
+        gap = np.minimum(gap, np.arccos(np.clip(np.abs(points @ last), 0.0, 1.0)))
+        gap[order[-1]] = -1.0
+        gap[order] = -1.0
+        order.append(int(np.argmax(gap)))
+    return np.array(order, dtype=int)
+
+
 def angular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Smallest angle [rad] between unit vectors (broadcasting), in [0, pi]."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)

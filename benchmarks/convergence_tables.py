@@ -1,0 +1,158 @@
+"""Pool the runs of convergence study folders and compare settings pair by pair (issue 7).
+
+Every run is labelled with the settings that the convergence study varies (platen speed,
+time-step factor, contact parameters, early stop) and a direction key, so that runs of
+the same agglomerate in the same direction can be paired across settings wherever they
+came from (folders of different sessions with different numbers of directions pool).
+
+A comparison of a setting B against a reference A uses only such pairs and gives, per
+characteristic, the ratio of the means sum(B) / sum(A) with its standard error from the
+paired differences (delta method: var(R) ~ var(B - R A) / (n mean(A)^2)), and the largest
+single-run deviation |B / A - 1|. SI units throughout.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from wrapper.campaign.runner import load_study
+from wrapper.campaign.table import study_table
+from wrapper.deck.settings import CompressionSettings, ContactSettings
+
+CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
+SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]
+PAIR = ["core_mixing", "agglomerate", "direction_key"]
+_CONTACT, _COMPRESSION = ContactSettings(), CompressionSettings()
+DEFAULT_CONTACT = {"friction": _CONTACT.friction, "restitution": _CONTACT.restitution,
+                   "rolling_friction": _CONTACT.rolling_friction}
+
+
+def study_folders(roots: list[Path]) -> list[Path]:
+    """Every study folder (one with a study.json) at or one level below the given roots."""
+    found = []
+    for root in roots:
+        candidates = [root] + sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        found += [p for p in candidates if (p / "study.json").is_file()]
+    return found
+
+
+def collect_runs(roots: list[Path]) -> pd.DataFrame:
+    """All finished runs of the study folders under ``roots``, labelled with their settings."""
+    frames = []
+    for folder in study_folders(roots):
+        study = load_study(folder)
+        table = study_table(study, folder)
+        sim = study.simulation
+        table["speed"] = sim.compression.speed
+        table["timestep_factor"] = sim.compression.timestep_factor
+        table["early_stop"] = bool(sim.compression.early_stop)
+        table["friction"] = sim.contact.friction
+        table["restitution"] = sim.contact.restitution
+        table["rolling_friction"] = sim.contact.rolling_friction
+        frames.append(table)
+    if not frames:
+        return pd.DataFrame()
+    runs = pd.concat(frames, ignore_index=True)
+    runs = runs[runs.status.isin(["ok", "failed"])]
+    return label_directions(runs.drop_duplicates("run_id").reset_index(drop=True))
+
+
+def label_directions(runs: pd.DataFrame) -> pd.DataFrame:
+    """A direction key that identifies a direction across studies with different counts."""
+    runs = runs.copy()
+    runs["direction_key"] = [f"{x:+.6f},{y:+.6f},{z:+.6f}" for x, y, z in
+                             zip(runs.direction_x, runs.direction_y, runs.direction_z)]
+    return runs
+
+
+def broken_runs(runs: pd.DataFrame) -> pd.DataFrame:
+    return runs[(runs.status == "ok") & runs.broken.astype(bool)]
+
+
+def is_default_contact(runs: pd.DataFrame) -> pd.Series:
+    mask = pd.Series(True, index=runs.index)
+    for key, value in DEFAULT_CONTACT.items():
+        mask &= np.isclose(runs[key], value)
+    return mask
+
+
+def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dict]:
+    """One row per core mixing ratio: ratio of means of ``other`` to ``reference`` on pairs."""
+    cols = [*PAIR, *CHARS, "wall_time"]
+    m = reference[cols].merge(other[cols], on=PAIR, suffixes=("_ref", ""))
+    rows = []
+    for mc, g in m.groupby("core_mixing"):
+        row: dict = {"comparison": label, "core_mixing": mc, "pairs": len(g)}
+        for c in CHARS:
+            a, b = g[f"{c}_ref"].to_numpy(), g[c].to_numpy()
+            r = b.sum() / a.sum()
+            se = float(np.std(b - r * a, ddof=1) / (np.sqrt(len(a)) * a.mean())) if len(a) > 1 else float("nan")
+            short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+            row[f"{short}_ratio"] = r
+            row[f"{short}_se"] = se
+            row[f"{short}_max_dev"] = float(np.max(np.abs(b / a - 1.0)))
+        row["wall_ratio"] = g["wall_time"].sum() / g["wall_time_ref"].sum()
+        rows.append(row)
+    return rows
+
+
+def speed_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
+    """Each speed (time-step factor 0.2, default contacts, early stop) against the slowest."""
+    ok = broken_runs(runs)
+    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, _COMPRESSION.timestep_factor)]
+    if base.empty:
+        return pd.DataFrame()
+    slowest = base.speed.min()
+    ref = base[base.speed == slowest]
+    rows = []
+    for speed in sorted(base.speed.unique(), reverse=True):
+        if speed != slowest:
+            rows += paired(ref, base[base.speed == speed], f"{speed:g} vs {slowest:g} m/s")
+    return pd.DataFrame(rows)
+
+
+def timestep_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
+    """Each other time-step factor against the default factor at the same speed."""
+    ok = broken_runs(runs)
+    base = ok[is_default_contact(ok) & ok.early_stop]
+    rows = []
+    default = _COMPRESSION.timestep_factor
+    for (speed, factor), g in base.groupby(["speed", "timestep_factor"]):
+        if np.isclose(factor, default):
+            continue
+        ref = base[(base.speed == speed) & np.isclose(base.timestep_factor, default)]
+        rows += paired(ref, g, f"factor {factor:g} vs {default:g} at {speed:g} m/s")
+    return pd.DataFrame(rows)
+
+
+def contact_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
+    """Each changed contact parameter against the defaults at the same speed and time step."""
+    ok = broken_runs(runs)
+    ok = ok[ok.early_stop]
+    default = is_default_contact(ok)
+    rows = []
+    for key, g in ok[~default].groupby(["speed", "timestep_factor", *DEFAULT_CONTACT]):
+        speed, factor, *values = key
+        changed = [f"{k} {v:g}" for (k, d), v in zip(DEFAULT_CONTACT.items(), values) if not np.isclose(v, d)]
+        ref = ok[default & (ok.speed == speed) & np.isclose(ok.timestep_factor, factor)]
+        rows += paired(ref, g, f"{', '.join(changed)} at {speed:g} m/s")
+    return pd.DataFrame(rows)
+
+
+def early_stop_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Runs to the final deformation against the same runs stopped early."""
+    ok = broken_runs(runs)
+    full = ok[~ok.early_stop.astype(bool)]
+    early = ok[ok.early_stop.astype(bool)]
+    on = [*PAIR, *SETTING[:-1]]
+    cols = [*CHARS, "steps", "wall_time"]
+    m = full[[*on, "direction_index", *cols]].merge(early[[*on, *cols]], on=on, suffixes=("_full", "_early"))
+    m["identical"] = np.all([m[f"{c}_full"] == m[f"{c}_early"] for c in CHARS], axis=0)
+    m["steps_saved"] = 1.0 - m.steps_early / m.steps_full
+    keep = ["core_mixing", "agglomerate", "direction_index", "speed",
+            *[f"{c}_{s}" for c in CHARS for s in ("full", "early")], "identical",
+            "steps_full", "steps_early", "steps_saved", "wall_time_full", "wall_time_early"]
+    return m[keep].sort_values(["core_mixing", "agglomerate", "direction_index"])
