@@ -8,23 +8,30 @@ spread over the runs of each setting, and the ratio to the slowest, most careful
     .venv/bin/python benchmarks/convergence_study.py --out convergence --workers 2 \
         --speeds 1.0 0.5 0.2 0.1 --factors 0.2 --directions 2
 
-Study folders are big (decks, curves); commit only the summary.
+The directions are a Fibonacci set of ``--directions`` points of their own (not a subset
+of the table2 study's 20), as in the first sessions, so that new runs pair with the old
+ones; runs of different folders pair by agglomerate and direction vector
+(``convergence_tables.py``), so a later call with another count only adds pairs.
+
+Study folders are big (decks, curves); commit only the tables of
+``convergence_report.py``.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import sys
 from pathlib import Path
 
-import pandas as pd
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from wrapper.campaign.runner import run_study
-from wrapper.campaign.study import Study
-from wrapper.campaign.table import study_table
-from wrapper.fileio import write_text_atomic
-from wrapper.statistics.summary import table_markdown
+from convergence_tables import collect_runs, speed_comparisons, timestep_comparisons  # noqa: E402
 
-CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
+from wrapper.campaign.runner import run_study  # noqa: E402
+from wrapper.campaign.study import Study  # noqa: E402
+from wrapper.fileio import write_text_atomic  # noqa: E402
+from wrapper.statistics.summary import table_markdown  # noqa: E402
 
 
 def main() -> None:
@@ -37,32 +44,21 @@ def main() -> None:
     p.add_argument("--directions", type=int, default=2)
     args = p.parse_args()
     out = Path(args.out)
-    base = Study.from_toml("table2").scaled(agglomerates=1, directions=args.directions,
-                                            select={"core_mixing": args.core_mixing})
-    frames = []
+    table2 = Study.from_toml("table2").scaled(agglomerates=1, select={"core_mixing": args.core_mixing})
+    base = dataclasses.replace(table2, directions=args.directions, direction_subset=None)
     for factor in args.factors:
         for speed in args.speeds:
             study = base.scaled(overrides={"compression.speed": speed, "compression.timestep_factor": factor})
-            folder = out / f"speed{speed:g}_dt{factor:g}"
-            run_study(study, folder, workers=args.workers)
-            table = study_table(study, folder)
-            table["speed"], table["timestep_factor"] = speed, factor
-            frames.append(table)
-            summarize(pd.concat(frames), out)
+            run_study(study, out / f"speed{speed:g}_dt{factor:g}", workers=args.workers)
+            summarize(out)
 
 
-def summarize(table: pd.DataFrame, out: Path) -> None:
-    ok = table[(table.status == "ok") & table.broken.astype(bool)]
-    rows = ok.groupby(["core_mixing", "speed", "timestep_factor"])[list(CHARS)].agg(["mean", "std", "count"])
-    rows.columns = [f"{a}_{b}" for a, b in rows.columns]
-    rows = rows.reset_index()
-    for c in CHARS:
-        ref = rows.sort_values(["speed", "timestep_factor"]).groupby("core_mixing")[f"{c}_mean"].transform("first")
-        rows[f"{c}_vs_slowest"] = rows[f"{c}_mean"] / ref
-    out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out / "runs.csv", index=False)
-    rows.to_csv(out / "summary.csv", index=False)
-    write_text_atomic(out / "summary.md", table_markdown(rows))
+def summarize(out: Path) -> None:
+    """All runs under ``out`` so far and their paired comparisons (out/summary.md)."""
+    runs = collect_runs([out])
+    runs.to_csv(out / "runs.csv", index=False)
+    parts = [table_markdown(t, ".3g") for t in (speed_comparisons(runs), timestep_comparisons(runs)) if len(t)]
+    write_text_atomic(out / "summary.md", "\n".join(parts) + "\n")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ from wrapper.statistics import (
     default_bandwidth,
     directions,
     mark_correlation,
+    mark_permutation_test,
     relative_energy_statistics,
     spread_order,
 )
@@ -138,6 +139,21 @@ def test_smooth_field_gives_positive_values_at_small_angles():
     assert theta[0] > 0.7
     assert theta[:5].min() > 0.5
     assert theta[0] > theta[15] > theta[30]
+
+
+def test_permutation_test_detects_a_smooth_field_and_not_noise():
+    d = directions(60)
+    r = np.linspace(0.0, math.pi / 2, 25)
+    smooth = 1.0 + (d @ np.array([0.3, 0.5, 0.81])) ** 2
+    found = mark_permutation_test(d, smooth, r, np.random.default_rng(1), n_permutations=199)
+    assert found["p_value"] <= 0.01 and found["statistic"] > 0.2
+    assert np.all(found["envelope_low"] <= found["envelope_high"])
+    p_noise = [mark_permutation_test(d, np.random.default_rng(s).random(60), r, np.random.default_rng(s + 100),
+                                     n_permutations=99)["p_value"] for s in range(20)]
+    # p-values of noise are (about) uniform: not all small
+    assert np.mean(np.array(p_noise) <= 0.05) <= 0.25
+    again = mark_permutation_test(d, smooth, r, np.random.default_rng(1), n_permutations=199)
+    assert again["p_value"] == found["p_value"]  # the generator alone decides
 
 
 def test_default_bandwidth_and_kernel():

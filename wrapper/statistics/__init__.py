@@ -7,7 +7,7 @@
 """
 
 from wrapper.statistics.directions import angular_distance, directions, spread_order
-from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation
+from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation, mark_permutation_test
 from wrapper.statistics.summary import agglomerate_means, relative_energy_statistics
 
 __all__ = [
@@ -16,6 +16,7 @@ __all__ = [
     "default_bandwidth",
     "directions",
     "mark_correlation",
+    "mark_permutation_test",
     "relative_energy_statistics",
     "spread_order",
 ]

@@ -95,3 +95,43 @@ def mark_correlation(
         den = abs((w @ sqsum[a:b]) / total - mean * mean)
         theta[k] = num / den if den > 0 else np.nan
     return theta
+
+
+def mark_permutation_test(
+    directions: np.ndarray,
+    marks: np.ndarray,
+    r: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    bandwidth: float | None = None,
+    small_angle: float | None = None,
+    n_permutations: int = 999,
+) -> dict[str, object]:
+    """Is theta(r) at small angles larger than with marks shuffled among the directions?
+
+    Under the null hypothesis (the energy does not depend on the direction) every
+    permutation of the marks is as likely as the observed one. The statistic is the mean of
+    theta over the r <= ``small_angle`` (default: twice the bandwidth); the p-value is
+    (1 + #permutations with a statistic >= the observed) / (1 + n_permutations). Also
+    returns the pointwise 2.5 % and 97.5 % envelopes of theta under the null.
+
+    ``rng`` is the only source of randomness (record its seed with the result).
+    """
+    points = check_unit_vectors(directions)
+    marks = np.asarray(marks, dtype=float)
+    r = np.atleast_1d(np.asarray(r, dtype=float))
+    h = default_bandwidth(2 * len(points)) if bandwidth is None else float(bandwidth)
+    limit = 2.0 * h if small_angle is None else float(small_angle)
+    small = r <= limit
+    if not small.any():
+        raise ParameterError("no r at or below the small angle")
+    observed = mark_correlation(points, marks, r, h)
+    null = np.empty((n_permutations, len(r)))
+    for k in range(n_permutations):
+        null[k] = mark_correlation(points, rng.permutation(marks), r, h)
+    stat = float(np.nanmean(observed[small]))
+    null_stat = np.nanmean(null[:, small], axis=1)
+    p = (1.0 + float(np.sum(null_stat >= stat))) / (1.0 + n_permutations)
+    return {"theta": observed, "envelope_low": np.nanpercentile(null, 2.5, axis=0),
+            "envelope_high": np.nanpercentile(null, 97.5, axis=0), "statistic": stat,
+            "p_value": p, "bandwidth": h, "small_angle": limit}

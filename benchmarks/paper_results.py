@@ -1,0 +1,380 @@
+"""docs/results.md: the paper's findings beside ours (issue 7).
+
+    .venv/bin/python benchmarks/paper_results.py --study runs/table2 --study runs/homogeneous \
+        --study runs/anisotropy --study runs/radius --notes docs/results_notes.md --out docs/results.md
+
+``--study`` (repeatable): a study folder of ``coreshell study run``; which of the paper's
+studies it is comes from its study.json (``table2``, ``homogeneous``, ``anisotropy``,
+``radius``). The finished runs of each are written to ``docs/results/<name>.csv``
+(committed, one row per run); without ``--study`` the page is rebuilt from those tables, so
+it can grow over several sessions as the resumable studies grow.
+
+Every statement is a test on our runs with its sample size: Spearman's rank correlation of
+the agglomerate means with the mixing ratio, Welch's t-test between groups of agglomerate
+means, a quadratic fit for where a characteristic peaks, a permutation test for the mark
+correlation at small angles, bootstrap intervals for Table 3. SI units (the figures show
+mJ and %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from wrapper.campaign.runner import load_study
+from wrapper.campaign.table import study_table
+from wrapper.fileio import write_text_atomic
+from wrapper.plotting import pyplot, save_png
+from wrapper.statistics import agglomerate_means, mark_permutation_test, relative_energy_statistics
+from wrapper.statistics import figures
+from wrapper.statistics.summary import TABLE3_FORMATS, table_markdown
+
+STUDIES = ("table2", "homogeneous", "anisotropy", "radius")
+CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
+KEEP = ["run_id", "study", "agglomerate", "agglomerate_seed", "radius", "mixing", "core_mixing",
+        "shell_mixing", "core_radius", "direction_index", "direction_x", "direction_y", "direction_z",
+        "status", "broken", *CHARS, "n_fragments", "largest_fragment_fraction", "peak_force", "steps",
+        "stopped_early", "wall_time", "error"]
+PAPER_TABLE3 = pd.DataFrame({"radius": [3e-3, 4e-3, 5e-3], "minimum": [0.253, 0.227, 0.123],
+                             "maximum": [2.054, 2.524, 2.372], "variance": [0.327, 0.277, 0.201]})
+ALPHA = 0.05
+SEED = 20261214  # permutation test and bootstrap
+
+
+# ------------------------------------------------------------------ tables
+def collect(folders: list[Path], tables: Path) -> None:
+    """Write docs/results/<study>.csv (and its settings) from study folders."""
+    tables.mkdir(parents=True, exist_ok=True)
+    for folder in folders:
+        study = load_study(folder)
+        if study.name not in STUDIES:
+            raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(STUDIES)}")
+        table = study_table(study, folder)
+        table = table[table.status.isin(["ok", "failed"])]
+        table = table[[c for c in KEEP if c in table]]
+        tmp = tables / f".{study.name}.csv.tmp"
+        table.to_csv(tmp, index=False)
+        tmp.replace(tables / f"{study.name}.csv")
+        info = {"study": study.to_dict(), "planned_runs": len(study.run_plan())}
+        write_text_atomic(tables / f"{study.name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+
+
+def load(tables: Path) -> dict[str, pd.DataFrame]:
+    out = {}
+    for name in STUDIES:
+        path = tables / f"{name}.csv"
+        if path.exists():
+            frame = pd.read_csv(path)
+            frame["broken"] = frame.broken.astype(bool)
+            out[name] = frame
+    return out
+
+
+def means_of(runs: pd.DataFrame) -> pd.DataFrame:
+    ok = runs[runs.status == "ok"]
+    return agglomerate_means(ok, keep=["radius", "mixing", "core_mixing"])
+
+
+def per_value(means: pd.DataFrame, runs: pd.DataFrame, x: str) -> pd.DataFrame:
+    """Per value of x: agglomerates, runs, broken runs, mean and standard error of the
+    agglomerate means (the standard error over agglomerates; NaN with one agglomerate)."""
+    ok = runs[runs.status == "ok"]
+    rows = []
+    for value, g in means.groupby(x):
+        r = ok[np.isclose(ok[x], value)]
+        row = {x: value, "agglomerates": len(g), "runs": len(r), "broken": int(r.broken.sum())}
+        for c in CHARS:
+            v = g[c].dropna()
+            row[c] = v.mean()
+            row[f"{c}_se"] = v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------ tests
+def trend(means: pd.DataFrame, x: str, c: str) -> dict:
+    g = means[[x, c]].dropna()
+    rho, p = stats.spearmanr(g[x], g[c]) if len(g) > 2 else (float("nan"), float("nan"))
+    return {"rho": float(rho), "p": float(p), "n": len(g)}
+
+
+def verdict_trend(t: dict, sign: int) -> str:
+    if not np.isfinite(t["p"]):
+        return "too few agglomerates"
+    if t["p"] < ALPHA:
+        return "reproduced" if np.sign(t["rho"]) == sign else "opposite trend"
+    return "not resolved at this sample size"
+
+
+def welch(a: pd.Series, b: pd.Series) -> dict:
+    a, b = a.dropna(), b.dropna()
+    if len(a) < 2 or len(b) < 2:
+        return {"ratio": float(a.mean() / b.mean()) if len(a) and len(b) else float("nan"),
+                "p": float("nan"), "n_a": len(a), "n_b": len(b)}
+    t = stats.ttest_ind(a, b, equal_var=False)
+    return {"ratio": float(a.mean() / b.mean()), "p": float(t.pvalue), "n_a": len(a), "n_b": len(b)}
+
+
+def quadratic_peak(means: pd.DataFrame, x: str, c: str) -> dict:
+    """Vertex of a least-squares parabola through the agglomerate means, with the sign of
+    its curvature (negative: a maximum) and the curvature's standard error."""
+    g = means[[x, c]].dropna()
+    if g[x].nunique() < 3:
+        return {"vertex": float("nan"), "curvature": float("nan"), "curvature_se": float("nan"), "n": len(g)}
+    coef, cov = np.polyfit(g[x], g[c], 2, cov=True) if len(g) > 3 else (np.polyfit(g[x], g[c], 2), None)
+    se = float(np.sqrt(cov[0, 0])) if cov is not None else float("nan")
+    return {"vertex": float(-coef[1] / (2 * coef[0])), "curvature": float(coef[0]), "curvature_se": se,
+            "n": len(g)}
+
+
+def bootstrap_table3(runs: pd.DataFrame, rng: np.random.Generator, n: int = 2000) -> pd.DataFrame:
+    """Table 3 with 95 % bootstrap intervals of the variance (runs resampled per agglomerate)."""
+    ok = runs[(runs.status == "ok") & runs.broken]
+    table = relative_energy_statistics(ok, group="radius")
+    lows, highs = [], []
+    for radius in table.radius:
+        sub = ok[np.isclose(ok.radius, radius)]
+        groups = [g.breakage_energy.to_numpy() for _, g in sub.groupby("agglomerate")]
+        var = []
+        for _ in range(n):
+            rel = []
+            for e in groups:
+                s = rng.choice(e, size=len(e), replace=True)
+                rel.append(s / s.mean())
+            rel = np.concatenate(rel)
+            var.append(np.var(rel, ddof=1) if len(rel) > 1 else np.nan)
+        lows.append(np.nanpercentile(var, 2.5))
+        highs.append(np.nanpercentile(var, 97.5))
+    table["variance_low"], table["variance_high"] = lows, highs
+    return table
+
+
+# ------------------------------------------------------------------ figures
+def figure_overlay(cs: pd.DataFrame, homo: pd.DataFrame, path: Path) -> Path:
+    """Per-value means (+- 1 SE) of core-shell (x = m_C) and homogeneous (x = m) agglomerates."""
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), dpi=150)
+    for ax, (c, label, scale) in zip(axes, figures.PANELS):
+        for table, x, name, color in ((cs, "core_mixing", "core-shell, x = $m_C$", "tab:blue"),
+                                      (homo, "mixing", "homogeneous, x = $m$", "tab:orange")):
+            if table is None or table.empty:
+                continue
+            ax.errorbar(table[x], table[c] * scale, yerr=table[f"{c}_se"].fillna(0) * scale, fmt="o-",
+                        ms=4, capsize=3, color=color, label=name)
+        ax.set_xlabel("mixing ratio x")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Mean over agglomerates (error bars: 1 standard error over agglomerates)", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+def figure_mark(r: np.ndarray, test: dict, path: Path) -> Path:
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.5, 3.8), dpi=150)
+    ax.fill_between(r, test["envelope_low"], test["envelope_high"], color="0.85",
+                    label="95 % envelope, shuffled energies")
+    ax.plot(r, test["theta"], "-", color="tab:blue", label=r"$\hat\theta(r)$, our runs")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axvline(test["small_angle"], color="tab:red", lw=0.8, ls="--", label="small-angle limit")
+    ax.set_xlabel("angle r [rad]")
+    ax.set_ylabel("mark correlation")
+    ax.set_xlim(0, math.pi / 2)
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+# ------------------------------------------------------------------ page
+def fmt(v: float, f: str = ".3g") -> str:
+    return "n/a" if v is None or not np.isfinite(v) else format(v, f)
+
+
+def build(tables: Path, out: Path, notes: Path | None) -> None:
+    data = load(tables)
+    images = out.parent / "images"
+    images.mkdir(parents=True, exist_ok=True)
+    findings: list[dict] = []
+    sections = [HEADER]
+    if notes is not None:
+        sections.append(notes.read_text(encoding="utf-8"))
+    detail: list[str] = []
+
+    sample = []
+    for name, runs in data.items():
+        info = json.loads((tables / f"{name}.json").read_text(encoding="utf-8"))
+        ok = runs[runs.status == "ok"]
+        comp = info["study"]["simulation"]["compression"]
+        sample.append({"study": name, "planned (full study)": _full_size(name), "in this table": info["planned_runs"],
+                       "finished": len(ok), "failed": int((runs.status == "failed").sum()),
+                       "broken": int(ok.broken.sum()), "agglomerates": ok.agglomerate.nunique(),
+                       "speed_m_per_s": comp["speed"], "timestep_factor": comp["timestep_factor"]})
+    if sample:
+        sections += ["## Sample sizes", "", table_markdown(pd.DataFrame(sample), ".3g"), ""]
+
+    cs_means = means_of(data["table2"]) if "table2" in data else None
+    homo_means = means_of(data["homogeneous"]) if "homogeneous" in data else None
+    cs_values = per_value(cs_means, data["table2"], "core_mixing") if cs_means is not None else None
+    homo_values = per_value(homo_means, data["homogeneous"], "mixing") if homo_means is not None else None
+
+    if cs_means is not None:
+        figures.figure5(cs_means, images / "results_figure5.png")
+        t_e = trend(cs_means, "core_mixing", "breakage_energy")
+        findings.append({"finding": "breakage energy rises with m_C",
+                         "our result": f"Spearman rho = {fmt(t_e['rho'])}, p = {fmt(t_e['p'])}",
+                         "n": f"{t_e['n']} agglomerates", "verdict": verdict_trend(t_e, +1)})
+        ends = cs_means[np.isclose(cs_means.core_mixing, 0.0) | np.isclose(cs_means.core_mixing, 1.0)]
+        middle = cs_means[(cs_means.core_mixing > 0.35) & (cs_means.core_mixing < 0.65)]
+        w = welch(ends.breakage_force, middle.breakage_force)
+        q = quadratic_peak(cs_means, "core_mixing", "breakage_force")
+        findings.append({"finding": "breakage force higher for m_C near 0 or 1",
+                         "our result": f"force at m_C in {{0, 1}} / m_C in {{0.4, 0.5, 0.6}} = {fmt(w['ratio'])} "
+                                       f"(Welch p = {fmt(w['p'])}); parabola curvature {fmt(q['curvature'])} "
+                                       f"+- {fmt(q['curvature_se'])} N",
+                         "n": f"{w['n_a']} vs {w['n_b']} agglomerates",
+                         "verdict": ("reproduced" if w["ratio"] > 1 and w["p"] < ALPHA else
+                                     "opposite" if w["ratio"] < 1 and w["p"] < ALPHA else
+                                     "not resolved at this sample size")})
+        t_d = trend(cs_means, "core_mixing", "deformation_at_breakage")
+        findings.append({"finding": "deformation at breakage rises with m_C",
+                         "our result": f"Spearman rho = {fmt(t_d['rho'])}, p = {fmt(t_d['p'])}",
+                         "n": f"{t_d['n']} agglomerates", "verdict": verdict_trend(t_d, +1)})
+        detail += ["## Core-shell agglomerates against m_C (the paper's Figure 5)", "",
+                   "Each point: the mean over the directions of one agglomerate.", "",
+                   "![Figure 5](images/results_figure5.png)", "",
+                   table_markdown(cs_values, ".4g", {"core_mixing": "g"}), ""]
+    if homo_means is not None:
+        figures.figure6(homo_means, images / "results_figure6.png", core_shell=cs_means)
+        q = quadratic_peak(homo_means, "mixing", "deformation_at_breakage")
+        top = homo_values.loc[homo_values.deformation_at_breakage.idxmax(), "mixing"] if len(homo_values) else np.nan
+        findings.append({"finding": "homogeneous: deformation at breakage peaks near m = 0.6",
+                         "our result": f"largest mean at m = {fmt(top, 'g')}; parabola vertex {fmt(q['vertex'], '.2f')} "
+                                       f"(curvature {fmt(q['curvature'])} +- {fmt(q['curvature_se'])})",
+                         "n": f"{q['n']} agglomerates",
+                         "verdict": ("reproduced" if q["curvature"] < 0 and abs(q["vertex"] - 0.6) <= 0.15
+                                     and q["curvature"] + 2 * q["curvature_se"] < 0 else
+                                     "not resolved at this sample size")})
+        t_h = trend(homo_means, "mixing", "breakage_energy")
+        findings.append({"finding": "homogeneous: energy against m like the core-shell energy against m_C",
+                         "our result": f"Spearman rho (energy, m) = {fmt(t_h['rho'])}, p = {fmt(t_h['p'])}"
+                                       + (_curve_similarity(cs_values, homo_values) if cs_values is not None else ""),
+                         "n": f"{t_h['n']} agglomerates", "verdict": verdict_trend(t_h, +1)})
+        detail += ["## Homogeneous agglomerates against m (the paper's Figure 6)", "",
+                   "Blue: homogeneous agglomerates against m; orange: core-shell agglomerate means at m = m_C.", "",
+                   "![Figure 6](images/results_figure6.png)", "",
+                   table_markdown(homo_values, ".4g", {"mixing": "g"}), ""]
+    if cs_means is not None and homo_means is not None:
+        figure_overlay(cs_values, homo_values, images / "results_overlay.png")
+        a = cs_means[np.isclose(cs_means.core_mixing, 0.5)]
+        b = homo_means[np.isclose(homo_means.mixing, 0.5)]
+        parts, ps = [], []
+        for c in CHARS:
+            w = welch(a[c], b[c])
+            parts.append(f"{c.replace('_', ' ')} ratio {fmt(w['ratio'])} (p = {fmt(w['p'])})")
+            ps.append(w["p"])
+        findings.append({"finding": "m_C = 0.5 matches the homogeneous m = 0.5",
+                         "our result": "; ".join(parts),
+                         "n": f"{len(a)} vs {len(b)} agglomerates",
+                         "verdict": ("consistent (no significant difference)" if np.all(np.array(ps) >= ALPHA)
+                                     else "differs" if np.all(np.isfinite(ps)) else "too few agglomerates")})
+        detail += ["## Core-shell and homogeneous means side by side", "",
+                   "![overlay](images/results_overlay.png)", ""]
+
+    if "anisotropy" in data:
+        runs = data["anisotropy"]
+        ok = runs[(runs.status == "ok") & runs.broken]
+        for agg, g in ok.groupby("agglomerate"):
+            d = g[["direction_x", "direction_y", "direction_z"]].to_numpy()
+            e = g.breakage_energy.to_numpy()
+            figures.figure7(d, e, images / "results_figure7.png")
+            if len(g) >= 10:
+                r = np.linspace(0.0, math.pi / 2, 60)
+                test = mark_permutation_test(d, e, r, np.random.default_rng(SEED), n_permutations=999)
+                figure_mark(r, test, images / "results_figure8.png")
+                findings.append({"finding": "mark correlation positive at small angles, falling to 0",
+                                 "our result": f"mean theta over r <= {test['small_angle']:.2f} rad = "
+                                               f"{test['statistic']:.3f}, permutation p = {test['p_value']:.3g} "
+                                               f"(h = {test['bandwidth']:.3f} rad); theta at pi/2 = "
+                                               f"{fmt(test['theta'][-1], '.3f')}",
+                                 "n": f"{len(g)} directions, 1 agglomerate",
+                                 "verdict": ("reproduced" if test["p_value"] < ALPHA and test["statistic"] > 0
+                                             else "not resolved at this sample size")})
+                cv = float(np.std(e, ddof=1) / np.mean(e))
+                detail += ["## Anisotropy of one agglomerate, m_C = 0.3 (Figures 7 and 8)", "",
+                           f"{len(g)} directions; breakage energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of "
+                           f"variation {cv:.2f}. Permutation test with {999} shuffles (seed {SEED}).", "",
+                           "![Figure 7](images/results_figure7.png)", "", "![Figure 8](images/results_figure8.png)", ""]
+            break
+
+    if "radius" in data:
+        t3 = bootstrap_table3(data["radius"], np.random.default_rng(SEED))
+        merged = t3.merge(PAPER_TABLE3, on="radius", how="left", suffixes=("", "_paper"))
+        merged["radius_mm"] = merged.radius * 1e3
+        cols = ["radius_mm", "n_agglomerates", "n_runs", "minimum", "minimum_paper", "maximum", "maximum_paper",
+                "variance", "variance_low", "variance_high", "variance_paper"]
+        v = merged.sort_values("radius").variance.to_numpy()
+        shrinks = len(v) >= 2 and bool(np.all(np.diff(v) < 0))
+        findings.append({"finding": "spread of relative energy shrinks from r = 3 to 5 mm (Table 3)",
+                         "our result": "variance " + ", ".join(f"{x:.3f}" for x in v) + " (paper 0.327, 0.277, 0.201)",
+                         "n": ", ".join(f"{int(n)}" for n in merged.n_runs) + " runs",
+                         "verdict": "same ordering" if shrinks else "not reproduced at this sample size"})
+        detail += ["## Relative breakage energy against the radius (the paper's Table 3)", "",
+                   "Energy of each direction / mean of its agglomerate; variance with a 95 % bootstrap interval "
+                   f"(directions resampled per agglomerate, 2,000 resamples, seed {SEED}).", "",
+                   table_markdown(merged[cols], ".3f", {"radius_mm": "g", "n_agglomerates": ".0f", "n_runs": ".0f"}), ""]
+
+    if findings:
+        sections += ["## The paper's findings and ours", "",
+                     f"Tests at the {int(ALPHA * 100)} % level on our runs; 'not resolved' means the sample "
+                     "does not decide either way.", "", table_markdown(pd.DataFrame(findings)), ""]
+    sections += detail
+    write_text_atomic(out, "\n".join(sections) + "\n")
+    print(out)
+
+
+def _curve_similarity(cs: pd.DataFrame, homo: pd.DataFrame) -> str:
+    m = cs.merge(homo, left_on="core_mixing", right_on="mixing", suffixes=("_cs", "_h"))
+    if len(m) < 3:
+        return ""
+    r = np.corrcoef(m.breakage_energy_cs, m.breakage_energy_h)[0, 1]
+    return f"; Pearson r of the per-value means of both studies = {r:.2f} ({len(m)} values)"
+
+
+def _full_size(name: str) -> int:
+    from wrapper.campaign.study import Study
+    return len(Study.from_toml(name).run_plan())
+
+
+HEADER = """# Results: the paper's findings reproduced?
+
+Generated by `benchmarks/paper_results.py` from the run tables in `docs/results/` (one row
+per compression; the bulky run folders are not committed). The studies are the shipped
+`table2`, `homogeneous`, `anisotropy` and `radius` studies, run resumably and scaled down
+(`--agglomerates`, `--directions`: nested subsets, the same runs as the full studies) as
+far as this machine allowed so far. SI units in the tables (J, N, -); the figures use mJ
+and %.
+"""
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--study", type=Path, action="append", default=[], help="a study folder (repeatable)")
+    p.add_argument("--tables", type=Path, default=Path("docs/results"))
+    p.add_argument("--notes", type=Path, help="Markdown discussion to put after the header")
+    p.add_argument("--out", type=Path, default=Path("docs/results.md"))
+    args = p.parse_args()
+    if args.study:
+        collect(args.study, args.tables)
+    build(args.tables, args.out, args.notes)
+
+
+if __name__ == "__main__":
+    main()
