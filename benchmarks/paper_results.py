@@ -198,7 +198,7 @@ def fmt(v: float, f: str = ".3g") -> str:
     return "n/a" if v is None or not np.isfinite(v) else format(v, f)
 
 
-def build(tables: Path, out: Path, notes: Path | None) -> None:
+def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 999, resamples: int = 2000) -> None:
     data = load(tables)
     images = out.parent / "images"
     images.mkdir(parents=True, exist_ok=True)
@@ -297,7 +297,7 @@ def build(tables: Path, out: Path, notes: Path | None) -> None:
             figures.figure7(d, e, images / "results_figure7.png")
             if len(g) >= 10:
                 r = np.linspace(0.0, math.pi / 2, 60)
-                test = mark_permutation_test(d, e, r, np.random.default_rng(SEED), n_permutations=999)
+                test = mark_permutation_test(d, e, r, np.random.default_rng(SEED), n_permutations=permutations)
                 figure_mark(r, test, images / "results_figure8.png")
                 findings.append({"finding": "mark correlation positive at small angles, falling to 0",
                                  "our result": f"mean theta over r <= {test['small_angle']:.2f} rad = "
@@ -310,12 +310,12 @@ def build(tables: Path, out: Path, notes: Path | None) -> None:
                 cv = float(np.std(e, ddof=1) / np.mean(e))
                 detail += ["## Anisotropy of one agglomerate, m_C = 0.3 (Figures 7 and 8)", "",
                            f"{len(g)} directions; breakage energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of "
-                           f"variation {cv:.2f}. Permutation test with {999} shuffles (seed {SEED}).", "",
+                           f"variation {cv:.2f}. Permutation test with {permutations} shuffles (seed {SEED}).", "",
                            "![Figure 7](images/results_figure7.png)", "", "![Figure 8](images/results_figure8.png)", ""]
             break
 
     if "radius" in data:
-        t3 = bootstrap_table3(data["radius"], np.random.default_rng(SEED))
+        t3 = bootstrap_table3(data["radius"], np.random.default_rng(SEED), resamples)
         merged = t3.merge(PAPER_TABLE3, on="radius", how="left", suffixes=("", "_paper"))
         merged["radius_mm"] = merged.radius * 1e3
         cols = ["radius_mm", "n_agglomerates", "n_runs", "minimum", "minimum_paper", "maximum", "maximum_paper",
@@ -328,7 +328,7 @@ def build(tables: Path, out: Path, notes: Path | None) -> None:
                          "verdict": "same ordering" if shrinks else "not reproduced at this sample size"})
         detail += ["## Relative breakage energy against the radius (the paper's Table 3)", "",
                    "Energy of each direction / mean of its agglomerate; variance with a 95 % bootstrap interval "
-                   f"(directions resampled per agglomerate, 2,000 resamples, seed {SEED}).", "",
+                   f"(directions resampled per agglomerate, {resamples} resamples, seed {SEED}).", "",
                    table_markdown(merged[cols], ".3f", {"radius_mm": "g", "n_agglomerates": ".0f", "n_runs": ".0f"}), ""]
 
     if findings:

@@ -1,0 +1,92 @@
+"""docs/results.md generator (benchmarks/paper_results.py) on synthetic run tables.
+
+The tables have the columns of a study table; their breakage characteristics are drawn
+with known trends, so the page must reproduce exactly the findings that were built in,
+and must not claim the ones that were not.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from wrapper.campaign.study import Study
+from wrapper.statistics import directions
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import paper_results  # noqa: E402
+
+GRID = [round(0.1 * k, 1) for k in range(11)]
+
+
+def write_study(folder: Path, name: str, values: list[float], n_agg: int, n_dir: int, rng: np.random.Generator,
+                energy, radii=(4e-3,), field: float = 0.3) -> None:
+    d = directions(n_dir)
+    rows = []
+    for radius in radii:
+        for x in values:
+            for a in range(n_agg):
+                level = energy(x) * rng.lognormal(0.0, 0.03)
+                for k in range(n_dir):
+                    anis = 1.0 + field * (d[k] @ np.array([0.3, 0.5, 0.81])) ** 2
+                    rows.append({
+                        "run_id": f"{name}-{radius}-{x}-{a}-{k}", "study": name, "agglomerate": f"{radius}-{x}-{a}",
+                        "agglomerate_seed": a, "radius": radius, "mixing": x if name == "homogeneous" else 0.5,
+                        "core_mixing": x, "shell_mixing": x if name == "homogeneous" else 1 - x,
+                        "core_radius": 3.175e-3, "direction_index": k, "direction_x": d[k, 0],
+                        "direction_y": d[k, 1], "direction_z": d[k, 2], "status": "ok", "broken": True,
+                        "breakage_energy": level * anis * rng.lognormal(0.0, 0.05),
+                        "breakage_force": 200.0 + rng.normal(0.0, 3.0),  # flat: no finding about the force
+                        "deformation_at_breakage": 0.15 + 0.05 * x + rng.normal(0.0, 0.005),
+                        "n_fragments": 3, "largest_fragment_fraction": 0.8, "peak_force": 210.0, "steps": 1000,
+                        "stopped_early": True, "wall_time": 1.0, "error": ""})
+    pd.DataFrame(rows).to_csv(folder / f"{name}.csv", index=False)
+    info = {"study": Study.from_toml(name).to_dict(), "planned_runs": len(rows)}
+    (folder / f"{name}.json").write_text(json.dumps(info))
+
+
+@pytest.fixture()
+def page(tmp_path):
+    tables = tmp_path / "results"
+    tables.mkdir()
+    rng = np.random.default_rng(7)
+    write_study(tables, "table2", GRID, 2, 4, rng, lambda x: 0.10 + 0.10 * x)
+    write_study(tables, "homogeneous", GRID, 2, 4, rng, lambda x: 0.10 + 0.10 * x)
+    write_study(tables, "anisotropy", [0.3], 1, 60, rng, lambda x: 0.13, field=1.0)
+    write_study(tables, "radius", [0.3], 1, 20, rng, lambda x: 0.13, radii=(3e-3, 4e-3, 5e-3))
+    out = tmp_path / "results.md"
+    paper_results.build(tables, out, None, permutations=199, resamples=200)
+    return out.read_text(encoding="utf-8"), tmp_path
+
+
+def verdict(text: str, finding: str) -> str:
+    row = next(line for line in text.splitlines() if line.startswith(f"| {finding}"))
+    return row.rstrip(" |").rsplit("|", 1)[1].strip()
+
+
+def test_built_in_trends_are_found(page):
+    text, folder = page
+    assert verdict(text, "breakage energy rises with m_C") == "reproduced"
+    assert verdict(text, "deformation at breakage rises with m_C") == "reproduced"
+    assert verdict(text, "mark correlation positive") == "reproduced"
+    assert verdict(text, "m_C = 0.5 matches").startswith("consistent")
+    for image in ("results_figure5.png", "results_figure6.png", "results_figure7.png", "results_figure8.png"):
+        assert (folder / "images" / image).stat().st_size > 1000
+
+
+def test_absent_effects_are_not_claimed(page):
+    text, _ = page
+    # the force was drawn flat and the deformation monotonic: neither may be 'reproduced'
+    assert verdict(text, "breakage force higher") == "not resolved at this sample size"
+    assert verdict(text, "homogeneous: deformation at breakage peaks") == "not resolved at this sample size"
+
+
+def test_sample_sizes_are_stated(page):
+    text, _ = page
+    assert "| table2 | 2200 | 88 | 88 | 0 | 88 | 22 |" in text
+    assert "| anisotropy | 100 | 60 | 60 | 0 | 60 | 1 |" in text
