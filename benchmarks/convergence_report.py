@@ -68,7 +68,7 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
         ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
         ax.xaxis.set_minor_formatter(plt.NullFormatter())
         ax.set_xlabel("platen speed [m/s]")
-        ax.set_ylabel(f"{LABELS[c].split(' [')[0]}: mean / mean at {slowest:g} m/s")
+        ax.set_ylabel(f"{short}: ratio to {slowest:g} m/s")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle("Paired ratios of the means to the slowest speed (error bars: 2 standard errors)", fontsize=9)
@@ -103,6 +103,41 @@ def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
     return save_png(fig, path)
 
 
+def plot_curves(runs: pd.DataFrame, path: Path) -> Path | None:
+    """Force against deformation of one agglomerate and direction per m_C at every speed."""
+    plt = pyplot()
+    ok = broken_runs(runs)
+    ok = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, 0.2)]
+    speeds = sorted(ok.speed.unique())
+    fig, axes = plt.subplots(1, ok.core_mixing.nunique(), figsize=(12, 4), dpi=130, squeeze=False)
+    drawn = False
+    for ax, (mc, g) in zip(axes[0], ok.groupby("core_mixing")):
+        complete = g.groupby(["agglomerate", "direction_key"]).speed.nunique()
+        complete = complete[complete == len(speeds)]
+        if complete.empty:
+            continue
+        key = complete.index[0]
+        colors = plt.cm.viridis(np.linspace(0.0, 0.9, len(speeds)))
+        for speed, color in zip(speeds, colors):
+            run = g[(g.agglomerate == key[0]) & (g.direction_key == key[1]) & (g.speed == speed)].iloc[0]
+            curve = pd.read_csv(Path(run.folder) / "force.csv")
+            ax.plot(curve.deformation, curve.force_top, lw=0.8, color=color, label=f"{speed:g} m/s")
+            ax.axvline(run.deformation_at_breakage, lw=0.8, ls="--", color=color)
+            drawn = True
+        ax.set_title(f"m_C = {mc:g}, direction {key[1]}", fontsize=8)
+        ax.set_xlabel("deformation [-]")
+        ax.set_ylabel("force on the moving platen [N]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle("The same agglomerate and direction at each speed (dashed: breakage by the paper's criterion)",
+                 fontsize=9)
+    fig.tight_layout()
+    if not drawn:
+        plt.close(fig)
+        return None
+    return save_png(fig, path)
+
+
 def comparison_markdown(table: pd.DataFrame) -> str:
     cols = ["comparison", "core_mixing", "pairs"]
     for short in ("energy", "force", "deformation"):
@@ -124,6 +159,7 @@ def main() -> None:
     runs_csv = docs / "convergence_runs.csv"
     if args.dir:
         runs = collect_runs(args.dir)
+        plot_curves(runs, images / "convergence_curves.png")  # needs the run folders
         keep = [c for c in KEEP if c in runs]
         runs = runs[keep].sort_values(["core_mixing", *SETTING, "agglomerate", "direction_key"])
         tmp = runs_csv.with_suffix(".csv.tmp")
@@ -157,6 +193,8 @@ def main() -> None:
                      comparison_markdown(speed), "",
                      "![ratios](images/convergence_speed_ratios.png)", "",
                      "![runs](images/convergence_speed.png)", ""]
+        if (images / "convergence_curves.png").exists():
+            sections += ["![curves](images/convergence_curves.png)", ""]
     dt = timestep_comparisons(runs)
     if not dt.empty:
         dt.to_csv(docs / "convergence_timestep.csv", index=False)

@@ -52,6 +52,7 @@ def collect_runs(roots: list[Path]) -> pd.DataFrame:
         table["friction"] = sim.contact.friction
         table["restitution"] = sim.contact.restitution
         table["rolling_friction"] = sim.contact.rolling_friction
+        table["folder"] = [str(folder / "runs" / r) for r in table.run_id]
         frames.append(table)
     if not frames:
         return pd.DataFrame()
