@@ -45,6 +45,8 @@ def collect_runs(roots: list[Path]) -> pd.DataFrame:
     for folder in study_folders(roots):
         study = load_study(folder)
         table = study_table(study, folder)
+        if table.empty:  # nothing finished yet
+            continue
         sim = study.simulation
         table["speed"] = sim.compression.speed
         table["timestep_factor"] = sim.compression.timestep_factor
