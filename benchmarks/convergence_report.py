@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
     CHARS, DEFAULT_CONTACT, SETTING, broken_runs, collect_runs, contact_comparisons,
-    early_stop_table, is_default_contact, speed_comparisons, timestep_comparisons,
+    early_stop_table, is_default_contact, rate_fit, speed_comparisons, timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -195,6 +195,13 @@ def main() -> None:
                      "![runs](images/convergence_speed.png)", ""]
         if (images / "convergence_curves.png").exists():
             sections += ["![curves](images/convergence_curves.png)", ""]
+        rate = rate_fit(runs)
+        rate.to_csv(docs / "convergence_rate.csv", index=False)
+        sections += ["### A linear rate effect fitted to all speeds", "",
+                     "Every pair (speed v against the slowest v0) as one observation of "
+                     "`X(v) / X(v0) - 1 = beta (v - v0)`; `beta` [1/(m/s)] with its standard error and the "
+                     "bias it predicts at each speed.", "",
+                     table_markdown(rate, ".3g", {"core_mixing": "g", "reference_speed": "g"}), ""]
     dt = timestep_comparisons(runs)
     if not dt.empty:
         dt.to_csv(docs / "convergence_timestep.csv", index=False)

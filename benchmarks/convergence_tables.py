@@ -159,3 +159,40 @@ def early_stop_table(runs: pd.DataFrame) -> pd.DataFrame:
             *[f"{c}_{s}" for c in CHARS for s in ("full", "early")], "identical",
             "steps_full", "steps_early", "steps_saved", "wall_time_full", "wall_time_early"]
     return m[keep].sort_values(["core_mixing", "agglomerate", "direction_index"])
+
+
+def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
+    """A linear rate effect fitted to all speeds at once, per core mixing ratio.
+
+    For every pair (a run at speed v, the same agglomerate and direction at the slowest
+    speed v0; time-step factor 0.2, default contacts) the ratio y = X(v) / X(v0) is modelled
+    as ``y - 1 = beta (v - v0)`` (least squares through the origin, every pair one
+    observation); the table gives beta [1/(m/s)] with its standard error, and the bias the
+    fit predicts at each speed, ``beta (v - v0)``. The post-peak fragmentation lags behind
+    the platen by an inertial time, which makes such a bias grow with the speed.
+    """
+    ok = broken_runs(runs)
+    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, _COMPRESSION.timestep_factor)]
+    if base.empty:
+        return pd.DataFrame()
+    v0 = base.speed.min()
+    ref = base[base.speed == v0]
+    others = base[base.speed > v0]
+    m = ref[[*PAIR, *CHARS]].merge(others[[*PAIR, "speed", *CHARS]], on=PAIR, suffixes=("_ref", ""))
+    rows = []
+    speeds = sorted(base.speed.unique())
+    for mc, g in m.groupby("core_mixing"):
+        x = (g.speed - v0).to_numpy()
+        row: dict = {"core_mixing": mc, "pairs": len(g), "reference_speed": v0}
+        for c in CHARS:
+            y = (g[c] / g[f"{c}_ref"]).to_numpy() - 1.0
+            beta = float(x @ y / (x @ x))
+            resid = y - beta * x
+            se = float(np.sqrt(resid @ resid / (len(x) - 1) / (x @ x))) if len(x) > 1 else float("nan")
+            short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+            row[f"{short}_beta"] = beta
+            row[f"{short}_beta_se"] = se
+            for v in speeds[1:]:
+                row[f"{short}_bias_at_{v:g}"] = beta * (v - v0)
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -28,6 +28,7 @@ import pandas as pd
 from scipy import stats
 
 from wrapper.campaign.runner import load_study
+from wrapper.campaign.study import Study
 from wrapper.campaign.table import study_table
 from wrapper.fileio import write_text_atomic
 from wrapper.plotting import pyplot, save_png
@@ -349,7 +350,6 @@ def _curve_similarity(cs: pd.DataFrame, homo: pd.DataFrame) -> str:
 
 
 def _full_size(name: str) -> int:
-    from wrapper.campaign.study import Study
     return len(Study.from_toml(name).run_plan())
 
 
