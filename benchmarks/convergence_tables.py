@@ -183,7 +183,7 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
     speeds = sorted(base.speed.unique())
     for mc, g in m.groupby("core_mixing"):
         x = (g.speed - v0).to_numpy()
-        row: dict = {"core_mixing": mc, "pairs": len(g), "reference_speed": v0}
+        row: dict = {"core_mixing": mc, "pairs_all_speeds": len(g), "reference_speed": v0}
         for c in CHARS:
             y = (g[c] / g[f"{c}_ref"]).to_numpy() - 1.0
             beta = float(x @ y / (x @ x))
