@@ -141,7 +141,7 @@ def plot_curves(runs: pd.DataFrame, path: Path) -> Path | None:
 def comparison_markdown(table: pd.DataFrame) -> str:
     cols = ["comparison", "core_mixing", "pairs"]
     for short in ("energy", "force", "deformation"):
-        cols += [f"{short}_ratio", f"{short}_se", f"{short}_max_dev"]
+        cols += [f"{short}_ratio", f"{short}_se", f"{short}_median", f"{short}_max_dev"]
     cols.append("wall_ratio")
     return table_markdown(table[cols], ".3g", {"core_mixing": "g"})
 
@@ -182,8 +182,8 @@ def main() -> None:
                                                "steps": ".0f", "wall_s": ".0f"}), ""]
     legend = ("`X_ratio`: sum over the pairs of the compared setting / the same sum for the reference "
               "(the ratio of the means on the same agglomerates and directions); `X_se`: its "
-              "standard error from the paired differences; `X_max_dev`: the largest |ratio - 1| of a "
-              "single pair; `wall_ratio`: wall time of the compared setting / the reference.")
+              "standard error from the paired differences; `X_median`: the median of the pair ratios; "
+              "`X_max_dev`: the largest |ratio - 1| of a single pair; `wall_ratio`: wall time of the compared setting / the reference.")
     speed = speed_comparisons(runs)
     if not speed.empty:
         speed.to_csv(docs / "convergence_speed.csv", index=False)

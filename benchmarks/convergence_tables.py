@@ -8,7 +8,9 @@ came from (folders of different sessions with different numbers of directions po
 A comparison of a setting B against a reference A uses only such pairs and gives, per
 characteristic, the ratio of the means sum(B) / sum(A) with its standard error from the
 paired differences (delta method: var(R) ~ var(B - R A) / (n mean(A)^2)), and the largest
-single-run deviation |B / A - 1|. SI units throughout.
+single-run deviation |B / A - 1| and the median of B / A over the pairs (robust to the
+runs whose breakage the criterion detects only at a later fragmentation event). SI units
+throughout.
 """
 
 from __future__ import annotations
@@ -20,12 +22,14 @@ import pandas as pd
 
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.table import study_table
-from wrapper.deck.settings import CompressionSettings, ContactSettings
+from wrapper.deck.settings import ContactSettings
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]
 PAIR = ["core_mixing", "agglomerate", "direction_key"]
-_CONTACT, _COMPRESSION = ContactSettings(), CompressionSettings()
+_CONTACT = ContactSettings()
+#: Time-step factor of the speed series (the setting every other one is compared with).
+SERIES_FACTOR = 0.2
 DEFAULT_CONTACT = {"friction": _CONTACT.friction, "restitution": _CONTACT.restitution,
                    "rolling_friction": _CONTACT.rolling_friction}
 
@@ -96,6 +100,7 @@ def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dic
             short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
             row[f"{short}_ratio"] = r
             row[f"{short}_se"] = se
+            row[f"{short}_median"] = float(np.median(b / a))  # robust to the late-breakage jumps
             row[f"{short}_max_dev"] = float(np.max(np.abs(b / a - 1.0)))
         row["wall_ratio"] = g["wall_time"].sum() / g["wall_time_ref"].sum()
         rows.append(row)
@@ -105,7 +110,7 @@ def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dic
 def speed_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
     """Each speed (time-step factor 0.2, default contacts, early stop) against the slowest."""
     ok = broken_runs(runs)
-    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, _COMPRESSION.timestep_factor)]
+    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, SERIES_FACTOR)]
     if base.empty:
         return pd.DataFrame()
     slowest = base.speed.min()
@@ -118,11 +123,11 @@ def speed_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def timestep_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
-    """Each other time-step factor against the default factor at the same speed."""
+    """Each other time-step factor against the series factor (0.2) at the same speed."""
     ok = broken_runs(runs)
     base = ok[is_default_contact(ok) & ok.early_stop]
     rows = []
-    default = _COMPRESSION.timestep_factor
+    default = SERIES_FACTOR
     for (speed, factor), g in base.groupby(["speed", "timestep_factor"]):
         if np.isclose(factor, default):
             continue
@@ -172,7 +177,7 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
     the platen by an inertial time, which makes such a bias grow with the speed.
     """
     ok = broken_runs(runs)
-    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, _COMPRESSION.timestep_factor)]
+    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, SERIES_FACTOR)]
     if base.empty:
         return pd.DataFrame()
     v0 = base.speed.min()

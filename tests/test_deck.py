@@ -137,7 +137,7 @@ def test_deck_geometry_and_steps():
     assert m["max_travel"] >= 0.3 * m["height"]
     assert m["max_travel"] < 0.3 * m["height"] + m["chunk"] * 0.5 * m["timestep"]
     assert m["steps"] == m["chunk"] * m["n_chunks"]
-    assert m["timestep"] == pytest.approx(0.2 * min(m["timestep_rayleigh"], m["timestep_bonds"]))
+    assert m["timestep"] == pytest.approx(settings.compression.timestep_factor * min(m["timestep_rayleigh"], m["timestep_bonds"]))
     fixed = render_deck(agg, settings.replace("compression", timestep=1e-9), (0, 0, 1))
     assert fixed.meta["timestep"] == 1e-9
     assert "timestep        1e-09" in fixed.text

@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--out", required=True, help="run folder")
     comp.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
                       help="compression direction in the agglomerate's frame (default 0 0 1)")
-    comp.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.1)")
+    comp.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.5)")
     comp.add_argument("--max-deformation", type=float, help="final deformation (default 0.35)")
     comp.add_argument("--timestep", type=float, help="time step [s] (default: automatic)")
     comp.add_argument("--early-stop", action="store_true", help="stop soon after breakage")

@@ -154,28 +154,34 @@ class CompressionSettings(_FromMapping):
 
     Attributes
     ----------
-    speed : platen speed [m/s].
+    speed : platen speed [m/s]. Default 0.5 m/s (docs/convergence.md): the breakage force is
+        within 1 % of 0.1 m/s at every speed tried; energy and deformation at breakage
+        scatter from run to run more than any speed moves their means, and at 1 m/s the
+        post-peak force drop visibly lags behind the platen.
     max_deformation : stop when platen travel / initial height reaches this [-].
     timestep : time step [s]; ``None``: ``timestep_factor`` x the smaller of the Rayleigh
         time step of the smallest sphere and the bonds' oscillation time.
-    timestep_factor : safety factor of the automatic time step [-].
+    timestep_factor : safety factor of the automatic time step [-]. Default 0.4: the
+        breakage force moves by < 1 % against 0.2 and 0.1 (docs/convergence.md).
     sample_deformation : deformation between two recorded samples [-] (force curve rows).
     early_stop : stop once the agglomerate counts as broken and the deformation has passed
         the breakage point by ``early_stop_margin``.
-    early_stop_margin : deformation past the breakage point before an early stop [-].
+    early_stop_margin : deformation past the breakage point before an early stop [-]. The
+        characteristics depend only on the samples up to the first broken one, so any
+        margin >= 0 gives the same results; the margin only shows the drop in force.png.
     dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
     platen_gap : initial gap [m] between each platen and the agglomerate (0: touching);
         the run then travels the gap plus ``max_deformation`` x the initial height.
     """
 
     section = "compression"
-    speed: float = 0.1
+    speed: float = 0.5
     max_deformation: float = 0.35
     timestep: float | None = None
-    timestep_factor: float = 0.2
+    timestep_factor: float = 0.4
     sample_deformation: float = 1e-4
     early_stop: bool = False
-    early_stop_margin: float = 0.02
+    early_stop_margin: float = 0.005
     dump_every: int = 0
     platen_gap: float = 0.0
 
