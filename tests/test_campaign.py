@@ -174,7 +174,7 @@ def test_scaling_down_keeps_seeds_and_run_ids(tiny_toml):
     assert len(small.run_plan()) == 2 * 2 * 20
     full_ids = {r.run_id for r in full.run_plan()}
     assert {r.run_id for r in small.run_plan()} <= full_ids
-    faster = full.scaled(overrides={"compression.speed": 0.5})
+    faster = full.scaled(overrides={"compression.speed": 1.0})
     assert {r.run_id for r in faster.run_plan()}.isdisjoint(full_ids)
     seeds = [a.seed for a in full.agglomerate_plan()]
     assert len(set(seeds)) == len(seeds)
