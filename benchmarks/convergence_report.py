@@ -22,7 +22,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
-    CHARS, DEFAULT_CONTACT, SETTING, broken_runs, collect_runs, contact_comparisons,
+    CHARS, DEFAULT_CONTACT, SETTING, broken_runs, collect_runs, contact_comparisons, defaults_comparison,
     early_stop_table, is_default_contact, rate_fit, speed_comparisons, timestep_comparisons,
 )
 
@@ -184,6 +184,11 @@ def main() -> None:
               "(the ratio of the means on the same agglomerates and directions); `X_se`: its "
               "standard error from the paired differences; `X_median`: the median of the pair ratios; "
               "`X_max_dev`: the largest |ratio - 1| of a single pair; `wall_ratio`: wall time of the compared setting / the reference.")
+    chosen = defaults_comparison(runs)
+    if not chosen.empty:
+        chosen.to_csv(docs / "convergence_defaults.csv", index=False)
+        sections += ["## The defaults against the most careful runs", "", legend, "",
+                     comparison_markdown(chosen), ""]
     speed = speed_comparisons(runs)
     if not speed.empty:
         speed.to_csv(docs / "convergence_speed.csv", index=False)

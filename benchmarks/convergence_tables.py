@@ -201,3 +201,21 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
                 row[f"{short}_bias_at_{v:g}"] = beta * (v - v0)
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def defaults_comparison(runs: pd.DataFrame) -> pd.DataFrame:
+    """The shipped defaults (speed, time-step factor) against the most careful setting run."""
+    from wrapper.deck.settings import CompressionSettings
+
+    default = CompressionSettings()
+    ok = broken_runs(runs)
+    ok = ok[is_default_contact(ok) & ok.early_stop]
+    careful = ok[np.isclose(ok.timestep_factor, SERIES_FACTOR)]
+    if careful.empty:
+        return pd.DataFrame()
+    slowest = careful.speed.min()
+    ref = careful[careful.speed == slowest]
+    mine = ok[np.isclose(ok.speed, default.speed) & np.isclose(ok.timestep_factor, default.timestep_factor)]
+    label = (f"defaults ({default.speed:g} m/s, factor {default.timestep_factor:g}) vs "
+             f"{slowest:g} m/s, factor {SERIES_FACTOR:g}")
+    return pd.DataFrame(paired(ref, mine, label))
