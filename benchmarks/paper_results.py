@@ -84,7 +84,8 @@ def means_of(runs: pd.DataFrame) -> pd.DataFrame:
 
 def per_value(means: pd.DataFrame, runs: pd.DataFrame, x: str) -> pd.DataFrame:
     """Per value of x: agglomerates, runs, broken runs, mean and standard error of the
-    agglomerate means (the standard error over agglomerates; NaN with one agglomerate)."""
+    agglomerate means (the standard error over agglomerates, NaN with one agglomerate) and
+    the standard error over the runs (``_se_runs``: the scatter over directions alone)."""
     ok = runs[runs.status == "ok"]
     rows = []
     for value, g in means.groupby(x):
@@ -94,6 +95,8 @@ def per_value(means: pd.DataFrame, runs: pd.DataFrame, x: str) -> pd.DataFrame:
             v = g[c].dropna()
             row[c] = v.mean()
             row[f"{c}_se"] = v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else float("nan")
+            w = r.loc[r.broken, c].dropna()  # over the runs: direction scatter only
+            row[f"{c}_se_runs"] = w.std(ddof=1) / math.sqrt(len(w)) if len(w) > 1 else float("nan")
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -158,7 +161,10 @@ def bootstrap_table3(runs: pd.DataFrame, rng: np.random.Generator, n: int = 2000
 
 # ------------------------------------------------------------------ figures
 def figure_overlay(cs: pd.DataFrame, homo: pd.DataFrame, path: Path) -> Path:
-    """Per-value means (+- 1 SE) of core-shell (x = m_C) and homogeneous (x = m) agglomerates."""
+    """Per-value means (+- 1 SE) of core-shell (x = m_C) and homogeneous (x = m) agglomerates.
+
+    The error bar is the standard error over agglomerates where a value has two or more,
+    else the standard error over the runs of its one agglomerate."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.8), dpi=150)
     for ax, (c, label, scale) in zip(axes, figures.PANELS):
@@ -166,13 +172,15 @@ def figure_overlay(cs: pd.DataFrame, homo: pd.DataFrame, path: Path) -> Path:
                                       (homo, "mixing", "homogeneous, x = $m$", "tab:orange")):
             if table is None or table.empty:
                 continue
-            ax.errorbar(table[x], table[c] * scale, yerr=table[f"{c}_se"].fillna(0) * scale, fmt="o-",
+            se = table[f"{c}_se"].fillna(table[f"{c}_se_runs"]).fillna(0.0)
+            ax.errorbar(table[x], table[c] * scale, yerr=se * scale, fmt="o-",
                         ms=4, capsize=3, color=color, label=name)
         ax.set_xlabel("mixing ratio x")
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("Mean over agglomerates (error bars: 1 standard error over agglomerates)", fontsize=10)
+    fig.suptitle("Mean per mixing ratio (error bars: 1 standard error over agglomerates, or over the runs "
+                 "where there is one agglomerate)", fontsize=9)
     fig.tight_layout()
     return save_png(fig, path)
 
