@@ -272,10 +272,18 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                                      and q["curvature"] + 2 * q["curvature_se"] < 0 else
                                      "not resolved at this sample size")})
         t_h = trend(homo_means, "mixing", "breakage_energy")
-        findings.append({"finding": "homogeneous: energy against m like the core-shell energy against m_C",
-                         "our result": f"Spearman rho (energy, m) = {fmt(t_h['rho'])}, p = {fmt(t_h['p'])}"
-                                       + (_curve_similarity(cs_values, homo_values) if cs_values is not None else ""),
+        findings.append({"finding": "homogeneous: breakage energy rises with m (the paper's [14])",
+                         "our result": f"Spearman rho = {fmt(t_h['rho'])}, p = {fmt(t_h['p'])}",
                          "n": f"{t_h['n']} agglomerates", "verdict": verdict_trend(t_h, +1)})
+        if cs_values is not None:
+            sim = curve_similarity(cs_values, homo_values)
+            findings.append({"finding": "energy against m_C (core-shell) like energy against m (homogeneous)",
+                             "our result": f"Pearson r of the per-value mean energies = {fmt(sim['r'])}, "
+                                           f"p = {fmt(sim['p'])}",
+                             "n": f"{sim['n']} values of the mixing ratio",
+                             "verdict": ("reproduced" if sim["p"] < ALPHA and sim["r"] > 0 else
+                                         "opposite" if sim["p"] < ALPHA and sim["r"] < 0 else
+                                         "not resolved at this sample size")})
         detail += ["## Homogeneous agglomerates against m (the paper's Figure 6)", "",
                    "Blue: homogeneous agglomerates against m; orange: core-shell agglomerate means at m = m_C.", "",
                    "![Figure 6](images/results_figure6.png)", "",
@@ -349,12 +357,13 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     print(out)
 
 
-def _curve_similarity(cs: pd.DataFrame, homo: pd.DataFrame) -> str:
+def curve_similarity(cs: pd.DataFrame, homo: pd.DataFrame) -> dict:
+    """Pearson correlation of the mean energies per value: core-shell at m_C, homogeneous at m."""
     m = cs.merge(homo, left_on="core_mixing", right_on="mixing", suffixes=("_cs", "_h"))
     if len(m) < 3:
-        return ""
-    r = np.corrcoef(m.breakage_energy_cs, m.breakage_energy_h)[0, 1]
-    return f"; Pearson r of the per-value means of both studies = {r:.2f} ({len(m)} values)"
+        return {"r": float("nan"), "p": float("nan"), "n": len(m)}
+    r, p = stats.pearsonr(m.breakage_energy_cs, m.breakage_energy_h)
+    return {"r": float(r), "p": float(p), "n": len(m)}
 
 
 def _full_size(name: str) -> int:

@@ -74,6 +74,8 @@ def test_built_in_trends_are_found(page):
     assert verdict(text, "breakage energy rises with m_C") == "reproduced"
     assert verdict(text, "deformation at breakage rises with m_C") == "reproduced"
     assert verdict(text, "mark correlation positive") == "reproduced"
+    assert verdict(text, "homogeneous: breakage energy rises with m") == "reproduced"
+    assert verdict(text, "energy against m_C (core-shell) like") == "reproduced"
     assert verdict(text, "m_C = 0.5 matches").startswith("consistent")
     for image in ("results_figure5.png", "results_figure6.png", "results_figure7.png", "results_figure8.png"):
         assert (folder / "images" / image).stat().st_size > 1000
