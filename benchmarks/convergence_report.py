@@ -23,7 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
     CHARS, DEFAULT_CONTACT, SETTING, broken_runs, collect_runs, contact_comparisons, defaults_comparison,
-    early_stop_table, is_default_contact, rate_fit, speed_comparisons, timestep_comparisons,
+    early_stop_table, rate_fit, short_name, speed_comparisons, speed_series, timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -55,7 +55,7 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=130)
     slowest = broken_runs(runs).speed.min()
     for ax, c in zip(axes, CHARS):
-        short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+        short = short_name(c)
         for k, (mc, g) in enumerate(table.groupby("core_mixing")):
             speeds = [float(s.split(" ")[0]) for s in g.comparison]
             x = np.array(speeds) * (1.0 + 0.04 * (k - 0.5))
@@ -79,8 +79,7 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
 def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
     """Every run of the speed series: one line per agglomerate and direction."""
     plt = pyplot()
-    ok = broken_runs(runs)
-    ok = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, 0.2)]
+    ok = speed_series(runs)
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=130)
     for ax, c in zip(axes, CHARS):
         for mc, group in ok.groupby("core_mixing"):
@@ -106,8 +105,7 @@ def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
 def plot_curves(runs: pd.DataFrame, path: Path) -> Path | None:
     """Force against deformation of one agglomerate and direction per m_C at every speed."""
     plt = pyplot()
-    ok = broken_runs(runs)
-    ok = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, 0.2)]
+    ok = speed_series(runs)
     speeds = sorted(ok.speed.unique())
     fig, axes = plt.subplots(1, ok.core_mixing.nunique(), figsize=(12, 4), dpi=130, squeeze=False)
     drawn = False

@@ -22,7 +22,7 @@ import pandas as pd
 
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.table import study_table
-from wrapper.deck.settings import ContactSettings
+from wrapper.deck.settings import CompressionSettings, ContactSettings
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]
@@ -79,6 +79,17 @@ def broken_runs(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[(runs.status == "ok") & runs.broken.astype(bool)]
 
 
+def short_name(column: str) -> str:
+    """energy, force, deformation: the short name of a characteristic in table columns."""
+    return column.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+
+
+def speed_series(runs: pd.DataFrame) -> pd.DataFrame:
+    """The broken runs of the speed series: default contacts, early stop, factor 0.2."""
+    ok = broken_runs(runs)
+    return ok[is_default_contact(ok) & ok.early_stop.astype(bool) & np.isclose(ok.timestep_factor, SERIES_FACTOR)]
+
+
 def is_default_contact(runs: pd.DataFrame) -> pd.Series:
     mask = pd.Series(True, index=runs.index)
     for key, value in DEFAULT_CONTACT.items():
@@ -97,7 +108,7 @@ def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dic
             a, b = g[f"{c}_ref"].to_numpy(), g[c].to_numpy()
             r = b.sum() / a.sum()
             se = float(np.std(b - r * a, ddof=1) / (np.sqrt(len(a)) * a.mean())) if len(a) > 1 else float("nan")
-            short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+            short = short_name(c)
             row[f"{short}_ratio"] = r
             row[f"{short}_se"] = se
             row[f"{short}_median"] = float(np.median(b / a))  # robust to the late-breakage jumps
@@ -109,8 +120,7 @@ def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dic
 
 def speed_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
     """Each speed (time-step factor 0.2, default contacts, early stop) against the slowest."""
-    ok = broken_runs(runs)
-    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, SERIES_FACTOR)]
+    base = speed_series(runs)
     if base.empty:
         return pd.DataFrame()
     slowest = base.speed.min()
@@ -173,11 +183,10 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
     speed v0; time-step factor 0.2, default contacts) the ratio y = X(v) / X(v0) is modelled
     as ``y - 1 = beta (v - v0)`` (least squares through the origin, every pair one
     observation); the table gives beta [1/(m/s)] with its standard error, and the bias the
-    fit predicts at each speed, ``beta (v - v0)``. The post-peak fragmentation lags behind
-    the platen by an inertial time, which makes such a bias grow with the speed.
+    fit predicts at each speed, ``beta (v - v0)``: the form a bias would take if the
+    post-peak fragmentation lagged behind the platen by an inertial time.
     """
-    ok = broken_runs(runs)
-    base = ok[is_default_contact(ok) & ok.early_stop & np.isclose(ok.timestep_factor, SERIES_FACTOR)]
+    base = speed_series(runs)
     if base.empty:
         return pd.DataFrame()
     v0 = base.speed.min()
@@ -194,7 +203,7 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
             beta = float(x @ y / (x @ x))
             resid = y - beta * x
             se = float(np.sqrt(resid @ resid / (len(x) - 1) / (x @ x))) if len(x) > 1 else float("nan")
-            short = c.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+            short = short_name(c)
             row[f"{short}_beta"] = beta
             row[f"{short}_beta_se"] = se
             for v in speeds[1:]:
@@ -205,8 +214,6 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
 
 def defaults_comparison(runs: pd.DataFrame) -> pd.DataFrame:
     """The shipped defaults (speed, time-step factor) against the most careful setting run."""
-    from wrapper.deck.settings import CompressionSettings
-
     default = CompressionSettings()
     ok = broken_runs(runs)
     ok = ok[is_default_contact(ok) & ok.early_stop]
