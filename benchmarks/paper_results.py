@@ -9,6 +9,12 @@ studies it is comes from its study.json (``table2``, ``homogeneous``, ``anisotro
 (committed, one row per run); without ``--study`` the page is rebuilt from those tables, so
 it can grow over several sessions as the resumable studies grow.
 
+``--variant NAME=FOLDER`` (repeatable): a paper study run again with some settings changed
+(``--set``, usually on a ``--select``-ed part of it); its table goes to
+``docs/results/variants/NAME.csv`` and the page compares it run by run (same agglomerate,
+same direction) with its base study: ratios per value and the relative slopes of the
+trends, with paired bootstrap intervals.
+
 Every statement is a test on our runs with its sample size: Spearman's rank correlation of
 the agglomerate means with the mixing ratio, Welch's t-test between groups of agglomerate
 means, a quadratic fit for where a characteristic peaks, a permutation test for the mark
@@ -21,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +41,7 @@ from wrapper.fileio import write_text_atomic
 from wrapper.plotting import pyplot, save_png
 from wrapper.statistics import agglomerate_means, mark_permutation_test, relative_energy_statistics
 from wrapper.statistics import figures
-from wrapper.statistics.summary import TABLE3_FORMATS, table_markdown
+from wrapper.statistics.summary import table_markdown
 
 STUDIES = ("table2", "homogeneous", "anisotropy", "radius")
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
@@ -46,24 +53,50 @@ PAPER_TABLE3 = pd.DataFrame({"radius": [3e-3, 4e-3, 5e-3], "minimum": [0.253, 0.
                              "maximum": [2.054, 2.524, 2.372], "variance": [0.327, 0.277, 0.201]})
 ALPHA = 0.05
 SEED = 20261214  # permutation test and bootstrap
+VARIANTS = "variants"  # subfolder of the tables: the same study with some settings changed
+SLOPE_X = {"table2": "core_mixing", "homogeneous": "mixing"}
 
 
 # ------------------------------------------------------------------ tables
 def collect(folders: list[Path], tables: Path) -> None:
     """Write docs/results/<study>.csv (and its settings) from study folders."""
-    tables.mkdir(parents=True, exist_ok=True)
     for folder in folders:
-        study = load_study(folder)
-        if study.name not in STUDIES:
-            raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(STUDIES)}")
-        table = study_table(study, folder)
-        table = table[table.status.isin(["ok", "failed"])]
-        table = table[[c for c in KEEP if c in table]]
-        tmp = tables / f".{study.name}.csv.tmp"
-        table.to_csv(tmp, index=False)
-        tmp.replace(tables / f"{study.name}.csv")
-        info = {"study": study.to_dict(), "planned_runs": len(study.run_plan())}
-        write_text_atomic(tables / f"{study.name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+        write_table(folder, tables, None)
+
+
+def write_table(folder: Path, out: Path, name: str | None) -> None:
+    """The finished and failed runs of a study folder as ``out/<name>.csv`` (name: the
+    study's own unless given), its settings and planned size as ``out/<name>.json``."""
+    study = load_study(folder)
+    if study.name not in STUDIES:
+        raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(STUDIES)}")
+    name = name or study.name
+    table = study_table(study, folder)
+    table = table[table.status.isin(["ok", "failed"])]
+    table = table[[c for c in KEEP if c in table]]
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = out / f".{name}.csv.tmp"
+    table.to_csv(tmp, index=False)
+    tmp.replace(out / f"{name}.csv")
+    info = {"study": study.to_dict(), "planned_runs": len(study.run_plan())}
+    write_text_atomic(out / f"{name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+
+
+def collect_variant(name: str, folder: Path, tables: Path) -> None:
+    """Write docs/results/variants/<name>.csv (and .json) from the folder of a paper study
+    run with changed settings (``coreshell study run table2 --set ... --select ...``)."""
+    if not re.fullmatch(r"[a-z0-9_-]+", name):
+        raise SystemExit(f"--variant {name!r}: the name must be lower-case letters, digits, '-' or '_'")
+    write_table(folder, tables / VARIANTS, name)
+
+
+def load_variants(tables: Path) -> dict[str, tuple[pd.DataFrame, dict]]:
+    out = {}
+    for path in sorted((tables / VARIANTS).glob("*.csv")):
+        frame = pd.read_csv(path)
+        frame["broken"] = frame.broken.astype(bool)
+        out[path.stem] = (frame, json.loads(path.with_suffix(".json").read_text(encoding="utf-8")))
+    return out
 
 
 def load(tables: Path) -> dict[str, pd.DataFrame]:
@@ -157,6 +190,98 @@ def bootstrap_table3(runs: pd.DataFrame, rng: np.random.Generator, n: int = 2000
         highs.append(np.nanpercentile(var, 97.5))
     table["variance_low"], table["variance_high"] = lows, highs
     return table
+
+
+def setting_changes(base: dict, variant: dict) -> dict[str, tuple]:
+    """``section.key -> (base value, variant value)`` where two studies' simulation settings differ."""
+    changes = {}
+    for section in sorted(set(base) | set(variant)):
+        b, v = base.get(section, {}), variant.get(section, {})
+        for key in sorted(set(b) | set(v)):
+            if b.get(key) != v.get(key):
+                changes[f"{section}.{key}"] = (b.get(key), v.get(key))
+    return changes
+
+
+def paired_runs(base: pd.DataFrame, variant: pd.DataFrame) -> pd.DataFrame:
+    """The runs of the variant and of its base study on the same agglomerate and direction,
+    both finished and broken; columns ``<c>_base`` and ``<c>_variant``."""
+    keep = ["agglomerate", "direction_index", "radius", "mixing", "core_mixing", *CHARS]
+    b = base[(base.status == "ok") & base.broken][keep]
+    v = variant[(variant.status == "ok") & variant.broken][["agglomerate", "direction_index", *CHARS]]
+    return b.merge(v, on=["agglomerate", "direction_index"], suffixes=("_base", "_variant"))
+
+
+def paired_ratios(pairs: pd.DataFrame, x: str) -> pd.DataFrame:
+    """Per value of x: pairs, and for each characteristic the ratio of the variant's mean to
+    the base's mean with the standard error of the mean paired log-ratio."""
+    rows = []
+    for value, g in pairs.groupby(x):
+        row = {x: value, "pairs": len(g)}
+        for c in CHARS:
+            row[f"{c}_ratio"] = g[f"{c}_variant"].mean() / g[f"{c}_base"].mean()
+            lr = np.log(g[f"{c}_variant"] / g[f"{c}_base"])
+            row[f"{c}_log_se"] = lr.std(ddof=1) / math.sqrt(len(lr)) if len(lr) > 1 else float("nan")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def relative_slopes(pairs: pd.DataFrame, x: str, c: str, rng: np.random.Generator, n: int = 2000) -> dict:
+    """Least-squares slope of the agglomerate means of c against x, divided by the mean of
+    those means [1/unit of x], for the base runs and the variant runs of the same pairs,
+    and their difference; 95 % bootstrap intervals resample the directions of each
+    agglomerate, the same draw for base and variant (so the difference is paired). A
+    relative slope removes the change of scale a setting causes and keeps the trend."""
+    groups = [(float(g[x].iloc[0]), g[f"{c}_base"].to_numpy(), g[f"{c}_variant"].to_numpy())
+              for _, g in pairs.groupby("agglomerate")]
+    xs = np.array([g[0] for g in groups])
+    if len(np.unique(xs)) < 2:
+        nan = float("nan")
+        return {"base": nan, "variant": nan, "difference": nan, "low": {}, "high": {}, "n": len(groups)}
+
+    def slopes(pick) -> tuple[float, float]:
+        mb = np.array([b[i].mean() for (_, b, _), i in zip(groups, pick)])
+        mv = np.array([v[i].mean() for (_, _, v), i in zip(groups, pick)])
+        return np.polyfit(xs, mb, 1)[0] / mb.mean(), np.polyfit(xs, mv, 1)[0] / mv.mean()
+
+    b0, v0 = slopes([np.arange(len(b)) for _, b, _ in groups])
+    draws = np.array([slopes([rng.integers(0, len(b), len(b)) for _, b, _ in groups]) for _ in range(n)])
+    draws = np.column_stack([draws, draws[:, 1] - draws[:, 0]])
+    low, high = np.percentile(draws, 2.5, axis=0), np.percentile(draws, 97.5, axis=0)
+    names = ("base", "variant", "difference")
+    return {"base": float(b0), "variant": float(v0), "difference": float(v0 - b0),
+            "low": dict(zip(names, map(float, low))), "high": dict(zip(names, map(float, high))),
+            "n": len(groups)}
+
+
+def variant_section(name: str, runs: pd.DataFrame, info: dict, data: dict[str, pd.DataFrame],
+                    infos: dict[str, dict], rng: np.random.Generator, resamples: int) -> list[str]:
+    """Markdown for one variant: what changed, the paired ratios per value and the trends."""
+    base_name = info["study"]["name"]
+    if base_name not in data:
+        return [f"### Variant `{name}`", "", f"Its base study {base_name} has no table yet.", ""]
+    changes = setting_changes(infos[base_name]["study"]["simulation"], info["study"]["simulation"])
+    changed = ", ".join(f"`{k}` {_value(b)} -> {_value(v)}" for k, (b, v) in changes.items()) or "nothing"
+    pairs = paired_runs(data[base_name], runs)
+    x = SLOPE_X.get(base_name, "radius")
+    lines = [f"### Variant `{name}` of `{base_name}`", "",
+             f"Changed: {changed}. {len(pairs)} runs paired with the base study's runs of the same agglomerate "
+             "and direction (both broken). Ratio: variant mean / base mean; log SE: standard error of the "
+             "mean paired log-ratio.", ""]
+    if pairs.empty:
+        return lines + ["No pairs yet.", ""]
+    ratios = paired_ratios(pairs, x)
+    lines += [table_markdown(ratios, ".3g", {x: "g", "pairs": ".0f"}), ""]
+    if base_name in SLOPE_X:
+        rows = []
+        for c in CHARS:
+            s = relative_slopes(pairs, x, c, rng, resamples)
+            rows.append({"characteristic": c, "base": _interval(s, "base"), "variant": _interval(s, "variant"),
+                         "variant - base": _interval(s, "difference"), "agglomerates": s["n"]})
+        lines += [f"Relative slope against {x} (slope of the agglomerate means / their mean, per unit of {x}; "
+                  f"95 % paired bootstrap interval, {resamples} resamples):", "",
+                  table_markdown(pd.DataFrame(rows)), ""]
+    return lines
 
 
 # ------------------------------------------------------------------ figures
@@ -348,6 +473,15 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                    f"(directions resampled per agglomerate, {resamples} resamples, seed {SEED}).", "",
                    table_markdown(merged[cols], ".3f", {"radius_mm": "g", "n_agglomerates": ".0f", "n_runs": ".0f"}), ""]
 
+    variants = load_variants(tables)
+    if variants:
+        infos = {name: json.loads((tables / f"{name}.json").read_text(encoding="utf-8")) for name in data}
+        detail += ["## Sensitivity to settings the paper leaves open", "",
+                   "The same agglomerates and directions as a paper study, run again with some settings "
+                   "changed (`coreshell study run <study> --set ... --select ...`).", ""]
+        for name, (runs, info) in variants.items():
+            detail += variant_section(name, runs, info, data, infos, np.random.default_rng(SEED), resamples)
+
     if findings:
         sections += ["## The paper's findings and ours", "",
                      f"Tests at the {int(ALPHA * 100)} % level on our runs; 'not resolved' means the sample "
@@ -355,6 +489,14 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     sections += detail
     write_text_atomic(out, "\n".join(sections) + "\n")
     print(out)
+
+
+def _interval(s: dict, key: str) -> str:
+    return f"{fmt(s[key])} [{fmt(s['low'].get(key))}, {fmt(s['high'].get(key))}]"
+
+
+def _value(v) -> str:
+    return format(v, "g") if isinstance(v, float) else repr(v)
 
 
 def curve_similarity(cs: pd.DataFrame, homo: pd.DataFrame) -> dict:
@@ -384,12 +526,19 @@ and %.
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--study", type=Path, action="append", default=[], help="a study folder (repeatable)")
+    p.add_argument("--variant", action="append", default=[], metavar="NAME=FOLDER",
+                   help="a paper study run with changed settings, compared run by run with its base (repeatable)")
     p.add_argument("--tables", type=Path, default=Path("docs/results"))
     p.add_argument("--notes", type=Path, help="Markdown discussion to put after the header")
     p.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = p.parse_args()
     if args.study:
         collect(args.study, args.tables)
+    for item in args.variant:
+        name, sep, folder = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--variant {item!r}: expected NAME=FOLDER")
+        collect_variant(name, Path(folder), args.tables)
     build(args.tables, args.out, args.notes)
 
 

@@ -59,6 +59,17 @@ def page(tmp_path):
     write_study(tables, "homogeneous", GRID, 2, 4, rng, lambda x: 0.10 + 0.10 * x)
     write_study(tables, "anisotropy", [0.3], 1, 60, rng, lambda x: 0.13, field=1.0)
     write_study(tables, "radius", [0.3], 1, 20, rng, lambda x: 0.13, radii=(3e-3, 4e-3, 5e-3))
+    # two variants of table2 on its end values: the trend reversed, and the scale alone changed
+    variants = tables / paper_results.VARIANTS
+    variants.mkdir()
+    ends = [0.0, 0.1, 0.9, 1.0]
+    for name, energy in (("reversed", lambda x: 0.30 - 0.10 * x), ("scaled", lambda x: 1.5 * (0.10 + 0.10 * x))):
+        write_study(variants, "table2", ends, 2, 4, rng, energy)
+        (variants / "table2.csv").rename(variants / f"{name}.csv")
+        info = json.loads((variants / "table2.json").read_text())
+        info["study"]["simulation"]["binder"]["tangential_strength"] = 1e12
+        (variants / f"{name}.json").write_text(json.dumps(info))
+        (variants / "table2.json").unlink()
     out = tmp_path / "results.md"
     paper_results.build(tables, out, None, permutations=199, resamples=200)
     return out.read_text(encoding="utf-8"), tmp_path
@@ -92,3 +103,42 @@ def test_sample_sizes_are_stated(page):
     text, _ = page
     assert "| table2 | 2200 | 88 | 88 | 0 | 88 | 22 |" in text
     assert "| anisotropy | 100 | 60 | 60 | 0 | 60 | 1 |" in text
+
+
+def slope_row(text: str, variant: str, characteristic: str) -> list[str]:
+    section = text.split(f"### Variant `{variant}` of `table2`")[1].split("###")[0]
+    row = next(line for line in section.splitlines() if line.startswith(f"| {characteristic} |"))
+    return [cell.strip() for cell in row.strip("| ").split("|")]
+
+
+def interval(cell: str) -> tuple[float, float, float]:
+    value, rest = cell.split(" [")
+    low, high = rest.rstrip("]").split(", ")
+    return float(value), float(low), float(high)
+
+
+def test_variants_are_compared_run_by_run(page):
+    text, _ = page
+    assert "`binder.tangential_strength` 5e+07 -> 1e+12" in text
+    assert "32 runs paired" in text  # 4 values x 2 agglomerates x 4 directions
+    # the reversed variant: base slope positive, variant negative, the difference excludes 0
+    _, base, variant, diff, n = slope_row(text, "reversed", "breakage_energy")
+    assert interval(base)[1] > 0 and interval(variant)[2] < 0 and interval(diff)[2] < 0 and n == "8"
+    # a change of scale alone moves the ratio, not the relative slope
+    _, base, variant, diff, _ = slope_row(text, "scaled", "breakage_energy")
+    low, high = interval(diff)[1:]
+    assert low < 0 < high
+    section = text.split("### Variant `scaled` of `table2`")[1]
+    ratio_row = next(line for line in section.splitlines() if line.startswith("| 0 |"))
+    assert 1.3 < float(ratio_row.split("|")[3]) < 1.7  # energy ratio of the means at x = 0
+
+
+def test_paired_slopes_of_identical_runs_agree():
+    rows = [{"agglomerate": f"a{x}", "direction_index": k, "radius": 4e-3, "mixing": 0.5, "core_mixing": x,
+             **{f"{c}_base": 1.0 + x + 0.1 * k for c in paper_results.CHARS},
+             **{f"{c}_variant": 2.0 * (1.0 + x + 0.1 * k) for c in paper_results.CHARS}}
+            for x in (0.0, 0.5, 1.0) for k in range(3)]
+    s = paper_results.relative_slopes(pd.DataFrame(rows), "core_mixing", "breakage_energy",
+                                      np.random.default_rng(0), 100)
+    assert s["base"] == pytest.approx(1.0 / 1.6) and s["variant"] == pytest.approx(s["base"])
+    assert s["low"]["difference"] == pytest.approx(0.0, abs=1e-12) == s["high"]["difference"]
