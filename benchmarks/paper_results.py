@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from wrapper.analysis.run_analysis import read_breakage
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.study import Study
 from wrapper.campaign.table import study_table
@@ -47,7 +48,7 @@ STUDIES = ("table2", "homogeneous", "anisotropy", "radius")
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 KEEP = ["run_id", "study", "agglomerate", "agglomerate_seed", "radius", "mixing", "core_mixing",
         "shell_mixing", "core_radius", "direction_index", "direction_x", "direction_y", "direction_z",
-        "status", "broken", *CHARS, "n_fragments", "largest_fragment_fraction", "peak_force", "steps",
+        "status", "broken", *CHARS, "deformation_at_peak", "energy_at_peak", "n_fragments", "largest_fragment_fraction", "peak_force", "steps",
         "stopped_early", "wall_time", "error"]
 PAPER_TABLE3 = pd.DataFrame({"radius": [3e-3, 4e-3, 5e-3], "minimum": [0.253, 0.227, 0.123],
                              "maximum": [2.054, 2.524, 2.372], "variance": [0.327, 0.277, 0.201]})
@@ -72,7 +73,8 @@ def write_table(folder: Path, out: Path, name: str | None) -> None:
         raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(STUDIES)}")
     name = name or study.name
     table = study_table(study, folder)
-    table = table[table.status.isin(["ok", "failed"])]
+    table = table[table.status.isin(["ok", "failed"])].copy()
+    fill_peak_characteristics(table, study, folder)
     table = table[[c for c in KEEP if c in table]]
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{name}.csv.tmp"
@@ -80,6 +82,22 @@ def write_table(folder: Path, out: Path, name: str | None) -> None:
     tmp.replace(out / f"{name}.csv")
     info = {"study": study.to_dict(), "planned_runs": len(study.run_plan())}
     write_text_atomic(out / f"{name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+
+
+def fill_peak_characteristics(table: pd.DataFrame, study: Study, folder: Path) -> None:
+    """Deformation and energy at the force peak for runs analysed before those columns
+    existed: the same analysis again on their run folders (which must reproduce the
+    stored breakage energy)."""
+    for key in ("deformation_at_peak", "energy_at_peak"):
+        if key not in table:
+            table[key] = np.nan
+    folders = {run.run_id: run.folder for run in study.run_plan()}
+    todo = table.index[(table.status == "ok") & table.broken & table.energy_at_peak.isna()]
+    for i in todo:
+        result, _, _ = read_breakage(folder / folders[table.at[i, "run_id"]])
+        if not np.isclose(result.breakage_energy, table.at[i, "breakage_energy"], rtol=1e-9):
+            raise SystemExit(f"{folder}: run {table.at[i, 'run_id']} no longer gives its stored breakage energy")
+        table.loc[i, ["deformation_at_peak", "energy_at_peak"]] = [result.deformation_at_peak, result.energy_at_peak]
 
 
 def collect_variant(name: str, folder: Path, tables: Path) -> None:
@@ -137,7 +155,8 @@ def per_value(means: pd.DataFrame, runs: pd.DataFrame, x: str) -> pd.DataFrame:
 # ------------------------------------------------------------------ tests
 def trend(means: pd.DataFrame, x: str, c: str) -> dict:
     g = means[[x, c]].dropna()
-    rho, p = stats.spearmanr(g[x], g[c]) if len(g) > 2 else (float("nan"), float("nan"))
+    varies = len(g) > 2 and g[x].nunique() > 1 and g[c].nunique() > 1  # else rho is undefined
+    rho, p = stats.spearmanr(g[x], g[c]) if varies else (float("nan"), float("nan"))
     return {"rho": float(rho), "p": float(p), "n": len(g)}
 
 
@@ -252,6 +271,33 @@ def relative_slopes(pairs: pd.DataFrame, x: str, c: str, rng: np.random.Generato
     return {"base": float(b0), "variant": float(v0), "difference": float(v0 - b0),
             "low": dict(zip(names, map(float, low))), "high": dict(zip(names, map(float, high))),
             "n": len(groups)}
+
+
+def moment_section(data: dict[str, pd.DataFrame]) -> list[str]:
+    """Trends of the characteristics at breakage (the paper's moment: the fragments meet
+    the criterion) and at the force peak before it, for the mixing-ratio studies."""
+    rows, shares = [], []
+    for name, x in SLOPE_X.items():
+        runs = data.get(name)
+        if runs is None or "energy_at_peak" not in runs:
+            continue
+        ok = runs[(runs.status == "ok") & runs.broken].dropna(subset=["energy_at_peak"])
+        cols = ["breakage_energy", "energy_at_peak", "deformation_at_breakage", "deformation_at_peak"]
+        means = ok.groupby("agglomerate")[[x, *cols]].mean()
+        post = 1.0 - ok.energy_at_peak / ok.breakage_energy
+        shares.append(f"{name} {post.mean():.2f} (range {post.min():.2f}-{post.max():.2f}, {len(ok)} runs)")
+        for c in cols:
+            t = trend(means, x, c)
+            rows.append({"study": name, "characteristic": c, "mean": means[c].mean(),
+                         "Spearman rho against the mixing ratio": t["rho"], "p": t["p"], "agglomerates": t["n"]})
+    if not rows:
+        return []
+    return ["## The moment of breakage: at the fragments or at the force peak", "",
+            "The paper's breakage is the first sample where two fragments of >= 4 spheres exist and the "
+            "largest holds <= 90 % of the volume; `*_at_peak` are taken at the largest force before it "
+            "instead. Share of the breakage energy done after the peak (how far apart the two moments "
+            f"are): {'; '.join(shares)}.", "",
+            table_markdown(pd.DataFrame(rows), ".3g", {"agglomerates": ".0f"}), ""]
 
 
 def variant_section(name: str, runs: pd.DataFrame, info: dict, data: dict[str, pd.DataFrame],
@@ -473,6 +519,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                    f"(directions resampled per agglomerate, {resamples} resamples, seed {SEED}).", "",
                    table_markdown(merged[cols], ".3f", {"radius_mm": "g", "n_agglomerates": ".0f", "n_runs": ".0f"}), ""]
 
+    detail += moment_section(data)
     variants = load_variants(tables)
     if variants:
         infos = {name: json.loads((tables / f"{name}.json").read_text(encoding="utf-8")) for name in data}

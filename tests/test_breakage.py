@@ -68,6 +68,11 @@ def test_breakage_force_is_maximum_before_breakage():
     result, _ = analyze_breakage(curve(force), broken([(52, 4, 7), (53, 5, 6)]), BONDS, np.ones(N))
     assert result.breakage_force == 7.0  # up to sample 6 (step 60); the 9 comes later
     assert result.peak_force == 9.0
+    # the force peak before breakage: sample 3; the work up to it by the trapezoid rule
+    step_d = 10 * DT * SPEED
+    assert result.deformation_at_peak == pytest.approx(3 * step_d / HEIGHT)
+    assert result.energy_at_peak == pytest.approx(step_d * (0.5 + 2 + 5))
+    assert result.breakage_energy == pytest.approx(step_d * (0.5 + 2 + 5 + 6 + 4.5 + 5))
 
 
 def test_energy_of_known_curve():
@@ -81,6 +86,7 @@ def test_unbroken_run_reports_none_not_zero():
     result, _ = analyze_breakage(curve(), broken([(15, 11, 12)]), BONDS, np.ones(N))
     assert not result.broken
     assert result.breakage_energy is None and result.breakage_force is None
+    assert result.energy_at_peak is None and result.deformation_at_peak is None
     assert result.deformation_at_breakage is None
     assert result.n_fragments == 1
     assert result.final_deformation == pytest.approx(100 * DT * SPEED / HEIGHT)

@@ -43,6 +43,7 @@ def write_study(folder: Path, name: str, values: list[float], n_agg: int, n_dir:
                         "breakage_energy": level * anis * rng.lognormal(0.0, 0.05),
                         "breakage_force": 200.0 + rng.normal(0.0, 3.0),  # flat: no finding about the force
                         "deformation_at_breakage": 0.15 + 0.05 * x + rng.normal(0.0, 0.005),
+                        "energy_at_peak": 0.6 * level, "deformation_at_peak": 0.1,
                         "n_fragments": 3, "largest_fragment_fraction": 0.8, "peak_force": 210.0, "steps": 1000,
                         "stopped_early": True, "wall_time": 1.0, "error": ""})
     pd.DataFrame(rows).to_csv(folder / f"{name}.csv", index=False)
@@ -142,3 +143,19 @@ def test_paired_slopes_of_identical_runs_agree():
                                       np.random.default_rng(0), 100)
     assert s["base"] == pytest.approx(1.0 / 1.6) and s["variant"] == pytest.approx(s["base"])
     assert s["low"]["difference"] == pytest.approx(0.0, abs=1e-12) == s["high"]["difference"]
+
+
+def test_moment_of_breakage_is_compared(page):
+    text, _ = page
+    section = text.split("## The moment of breakage")[1].split("\n## ")[0]
+    share = float(section.split("table2 ")[1].split(" ")[0])
+    assert 0.3 < share < 0.6  # energy at the peak drawn as 0.6 of the level, breakage energy >= the level
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip("| ").split("|")]
+        if cells[0] in ("table2", "homogeneous"):
+            rows[cells[0], cells[1]] = cells
+    assert len(rows) == 8
+    # the energy at the peak was drawn rising with x, the deformation at the peak constant
+    assert float(rows["table2", "energy_at_peak"][3]) > 0.9
+    assert rows["table2", "deformation_at_peak"][3] == ""  # undefined, left empty

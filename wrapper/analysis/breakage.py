@@ -120,7 +120,14 @@ def fragment_history(
 
 @dataclass(frozen=True)
 class Breakage:
-    """Breakage characteristics of one run (SI units: m, -, N, J, s)."""
+    """Breakage characteristics of one run (SI units: m, -, N, J, s).
+
+    ``breakage_*`` are the paper's: at the first sample where the fragments meet the
+    criterion (force: the largest up to then). ``deformation_at_peak`` and
+    ``energy_at_peak`` are taken at that largest force instead (the primary breakage point
+    of many experimental studies), so the work done after the peak and before the
+    fragments separate is ``breakage_energy - energy_at_peak``.
+    """
 
     broken: bool
     deformation_at_breakage: float | None
@@ -128,6 +135,8 @@ class Breakage:
     time_at_breakage: float | None
     breakage_force: float | None
     breakage_energy: float | None
+    deformation_at_peak: float | None
+    energy_at_peak: float | None
     n_fragments: int
     largest_fragment_fraction: float
     n_broken_bonds: int
@@ -185,6 +194,7 @@ def analyze_breakage(
     hits = np.flatnonzero(history.broken)
     k = int(hits[0]) if len(hits) else None
     at = k if k is not None else len(curve) - 1
+    peak = int(np.argmax(force[: k + 1])) if k is not None else None
     result = Breakage(
         broken=k is not None,
         deformation_at_breakage=float(curve.deformation[k]) if k is not None else None,
@@ -192,6 +202,8 @@ def analyze_breakage(
         time_at_breakage=float(curve.time[k]) if k is not None else None,
         breakage_force=float(np.max(force[: k + 1])) if k is not None else None,
         breakage_energy=breakage_energy(curve.displacement, force, k) if k is not None else None,
+        deformation_at_peak=float(curve.deformation[peak]) if peak is not None else None,
+        energy_at_peak=breakage_energy(curve.displacement, force, peak) if peak is not None else None,
         n_fragments=int(history.n_fragments[at]),
         largest_fragment_fraction=float(history.largest_fraction[at]),
         n_broken_bonds=int(history.n_broken_bonds[at]),

@@ -31,6 +31,17 @@ FORCE_PNG = "force.png"
 def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True) -> Breakage:
     """Analyse ``run_dir``; write ``breakage.json`` (and ``force.png`` when ``plot``)."""
     run_dir = Path(run_dir)
+    result, history, curve = read_breakage(run_dir, platen=platen)
+    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(result.to_dict()))
+    if plot:
+        plot_force(curve, result, history, run_dir / FORCE_PNG)
+    return result
+
+
+def read_breakage(run_dir: str | Path, *, platen: str = "top") -> tuple[Breakage, FragmentHistory, ForceCurve]:
+    """The breakage analysis of ``run_dir`` from its output files, writing nothing but the
+    CSV copies of LAMMPS's raw files where they are missing."""
+    run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise DataError(f"run folder {run_dir} does not exist")
     data = read_data_file(run_dir / DATA_NAME)
@@ -40,10 +51,7 @@ def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True) 
         curve = read_force_raw(run_dir)
         broken = read_broken_raw(run_dir, curve.timestep)
     result, history = analyze_breakage(curve, broken, data.bonds, sphere_volumes(data.radii), platen=platen)
-    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(result.to_dict()))
-    if plot:
-        plot_force(curve, result, history, run_dir / FORCE_PNG)
-    return result
+    return result, history, curve
 
 
 def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, path: Path) -> Path:

@@ -6,7 +6,8 @@ agglomerate parameter (``radius`` [m], ``mixing``, ``core_mixing``, ``shell_mixi
 ``core_radius`` [m]), ``direction_index``, ``direction_x/y/z`` (unit vector in the
 agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
 ``displacement_at_breakage`` [m], ``time_at_breakage`` [s], ``breakage_force`` [N],
-``breakage_energy`` [J], ``n_fragments``, ``largest_fragment_fraction``,
+``breakage_energy`` [J], ``deformation_at_peak`` [-] and ``energy_at_peak`` [J] (at the
+largest force before breakage), ``n_fragments``, ``largest_fragment_fraction``,
 ``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``steps``,
 ``stopped_early``, ``wall_time`` [s], ``error``. Written only by the coordinator, as
 ``results.csv`` and ``results.parquet``, each atomically.
@@ -26,7 +27,7 @@ if TYPE_CHECKING:
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
 BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage", "time_at_breakage",
-                 "breakage_force", "breakage_energy", "n_fragments", "largest_fragment_fraction",
+                 "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments", "largest_fragment_fraction",
                  "n_broken_bonds", "peak_force", "final_deformation")
 
 
@@ -59,7 +60,7 @@ def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
 def study_table(study: "Study", out: Path) -> pd.DataFrame:
     frame = pd.DataFrame(study_rows(study, Path(out)))
     for key in ("deformation_at_breakage", "displacement_at_breakage", "time_at_breakage", "breakage_force",
-                "breakage_energy", "largest_fragment_fraction", "peak_force", "final_deformation",
+                "breakage_energy", "deformation_at_peak", "energy_at_peak", "largest_fragment_fraction", "peak_force", "final_deformation",
                 "core_radius", "wall_time"):
         if key in frame:
             frame[key] = pd.to_numeric(frame[key], errors="coerce").astype(float)
