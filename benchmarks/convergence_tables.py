@@ -23,6 +23,7 @@ import pandas as pd
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.table import study_table
 from wrapper.deck.settings import CompressionSettings, ContactSettings
+from wrapper.statistics import paired_ratio
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]
@@ -105,14 +106,10 @@ def paired(reference: pd.DataFrame, other: pd.DataFrame, label: str) -> list[dic
     for mc, g in m.groupby("core_mixing"):
         row: dict = {"comparison": label, "core_mixing": mc, "pairs": len(g)}
         for c in CHARS:
-            a, b = g[f"{c}_ref"].to_numpy(), g[c].to_numpy()
-            r = b.sum() / a.sum()
-            se = float(np.std(b - r * a, ddof=1) / (np.sqrt(len(a)) * a.mean())) if len(a) > 1 else float("nan")
+            p = paired_ratio(g[f"{c}_ref"].to_numpy(), g[c].to_numpy())
             short = short_name(c)
-            row[f"{short}_ratio"] = r
-            row[f"{short}_se"] = se
-            row[f"{short}_median"] = float(np.median(b / a))  # robust to the late-breakage jumps
-            row[f"{short}_max_dev"] = float(np.max(np.abs(b / a - 1.0)))
+            for key in ("ratio", "se", "median", "max_dev"):  # the median: robust to late-breakage jumps
+                row[f"{short}_{key}"] = p[key]
         row["wall_ratio"] = g["wall_time"].sum() / g["wall_time_ref"].sum()
         rows.append(row)
     return rows

@@ -40,7 +40,7 @@ from wrapper.campaign.study import Study
 from wrapper.campaign.table import study_table
 from wrapper.fileio import write_text_atomic
 from wrapper.plotting import pyplot, save_png
-from wrapper.statistics import agglomerate_means, mark_permutation_test, relative_energy_statistics
+from wrapper.statistics import agglomerate_means, mark_permutation_test, paired_ratio, relative_energy_statistics
 from wrapper.statistics import figures
 from wrapper.statistics.summary import table_markdown
 
@@ -233,14 +233,13 @@ def paired_runs(base: pd.DataFrame, variant: pd.DataFrame) -> pd.DataFrame:
 
 def paired_ratios(pairs: pd.DataFrame, x: str) -> pd.DataFrame:
     """Per value of x: pairs, and for each characteristic the ratio of the variant's mean to
-    the base's mean with the standard error of the mean paired log-ratio."""
+    the base's mean with its standard error (``paired_ratio``)."""
     rows = []
     for value, g in pairs.groupby(x):
         row = {x: value, "pairs": len(g)}
         for c in CHARS:
-            row[f"{c}_ratio"] = g[f"{c}_variant"].mean() / g[f"{c}_base"].mean()
-            lr = np.log(g[f"{c}_variant"] / g[f"{c}_base"])
-            row[f"{c}_log_se"] = lr.std(ddof=1) / math.sqrt(len(lr)) if len(lr) > 1 else float("nan")
+            p = paired_ratio(g[f"{c}_base"].to_numpy(), g[f"{c}_variant"].to_numpy())
+            row[f"{c}_ratio"], row[f"{c}_se"] = p["ratio"], p["se"]
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -312,8 +311,7 @@ def variant_section(name: str, runs: pd.DataFrame, info: dict, data: dict[str, p
     x = SLOPE_X.get(base_name, "radius")
     lines = [f"### Variant `{name}` of `{base_name}`", "",
              f"Changed: {changed}. {len(pairs)} runs paired with the base study's runs of the same agglomerate "
-             "and direction (both broken). Ratio: variant mean / base mean; log SE: standard error of the "
-             "mean paired log-ratio.", ""]
+             "and direction (both broken). Ratio: variant mean / base mean, with its standard error.", ""]
     if pairs.empty:
         return lines + ["No pairs yet.", ""]
     ratios = paired_ratios(pairs, x)

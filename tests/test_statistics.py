@@ -15,6 +15,7 @@ from wrapper.statistics import (
     directions,
     mark_correlation,
     mark_permutation_test,
+    paired_ratio,
     relative_energy_statistics,
     spread_order,
 )
@@ -208,3 +209,19 @@ def test_figures_are_written(tmp_path):
     csv, md = write_table3(relative_energy_statistics(table), tmp_path)
     assert csv.read_text().startswith("radius,minimum,maximum,variance")
     assert md.read_text().startswith("| radius | minimum |")
+
+
+def test_paired_ratio_of_known_pairs():
+    a = np.array([1.0, 2.0, 3.0, 4.0])
+    exact = paired_ratio(a, 1.1 * a)  # every pair 10 % higher: no scatter left
+    assert exact["ratio"] == pytest.approx(1.1) and exact["se"] == pytest.approx(0.0, abs=1e-15)
+    assert exact["median"] == pytest.approx(1.1) and exact["max_dev"] == pytest.approx(0.1)
+    b = np.array([1.2, 1.8, 3.3, 4.1])  # sum 10.4 over 10
+    p = paired_ratio(a, b)
+    resid = b - 1.04 * a
+    assert p["ratio"] == pytest.approx(1.04)
+    assert p["se"] == pytest.approx(np.std(resid, ddof=1) / (2.0 * 2.5))
+    assert p["max_dev"] == pytest.approx(0.2) and p["n"] == 4
+    assert np.isnan(paired_ratio(a[:1], b[:1])["se"])
+    with pytest.raises(ValueError):
+        paired_ratio(a, b[:3])

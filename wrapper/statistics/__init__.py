@@ -2,12 +2,14 @@
 
 ``directions``        directions evenly spread on the half sphere
 ``mark_correlation``  the paper's kernel estimator of the mark correlation function
+``paired``            ratios of paired runs (same agglomerate and direction, two settings)
 ``summary``           means per agglomerate, relative breakage energy statistics (Table 3)
 ``figures``           Figures 5-8 and Table 3
 """
 
 from wrapper.statistics.directions import angular_distance, directions, spread_order
 from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation, mark_permutation_test
+from wrapper.statistics.paired import paired_ratio
 from wrapper.statistics.summary import agglomerate_means, relative_energy_statistics
 
 __all__ = [
@@ -17,6 +19,7 @@ __all__ = [
     "directions",
     "mark_correlation",
     "mark_permutation_test",
+    "paired_ratio",
     "relative_energy_statistics",
     "spread_order",
 ]
