@@ -159,3 +159,15 @@ def test_moment_of_breakage_is_compared(page):
     # the energy at the peak was drawn rising with x, the deformation at the peak constant
     assert float(rows["table2", "energy_at_peak"][3]) > 0.9
     assert rows["table2", "deformation_at_peak"][3] == ""  # undefined, left empty
+
+
+def test_table3_verdicts():
+    def t3(variance, low, high):
+        return pd.DataFrame({"variance": variance, "variance_low": low, "variance_high": high,
+                             "variance_paper": [0.327, 0.277, 0.201]})
+
+    assert paper_results.table3_verdict(t3([0.33, 0.27, 0.20], [0.28, 0.2, 0.15], [0.4, 0.35, 0.25])) == "reproduced"
+    assert paper_results.table3_verdict(t3([0.33, 0.27, 0.20], [0.1, 0.1, 0.1], [0.5, 0.5, 0.5])) \
+        == "same ordering, not resolved at this sample size"
+    flat = paper_results.table3_verdict(t3([0.02, 0.021, 0.02], [0.01, 0.012, 0.011], [0.03, 0.032, 0.031]))
+    assert flat == "not reproduced at this sample size; our spread is 13x smaller than the paper's"
