@@ -272,6 +272,28 @@ def relative_slopes(pairs: pd.DataFrame, x: str, c: str, rng: np.random.Generato
             "n": len(groups)}
 
 
+MARKS = ("breakage_energy", "energy_at_peak", "breakage_force", "deformation_at_breakage", "deformation_at_peak")
+
+
+def other_marks_section(g: pd.DataFrame, d: np.ndarray, r: np.ndarray, permutations: int) -> list[str]:
+    """The permutation test of the mark correlation at small angles for every characteristic
+    of the anisotropy runs, not just the paper's breakage energy (Bonferroni: with k marks
+    tested, p < 0.05 / k for each)."""
+    rows = []
+    for c in MARKS:
+        if c not in g or g[c].isna().any() or g[c].nunique() < 2:  # constant marks: undefined
+            continue
+        m = g[c].to_numpy()
+        test = mark_permutation_test(d, m, r, np.random.default_rng(SEED), n_permutations=permutations)
+        rows.append({"mark": c, "coefficient of variation": float(np.std(m, ddof=1) / np.mean(m)),
+                     "mean theta, small angles": test["statistic"], "permutation p": test["p_value"]})
+    if not rows:
+        return []
+    return ["Every characteristic as the mark (the same directions, bandwidth and shuffles; with "
+            f"{len(rows)} marks tested, p < {ALPHA / len(rows):.3g} keeps the family at {ALPHA:g}):", "",
+            table_markdown(pd.DataFrame(rows), ".3g"), ""]
+
+
 def moment_section(data: dict[str, pd.DataFrame]) -> list[str]:
     """Trends of the characteristics at breakage (the paper's moment: the fragments meet
     the criterion) and at the force peak before it, for the mixing-ratio studies."""
@@ -529,6 +551,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                            f"{len(g)} directions; breakage energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of "
                            f"variation {cv:.2f}. Permutation test with {permutations} shuffles (seed {SEED}).", "",
                            "![Figure 7](images/results_figure7.png)", "", "![Figure 8](images/results_figure8.png)", ""]
+                detail += other_marks_section(g, d, r, permutations)
             break
 
     if "radius" in data:

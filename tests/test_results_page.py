@@ -171,3 +171,13 @@ def test_table3_verdicts():
         == "same ordering, not resolved at this sample size"
     flat = paper_results.table3_verdict(t3([0.02, 0.021, 0.02], [0.01, 0.012, 0.011], [0.03, 0.032, 0.031]))
     assert flat == "not reproduced at this sample size; our spread is 13x smaller than the paper's"
+
+
+def test_every_mark_is_tested_on_the_anisotropy_runs(page):
+    text, _ = page
+    section = text.split("Every characteristic as the mark")[1].split("\n## ")[0]
+    rows = {c[0]: c for c in ([x.strip() for x in line.strip("| ").split("|")] for line in section.splitlines()
+                              if line.startswith("| "))}
+    assert float(rows["breakage_energy"][3]) < 0.05  # the energy was drawn with a directional field
+    assert "energy_at_peak" not in rows  # drawn constant per agglomerate: no mark correlation to test
+    assert float(rows["breakage_force"][3]) > 0.01  # drawn without one
