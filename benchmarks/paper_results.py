@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from damage_location import summary as damage_summary
 from wrapper.analysis.run_analysis import read_breakage
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.study import Study
@@ -292,6 +293,33 @@ def other_marks_section(g: pd.DataFrame, d: np.ndarray, r: np.ndarray, permutati
     return ["Every characteristic as the mark (the same directions, bandwidth and shuffles; with "
             f"{len(rows)} marks tested, p < {ALPHA / len(rows):.3g} keeps the family at {ALPHA:g}):", "",
             table_markdown(pd.DataFrame(rows), ".3g"), ""]
+
+
+DAMAGE_COLUMNS = ["broken_share_to_peak", "radial_to_peak", "broken_share_to_breakage", "radial_to_breakage",
+                  "axial_to_breakage", "fine_share_to_breakage", "breakage_energy"]
+
+
+def damage_section(tables: Path) -> list[str]:
+    """Where the bonds break, from ``damage.csv`` (``benchmarks/damage_location.py``)."""
+    path = tables / "damage.csv"
+    if not path.exists():
+        return []
+    table = pd.read_csv(path)
+    lines = ["## Where the bonds break", "",
+             "From `docs/results/damage.csv` (`benchmarks/damage_location.py`, one row per run): the share of "
+             "the network broken up to the force peak and up to breakage, the mean distance of the broken "
+             "bonds' midpoints from the centre (`radial`, over the agglomerate radius; 0.75 for bonds spread "
+             "uniformly) and from the equatorial plane (`axial`, 0.5 uniform; the platens are at 1), and the "
+             "share of the broken bonds that touch a small sphere. Means per mixing ratio.", ""]
+    for name, s in damage_summary(table).items():
+        g = table[table.study == name]
+        means = g.groupby("mixing_ratio")[DAMAGE_COLUMNS].mean().reset_index()
+        e, m = s["energy_vs_broken_bonds"], s["broken_bonds_vs_mixing"]
+        lines += [f"`{name}` ({s['runs']} runs): Spearman rho of the breakage energy with the number of bonds "
+                  f"broken up to breakage {e['rho']:.2f} (p = {fmt(e['p'])}); of that number with the mixing ratio "
+                  f"{m['rho']:.2f} (p = {fmt(m['p'])}).", "",
+                  table_markdown(means, ".3g", {"mixing_ratio": "g"}), ""]
+    return lines
 
 
 def moment_section(data: dict[str, pd.DataFrame]) -> list[str]:
@@ -575,6 +603,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                        f"verdict: {table3_verdict(peak)}:", "", table_markdown(peak[cols], ".3f", formats), ""]
 
     detail += moment_section(data)
+    detail += damage_section(tables)
     variants = load_variants(tables)
     if variants:
         infos = {name: json.loads((tables / f"{name}.json").read_text(encoding="utf-8")) for name in data}

@@ -71,6 +71,14 @@ def page(tmp_path):
         info["study"]["simulation"]["binder"]["tangential_strength"] = 1e12
         (variants / f"{name}.json").write_text(json.dumps(info))
         (variants / "table2.json").unlink()
+    # a damage table where the energy grows with the number of broken bonds, which falls with x
+    damage = [{"study": "table2", "mixing_ratio": x, "agglomerate": f"a{x}", "direction_index": k,
+               "n_bonds": 1000, "broken_to_peak": 50, "broken_share_to_peak": 0.05, "radial_to_peak": 0.5,
+               "axial_to_peak": 0.5, "fine_share_to_peak": 1.0, "broken_to_breakage": 400 - 100 * x + k,
+               "broken_share_to_breakage": (400 - 100 * x + k) / 1000, "radial_to_breakage": 0.6,
+               "axial_to_breakage": 0.45, "fine_share_to_breakage": 0.9,
+               "breakage_energy": 1e-4 * (400 - 100 * x + k)} for x in GRID for k in range(3)]
+    pd.DataFrame(damage).to_csv(tables / "damage.csv", index=False)
     out = tmp_path / "results.md"
     paper_results.build(tables, out, None, permutations=199, resamples=200)
     return out.read_text(encoding="utf-8"), tmp_path
@@ -181,3 +189,12 @@ def test_every_mark_is_tested_on_the_anisotropy_runs(page):
     assert float(rows["breakage_energy"][3]) < 0.05  # the energy was drawn with a directional field
     assert "energy_at_peak" not in rows  # drawn constant per agglomerate: no mark correlation to test
     assert float(rows["breakage_force"][3]) > 0.01  # drawn without one
+
+
+def test_damage_table_is_summarised(page):
+    text, _ = page
+    section = text.split("## Where the bonds break")[1].split("\n## ")[0]
+    assert "`table2` (33 runs): Spearman rho of the breakage energy with the number of bonds broken up to " \
+           "breakage 1.00" in section
+    assert "of that number with the mixing ratio -1.00" in section
+    assert section.count("\n| ") == 1 + 11  # the header and one row per mixing ratio
