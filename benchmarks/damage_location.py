@@ -32,13 +32,13 @@ from wrapper.run.outputs import read_broken_raw, read_data_file
 X = {"table2": "core_mixing", "homogeneous": "mixing"}
 
 
-def run_damage(run_dir: Path, radius: float) -> dict:
+def run_damage(run_dir: Path, radius: float, r_small: float) -> dict:
     """The damage columns of one broken run folder (see the module docstring)."""
     result, _, curve = read_breakage(run_dir)
     data = read_data_file(run_dir / DATA_NAME)
     broken = read_broken_raw(run_dir, curve.timestep)
     peak = int(np.searchsorted(curve.deformation, result.deformation_at_peak))
-    small = data.radii <= data.radii.min() * (1 + 1e-9)
+    small = np.isclose(data.radii, r_small, rtol=1e-9)
     row = {"n_bonds": len(data.bonds)}
     for name, time in (("peak", curve.time[peak]), ("breakage", result.time_at_breakage)):
         sel = broken.time <= time * (1 + 1e-12)
@@ -64,7 +64,7 @@ def damage_table(folder: Path) -> pd.DataFrame:
     for _, r in table.iterrows():
         row = {"study": study.name, "mixing_ratio": r[X[study.name]], "agglomerate": r.agglomerate,
                "direction_index": r.direction_index}
-        row.update(run_damage(folder / folders[r.run_id], float(r.radius)))
+        row.update(run_damage(folder / folders[r.run_id], float(r.radius), float(r.r_small)))
         rows.append(row)
     return pd.DataFrame(rows)
 
