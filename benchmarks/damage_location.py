@@ -26,17 +26,13 @@ from scipy import stats
 from wrapper.analysis.run_analysis import read_breakage
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.table import study_table
-from wrapper.deck.render import DATA_NAME
-from wrapper.run.outputs import read_broken_raw, read_data_file
 
-X = {"table2": "core_mixing", "homogeneous": "mixing"}
+MIXING_X = {"table2": "core_mixing", "homogeneous": "mixing"}  # the swept mixing ratio of each study
 
 
 def run_damage(run_dir: Path, radius: float, r_small: float) -> dict:
     """The damage columns of one broken run folder (see the module docstring)."""
-    result, _, curve = read_breakage(run_dir)
-    data = read_data_file(run_dir / DATA_NAME)
-    broken = read_broken_raw(run_dir, curve.timestep)
+    result, _, curve, broken, data = read_breakage(run_dir)
     peak = int(np.searchsorted(curve.deformation, result.deformation_at_peak))
     small = np.isclose(data.radii, r_small, rtol=1e-9)
     row = {"n_bonds": len(data.bonds)}
@@ -55,14 +51,14 @@ def run_damage(run_dir: Path, radius: float, r_small: float) -> dict:
 
 def damage_table(folder: Path) -> pd.DataFrame:
     study = load_study(folder)
-    if study.name not in X:
-        raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(X)}")
+    if study.name not in MIXING_X:
+        raise SystemExit(f"{folder}: study {study.name!r} is not one of {', '.join(MIXING_X)}")
     folders = {run.run_id: run.folder for run in study.run_plan()}
     table = study_table(study, folder)
     table = table[(table.status == "ok") & table.broken]
     rows = []
     for _, r in table.iterrows():
-        row = {"study": study.name, "mixing_ratio": r[X[study.name]], "agglomerate": r.agglomerate,
+        row = {"study": study.name, "mixing_ratio": r[MIXING_X[study.name]], "agglomerate": r.agglomerate,
                "direction_index": r.direction_index}
         row.update(run_damage(folder / folders[r.run_id], float(r.radius), float(r.r_small)))
         rows.append(row)

@@ -34,6 +34,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from damage_location import MIXING_X as SLOPE_X
 from damage_location import summary as damage_summary
 from wrapper.analysis.run_analysis import read_breakage
 from wrapper.campaign.runner import load_study
@@ -49,14 +50,13 @@ STUDIES = ("table2", "homogeneous", "anisotropy", "radius")
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 KEEP = ["run_id", "study", "agglomerate", "agglomerate_seed", "radius", "mixing", "core_mixing",
         "shell_mixing", "core_radius", "direction_index", "direction_x", "direction_y", "direction_z",
-        "status", "broken", *CHARS, "deformation_at_peak", "energy_at_peak", "n_fragments", "largest_fragment_fraction", "peak_force", "steps",
-        "stopped_early", "wall_time", "error"]
+        "status", "broken", *CHARS, "deformation_at_peak", "energy_at_peak", "n_fragments",
+        "largest_fragment_fraction", "peak_force", "steps", "stopped_early", "wall_time", "error"]
 PAPER_TABLE3 = pd.DataFrame({"radius": [3e-3, 4e-3, 5e-3], "minimum": [0.253, 0.227, 0.123],
                              "maximum": [2.054, 2.524, 2.372], "variance": [0.327, 0.277, 0.201]})
 ALPHA = 0.05
 SEED = 20261214  # permutation test and bootstrap
 VARIANTS = "variants"  # subfolder of the tables: the same study with some settings changed
-SLOPE_X = {"table2": "core_mixing", "homogeneous": "mixing"}
 
 
 # ------------------------------------------------------------------ tables
@@ -95,7 +95,7 @@ def fill_peak_characteristics(table: pd.DataFrame, study: Study, folder: Path) -
     folders = {run.run_id: run.folder for run in study.run_plan()}
     todo = table.index[(table.status == "ok") & table.broken & table.energy_at_peak.isna()]
     for i in todo:
-        result, _, _ = read_breakage(folder / folders[table.at[i, "run_id"]])
+        result = read_breakage(folder / folders[table.at[i, "run_id"]]).result
         if not np.isclose(result.breakage_energy, table.at[i, "breakage_energy"], rtol=1e-9):
             raise SystemExit(f"{folder}: run {table.at[i, 'run_id']} no longer gives its stored breakage energy")
         table.loc[i, ["deformation_at_peak", "energy_at_peak"]] = [result.deformation_at_peak, result.energy_at_peak]
@@ -276,16 +276,18 @@ def relative_slopes(pairs: pd.DataFrame, x: str, c: str, rng: np.random.Generato
 MARKS = ("breakage_energy", "energy_at_peak", "breakage_force", "deformation_at_breakage", "deformation_at_peak")
 
 
-def other_marks_section(g: pd.DataFrame, d: np.ndarray, r: np.ndarray, permutations: int) -> list[str]:
+def other_marks_section(g: pd.DataFrame, d: np.ndarray, r: np.ndarray, permutations: int,
+                        energy_test: dict) -> list[str]:
     """The permutation test of the mark correlation at small angles for every characteristic
-    of the anisotropy runs, not just the paper's breakage energy (Bonferroni: with k marks
-    tested, p < 0.05 / k for each)."""
+    of the anisotropy runs, not just the paper's breakage energy, whose test (same seed and
+    shuffles) is passed in (Bonferroni: with k marks tested, p < 0.05 / k for each)."""
     rows = []
     for c in MARKS:
         if c not in g or g[c].isna().any() or g[c].nunique() < 2:  # constant marks: undefined
             continue
         m = g[c].to_numpy()
-        test = mark_permutation_test(d, m, r, np.random.default_rng(SEED), n_permutations=permutations)
+        test = energy_test if c == "breakage_energy" else mark_permutation_test(
+            d, m, r, np.random.default_rng(SEED), n_permutations=permutations)
         rows.append({"mark": c, "coefficient of variation": float(np.std(m, ddof=1) / np.mean(m)),
                      "mean theta, small angles": test["statistic"], "permutation p": test["p_value"]})
     if not rows:
@@ -467,9 +469,10 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
         sections.append(notes.read_text(encoding="utf-8"))
     detail: list[str] = []
 
+    infos = {name: json.loads((tables / f"{name}.json").read_text(encoding="utf-8")) for name in data}
     sample = []
     for name, runs in data.items():
-        info = json.loads((tables / f"{name}.json").read_text(encoding="utf-8"))
+        info = infos[name]
         ok = runs[runs.status == "ok"]
         comp = info["study"]["simulation"]["compression"]
         sample.append({"study": name, "planned (full study)": _full_size(name), "in this table": info["planned_runs"],
@@ -579,7 +582,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
                            f"{len(g)} directions; breakage energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of "
                            f"variation {cv:.2f}. Permutation test with {permutations} shuffles (seed {SEED}).", "",
                            "![Figure 7](images/results_figure7.png)", "", "![Figure 8](images/results_figure8.png)", ""]
-                detail += other_marks_section(g, d, r, permutations)
+                detail += other_marks_section(g, d, r, permutations, test)
             break
 
     if "radius" in data:
@@ -606,7 +609,6 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     detail += damage_section(tables)
     variants = load_variants(tables)
     if variants:
-        infos = {name: json.loads((tables / f"{name}.json").read_text(encoding="utf-8")) for name in data}
         detail += ["## Sensitivity to settings the paper leaves open", "",
                    "The same agglomerates and directions as a paper study, run again with some settings "
                    "changed (`coreshell study run <study> --set ... --select ...`).", ""]

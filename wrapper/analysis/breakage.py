@@ -200,7 +200,7 @@ def analyze_breakage(
         deformation_at_breakage=float(curve.deformation[k]) if k is not None else None,
         displacement_at_breakage=float(curve.displacement[k]) if k is not None else None,
         time_at_breakage=float(curve.time[k]) if k is not None else None,
-        breakage_force=float(np.max(force[: k + 1])) if k is not None else None,
+        breakage_force=float(force[peak]) if peak is not None else None,
         breakage_energy=breakage_energy(curve.displacement, force, k) if k is not None else None,
         deformation_at_peak=float(curve.deformation[peak]) if peak is not None else None,
         energy_at_peak=breakage_energy(curve.displacement, force, peak) if peak is not None else None,

@@ -8,6 +8,7 @@ Works on any folder the deck wrote, including a kept deck run by plain ``lmp`` o
 from __future__ import annotations
 
 from pathlib import Path
+from typing import NamedTuple
 
 from wrapper.analysis.breakage import Breakage, FragmentHistory, analyze_breakage, platen_force, sphere_volumes
 from wrapper.deck.render import DATA_NAME
@@ -17,6 +18,8 @@ from wrapper.plotting import pyplot, save_png
 from wrapper.run.outputs import (
     BROKEN_CSV,
     FORCE_CSV,
+    BrokenBonds,
+    DataFileContents,
     ForceCurve,
     read_broken_raw,
     read_data_file,
@@ -31,14 +34,24 @@ FORCE_PNG = "force.png"
 def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True) -> Breakage:
     """Analyse ``run_dir``; write ``breakage.json`` (and ``force.png`` when ``plot``)."""
     run_dir = Path(run_dir)
-    result, history, curve = read_breakage(run_dir, platen=platen)
-    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(result.to_dict()))
+    run = read_breakage(run_dir, platen=platen)
+    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(run.result.to_dict()))
     if plot:
-        plot_force(curve, result, history, run_dir / FORCE_PNG)
-    return result
+        plot_force(run.curve, run.result, run.history, run_dir / FORCE_PNG)
+    return run.result
 
 
-def read_breakage(run_dir: str | Path, *, platen: str = "top") -> tuple[Breakage, FragmentHistory, ForceCurve]:
+class RunBreakage(NamedTuple):
+    """A run folder's breakage analysis with the outputs it was computed from."""
+
+    result: Breakage
+    history: FragmentHistory
+    curve: ForceCurve
+    broken: BrokenBonds
+    data: DataFileContents
+
+
+def read_breakage(run_dir: str | Path, *, platen: str = "top") -> RunBreakage:
     """The breakage analysis of ``run_dir`` from its output files, writing nothing but the
     CSV copies of LAMMPS's raw files where they are missing."""
     run_dir = Path(run_dir)
@@ -51,7 +64,7 @@ def read_breakage(run_dir: str | Path, *, platen: str = "top") -> tuple[Breakage
         curve = read_force_raw(run_dir)
         broken = read_broken_raw(run_dir, curve.timestep)
     result, history = analyze_breakage(curve, broken, data.bonds, sphere_volumes(data.radii), platen=platen)
-    return result, history, curve
+    return RunBreakage(result, history, curve, broken, data)
 
 
 def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, path: Path) -> Path:

@@ -27,8 +27,11 @@ if TYPE_CHECKING:
 RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
 BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage", "time_at_breakage",
-                 "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments", "largest_fragment_fraction",
-                 "n_broken_bonds", "peak_force", "final_deformation")
+                 "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments",
+                 "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation")
+# Floats (None where a run did not break: NaN in the table); the others are bool or int.
+FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds")),
+              "core_radius", "wall_time")
 
 
 def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
@@ -59,9 +62,7 @@ def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
 
 def study_table(study: "Study", out: Path) -> pd.DataFrame:
     frame = pd.DataFrame(study_rows(study, Path(out)))
-    for key in ("deformation_at_breakage", "displacement_at_breakage", "time_at_breakage", "breakage_force",
-                "breakage_energy", "deformation_at_peak", "energy_at_peak", "largest_fragment_fraction", "peak_force", "final_deformation",
-                "core_radius", "wall_time"):
+    for key in FLOAT_KEYS:
         if key in frame:
             frame[key] = pd.to_numeric(frame[key], errors="coerce").astype(float)
     return frame
