@@ -22,8 +22,9 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
-    CHARS, DEFAULT_CONTACT, SETTING, broken_runs, collect_runs, contact_comparisons, defaults_comparison,
-    early_stop_table, rate_fit, short_name, speed_comparisons, speed_series, timestep_comparisons,
+    CHARS, DEFAULT_CONTACT, PEAK_CHARS, SETTING, TOLERANCE, broken_runs, collect_runs, contact_comparisons,
+    defaults_comparison, defaults_verdicts, early_stop_table, rate_fit, short_name, slow_verdicts,
+    speed_comparisons, speed_series, timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -33,7 +34,7 @@ from wrapper.statistics.summary import table_markdown  # noqa: E402
 LABELS = {"breakage_energy": "breakage energy [J]", "breakage_force": "breakage force [N]",
           "deformation_at_breakage": "deformation at breakage [-]"}
 KEEP = ["run_id", "core_mixing", "agglomerate", "direction_index", "direction_key", "direction_x",
-        "direction_y", "direction_z", *SETTING, "status", "broken", *CHARS, "n_fragments",
+        "direction_y", "direction_z", *SETTING, "status", "broken", *CHARS, *PEAK_CHARS, "n_fragments",
         "largest_fragment_fraction", "peak_force", "steps", "stopped_early", "wall_time"]
 
 
@@ -144,6 +145,18 @@ def comparison_markdown(table: pd.DataFrame) -> str:
     return table_markdown(table[cols], ".3g", {"core_mixing": "g"})
 
 
+VERDICT_LEGEND = (f"Paired ratio of the means (`ratio`, `se` as above), its interval ratio +- 2 se "
+                  f"(`low`, `high`) and the verdict: `within` when the whole interval lies in 1 +- "
+                  f"{TOLERANCE:g}, `outside` when it lies wholly outside, `undecided` otherwise (too "
+                  f"few pairs for the scatter). `both`: the two mixing ratios pooled. The "
+                  f"characteristics at the force peak ({', '.join(PEAK_CHARS)}) are taken at the "
+                  f"largest force before breakage.")
+
+
+def verdict_markdown(table: pd.DataFrame) -> str:
+    return table_markdown(table, ".3g", {"low": ".3f", "high": ".3f", "ratio": ".3f", "se": ".3f"})
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--dir", type=Path, action="append", default=[],
@@ -187,6 +200,17 @@ def main() -> None:
         chosen.to_csv(docs / "convergence_defaults.csv", index=False)
         sections += ["## The defaults against the most careful runs", "", legend, "",
                      comparison_markdown(chosen), ""]
+    verdict = defaults_verdicts(runs)
+    if not verdict.empty:
+        verdict.to_csv(docs / "convergence_verdicts.csv", index=False)
+        sections += [f"### Within {TOLERANCE:.0%}?", "", VERDICT_LEGEND, "", verdict_markdown(verdict), ""]
+    slow = slow_verdicts(runs)
+    if not slow.empty:
+        slow.to_csv(docs / "convergence_slow.csv", index=False)
+        sections += ["### Slower still", "",
+                     "Runs slower than the speed series, at a larger time-step factor (which does not "
+                     "move the results, below), against the most careful runs of the series and "
+                     "against the defaults. " + VERDICT_LEGEND, "", verdict_markdown(slow), ""]
     speed = speed_comparisons(runs)
     if not speed.empty:
         speed.to_csv(docs / "convergence_speed.csv", index=False)

@@ -21,11 +21,16 @@ import numpy as np
 import pandas as pd
 
 from wrapper.campaign.runner import load_study
-from wrapper.campaign.table import study_table
+from wrapper.campaign.table import fill_peak_characteristics, study_table
 from wrapper.deck.settings import CompressionSettings, ContactSettings
-from wrapper.statistics import paired_ratio
+from wrapper.statistics import paired_ratio, tolerance_verdict
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
+#: At the largest force before breakage: the loading up to the first large crack, without
+#: the later fragmentation event that sometimes decides the paper's criterion.
+PEAK_CHARS = ("energy_at_peak", "deformation_at_peak")
+#: The band the issue asks the defaults to stay within.
+TOLERANCE = 0.05
 SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]
 PAIR = ["core_mixing", "agglomerate", "direction_key"]
 _CONTACT = ContactSettings()
@@ -52,6 +57,7 @@ def collect_runs(roots: list[Path]) -> pd.DataFrame:
         table = study_table(study, folder)
         if table.empty:  # nothing finished yet
             continue
+        fill_peak_characteristics(table, study, folder)  # runs analysed before those columns existed
         sim = study.simulation
         table["speed"] = sim.compression.speed
         table["timestep_factor"] = sim.compression.timestep_factor
@@ -83,6 +89,29 @@ def broken_runs(runs: pd.DataFrame) -> pd.DataFrame:
 def short_name(column: str) -> str:
     """energy, force, deformation: the short name of a characteristic in table columns."""
     return column.replace("breakage_", "").replace("deformation_at_breakage", "deformation")
+
+
+def verdicts(reference: pd.DataFrame, other: pd.DataFrame, label: str,
+             chars: tuple[str, ...] = (*CHARS, *PEAK_CHARS)) -> list[dict]:
+    """One row per characteristic and core mixing ratio, and one for both mixing ratios
+    pooled: the paired ratio of the means with its 2-standard-error interval, and whether
+    that interval shows the setting within ``TOLERANCE`` of the reference."""
+    m = reference[[*PAIR, *chars]].merge(other[[*PAIR, *chars]], on=PAIR, suffixes=("_ref", ""))
+    groups = [(f"{mc:g}", g) for mc, g in m.groupby("core_mixing")]
+    if m.core_mixing.nunique() > 1:
+        groups.append(("both", m))
+    rows = []
+    for c in chars:
+        for mc, g in groups:
+            g = g.dropna(subset=[c, f"{c}_ref"])
+            if g.empty:
+                continue
+            p = paired_ratio(g[f"{c}_ref"].to_numpy(), g[c].to_numpy())
+            rows.append({"comparison": label, "characteristic": c, "core_mixing": mc, "pairs": p["n"],
+                         "ratio": p["ratio"], "se": p["se"], "low": p["ratio"] - 2 * p["se"],
+                         "high": p["ratio"] + 2 * p["se"], "median": p["median"],
+                         f"verdict_{TOLERANCE:.0%}": tolerance_verdict(p["ratio"], p["se"], TOLERANCE)})
+    return rows
 
 
 def speed_series(runs: pd.DataFrame) -> pd.DataFrame:
@@ -209,17 +238,50 @@ def rate_fit(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def defaults_comparison(runs: pd.DataFrame) -> pd.DataFrame:
-    """The shipped defaults (speed, time-step factor) against the most careful setting run."""
+def _reference_and_defaults(runs: pd.DataFrame):
+    """The broken runs (default contacts, early stop); the most careful runs of the speed
+    series (its slowest speed at factor 0.2); the runs at the shipped defaults; labels."""
     default = CompressionSettings()
     ok = broken_runs(runs)
     ok = ok[is_default_contact(ok) & ok.early_stop]
     careful = ok[np.isclose(ok.timestep_factor, SERIES_FACTOR)]
     if careful.empty:
-        return pd.DataFrame()
+        return ok, careful, careful, "", ""
     slowest = careful.speed.min()
     ref = careful[careful.speed == slowest]
     mine = ok[np.isclose(ok.speed, default.speed) & np.isclose(ok.timestep_factor, default.timestep_factor)]
-    label = (f"defaults ({default.speed:g} m/s, factor {default.timestep_factor:g}) vs "
-             f"{slowest:g} m/s, factor {SERIES_FACTOR:g}")
-    return pd.DataFrame(paired(ref, mine, label))
+    return (ok, ref, mine, f"defaults ({default.speed:g} m/s, factor {default.timestep_factor:g})",
+            f"{slowest:g} m/s, factor {SERIES_FACTOR:g}")
+
+
+def defaults_comparison(runs: pd.DataFrame) -> pd.DataFrame:
+    """The shipped defaults (speed, time-step factor) against the most careful setting run."""
+    _, ref, mine, name, ref_name = _reference_and_defaults(runs)
+    if ref.empty:
+        return pd.DataFrame()
+    return pd.DataFrame(paired(ref, mine, f"{name} vs {ref_name}"))
+
+
+def defaults_verdicts(runs: pd.DataFrame) -> pd.DataFrame:
+    """The defaults against the most careful runs, characteristic by characteristic
+    (at breakage and at the force peak), per mixing ratio and pooled, with the verdict."""
+    _, ref, mine, name, ref_name = _reference_and_defaults(runs)
+    if ref.empty or mine.empty:
+        return pd.DataFrame()
+    return pd.DataFrame(verdicts(ref, mine, f"{name} vs {ref_name}"))
+
+
+def slow_verdicts(runs: pd.DataFrame) -> pd.DataFrame:
+    """Runs slower than the speed series (at any time-step factor; the factor does not move
+    the results, and a larger one keeps them affordable) against the series' most careful
+    runs and against the defaults: does going slower still change anything?"""
+    ok, ref, mine, name, ref_name = _reference_and_defaults(runs)
+    if ref.empty:
+        return pd.DataFrame()
+    slow = ok[ok.speed < ref.speed.min()]
+    rows = []
+    for (speed, factor), g in slow.groupby(["speed", "timestep_factor"]):
+        label = f"{speed:g} m/s, factor {factor:g}"
+        rows += verdicts(g, ref, f"{ref_name} vs {label}")
+        rows += verdicts(g, mine, f"{name} vs {label}")
+    return pd.DataFrame(rows)

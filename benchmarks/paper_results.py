@@ -36,10 +36,9 @@ from scipy import stats
 
 from damage_location import MIXING_X as SLOPE_X
 from damage_location import summary as damage_summary
-from wrapper.analysis.run_analysis import read_breakage
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.study import Study
-from wrapper.campaign.table import study_table
+from wrapper.campaign.table import fill_peak_characteristics, study_table
 from wrapper.fileio import write_text_atomic
 from wrapper.plotting import pyplot, save_png
 from wrapper.statistics import agglomerate_means, mark_permutation_test, paired_ratio, relative_energy_statistics
@@ -83,22 +82,6 @@ def write_table(folder: Path, out: Path, name: str | None) -> None:
     tmp.replace(out / f"{name}.csv")
     info = {"study": study.to_dict(), "planned_runs": len(study.run_plan())}
     write_text_atomic(out / f"{name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
-
-
-def fill_peak_characteristics(table: pd.DataFrame, study: Study, folder: Path) -> None:
-    """Deformation and energy at the force peak for runs analysed before those columns
-    existed: the same analysis again on their run folders (which must reproduce the
-    stored breakage energy)."""
-    for key in ("deformation_at_peak", "energy_at_peak"):
-        if key not in table:
-            table[key] = np.nan
-    folders = {run.run_id: run.folder for run in study.run_plan()}
-    todo = table.index[(table.status == "ok") & table.broken & table.energy_at_peak.isna()]
-    for i in todo:
-        result = read_breakage(folder / folders[table.at[i, "run_id"]]).result
-        if not np.isclose(result.breakage_energy, table.at[i, "breakage_energy"], rtol=1e-9):
-            raise SystemExit(f"{folder}: run {table.at[i, 'run_id']} no longer gives its stored breakage energy")
-        table.loc[i, ["deformation_at_peak", "energy_at_peak"]] = [result.deformation_at_peak, result.energy_at_peak]
 
 
 def collect_variant(name: str, folder: Path, tables: Path) -> None:

@@ -18,6 +18,7 @@ from wrapper.statistics import (
     paired_ratio,
     relative_energy_statistics,
     spread_order,
+    tolerance_verdict,
 )
 from wrapper.statistics.figures import figure5, figure6, figure7, figure8, write_table3
 from wrapper.statistics.mark_correlation import epanechnikov
@@ -225,3 +226,16 @@ def test_paired_ratio_of_known_pairs():
     assert np.isnan(paired_ratio(a[:1], b[:1])["se"])
     with pytest.raises(ValueError):
         paired_ratio(a, b[:3])
+
+
+def test_tolerance_verdict_reads_the_two_standard_error_interval():
+    assert tolerance_verdict(1.01, 0.01) == "within"      # [0.99, 1.03] inside [0.95, 1.05]
+    assert tolerance_verdict(0.96, 0.006) == "undecided"  # [0.948, 0.972]: reaches below 0.95
+    assert tolerance_verdict(0.96, 0.004) == "within"
+    assert tolerance_verdict(0.90, 0.02) == "outside"     # [0.86, 0.94] wholly below 0.95
+    assert tolerance_verdict(1.10, 0.02) == "outside"
+    assert tolerance_verdict(0.91, 0.034) == "undecided"  # [0.842, 0.978] straddles 0.95
+    assert tolerance_verdict(1.0, float("nan")) == "undecided"
+    assert tolerance_verdict(0.97, 0.02, tolerance=0.1) == "within"
+    with pytest.raises(ValueError):
+        tolerance_verdict(1.0, 0.01, tolerance=0.0)

@@ -19,7 +19,10 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import pandas as pd
+
+from wrapper.errors import DataError
 
 if TYPE_CHECKING:
     from wrapper.campaign.study import Study
@@ -78,3 +81,27 @@ def write_table(study: "Study", out: Path) -> pd.DataFrame:
     frame.to_parquet(tmp_pq, index=False)
     os.replace(tmp_pq, out / RESULTS_PARQUET)
     return frame
+
+
+PEAK_KEYS = ("deformation_at_peak", "energy_at_peak")
+
+
+def fill_peak_characteristics(table: pd.DataFrame, study: "Study", out: Path) -> pd.DataFrame:
+    """Deformation [-] and energy [J] at the force peak for broken runs analysed before
+    those columns existed (NaN in ``table``), in place: the run folders under ``out`` are
+    analysed again (nothing is written), and each must reproduce its stored breakage
+    energy, else :class:`DataError`. Returns ``table``."""
+    from wrapper.analysis.run_analysis import read_breakage
+
+    for key in PEAK_KEYS:
+        if key not in table:
+            table[key] = np.nan
+    folders = {run.run_id: run.folder for run in study.run_plan()}
+    todo = table.index[(table.status == "ok") & table.broken.astype(bool) & table.energy_at_peak.isna()]
+    for i in todo:
+        run_id = table.at[i, "run_id"]
+        result = read_breakage(Path(out) / folders[run_id]).result
+        if not np.isclose(result.breakage_energy, table.at[i, "breakage_energy"], rtol=1e-9):
+            raise DataError(f"{out}: run {run_id} no longer gives its stored breakage energy")
+        table.loc[i, list(PEAK_KEYS)] = [result.deformation_at_peak, result.energy_at_peak]
+    return table

@@ -25,3 +25,23 @@ def paired_ratio(reference: np.ndarray, other: np.ndarray) -> dict[str, float]:
     se = float(np.std(b - r * a, ddof=1) / (np.sqrt(len(a)) * a.mean())) if len(a) > 1 else float("nan")
     return {"ratio": r, "se": se, "median": float(np.median(b / a)), "max_dev": float(np.max(np.abs(b / a - 1.0))),
             "n": len(a)}
+
+
+def tolerance_verdict(ratio: float, se: float, tolerance: float = 0.05, z: float = 2.0) -> str:
+    """Whether a ratio is shown to lie within ``1 +- tolerance``.
+
+    ``"within"`` when the whole interval ``ratio +- z se`` lies inside ``[1 - tolerance,
+    1 + tolerance]``, ``"outside"`` when it lies wholly outside that band, ``"undecided"``
+    otherwise (too few pairs for the scatter), and ``"undecided"`` for a NaN standard
+    error (one pair). With ``z = 2`` the statement holds at about 95 % confidence.
+    """
+    if not (tolerance > 0 and z > 0):
+        raise ValueError("tolerance and z must be positive")
+    if not np.isfinite(ratio) or not np.isfinite(se):
+        return "undecided"
+    lo, hi = ratio - z * se, ratio + z * se
+    if lo >= 1.0 - tolerance and hi <= 1.0 + tolerance:
+        return "within"
+    if hi < 1.0 - tolerance or lo > 1.0 + tolerance:
+        return "outside"
+    return "undecided"
