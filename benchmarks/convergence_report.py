@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
     CHARS, DEFAULT_CONTACT, PEAK_CHARS, SETTING, TOLERANCE, broken_runs, collect_runs, contact_comparisons,
+    contact_verdicts,
     defaults_comparison, defaults_verdicts, early_stop_table, rate_fit, short_name, slow_verdicts,
     speed_comparisons, speed_series, timestep_comparisons,
 )
@@ -145,8 +146,9 @@ def comparison_markdown(table: pd.DataFrame) -> str:
     return table_markdown(table[cols], ".3g", {"core_mixing": "g"})
 
 
-VERDICT_LEGEND = (f"Paired ratio of the means (`ratio`, `se` as above), its interval ratio +- 2 se "
-                  f"(`low`, `high`) and the verdict: `within` when the whole interval lies in 1 +- "
+VERDICT_LEGEND = (f"Paired ratio of the means (`ratio`, `se` as above), its 95 % interval ratio +- t se "
+                  f"(`low`, `high`; Student's t for pairs - 1 degrees of freedom: 2.57 for 6 pairs, "
+                  f"12.7 for 2) and the verdict: `within` when the whole interval lies in 1 +- "
                   f"{TOLERANCE:g}, `outside` when it lies wholly outside, `undecided` otherwise (too "
                   f"few pairs for the scatter). `both`: the two mixing ratios pooled. The "
                   f"characteristics at the force peak ({', '.join(PEAK_CHARS)}) are taken at the "
@@ -194,7 +196,8 @@ def main() -> None:
     legend = ("`X_ratio`: sum over the pairs of the compared setting / the same sum for the reference "
               "(the ratio of the means on the same agglomerates and directions); `X_se`: its "
               "standard error from the paired differences; `X_median`: the median of the pair ratios; "
-              "`X_max_dev`: the largest |ratio - 1| of a single pair; `wall_ratio`: wall time of the compared setting / the reference.")
+              "`X_max_dev`: the largest |ratio - 1| of a single pair; `wall_ratio`: wall time of the compared "
+              "setting / the reference.")
     chosen = defaults_comparison(runs)
     if not chosen.empty:
         chosen.to_csv(docs / "convergence_defaults.csv", index=False)
@@ -239,6 +242,11 @@ def main() -> None:
         contact.to_csv(docs / "convergence_contact.csv", index=False)
         sections += ["## Contact parameters (against the defaults at the same speed and time step)", "",
                      comparison_markdown(contact), ""]
+        moved = contact_verdicts(runs)
+        moved.to_csv(docs / "convergence_contact_verdicts.csv", index=False)
+        sections += [f"### Does a contact parameter move the results by more than {TOLERANCE:.0%}?", "",
+                     "`outside`: by more than that, `within`: by less. " + VERDICT_LEGEND, "",
+                     verdict_markdown(moved), ""]
     early = early_stop_table(runs)
     if not early.empty:
         early.to_csv(docs / "convergence_early_stop.csv", index=False)

@@ -23,7 +23,7 @@ import pandas as pd
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.table import fill_peak_characteristics, study_table
 from wrapper.deck.settings import CompressionSettings, ContactSettings
-from wrapper.statistics import paired_ratio, tolerance_verdict
+from wrapper.statistics import paired_interval, paired_ratio, tolerance_verdict
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 #: At the largest force before breakage: the loading up to the first large crack, without
@@ -94,7 +94,7 @@ def short_name(column: str) -> str:
 def verdicts(reference: pd.DataFrame, other: pd.DataFrame, label: str,
              chars: tuple[str, ...] = (*CHARS, *PEAK_CHARS)) -> list[dict]:
     """One row per characteristic and core mixing ratio, and one for both mixing ratios
-    pooled: the paired ratio of the means with its 2-standard-error interval, and whether
+    pooled: the paired ratio of the means with its 95 % interval (Student's t), and whether
     that interval shows the setting within ``TOLERANCE`` of the reference."""
     m = reference[[*PAIR, *chars]].merge(other[[*PAIR, *chars]], on=PAIR, suffixes=("_ref", ""))
     groups = [(f"{mc:g}", g) for mc, g in m.groupby("core_mixing")]
@@ -107,10 +107,10 @@ def verdicts(reference: pd.DataFrame, other: pd.DataFrame, label: str,
             if g.empty:
                 continue
             p = paired_ratio(g[f"{c}_ref"].to_numpy(), g[c].to_numpy())
+            low, high = paired_interval(p["ratio"], p["se"], p["n"])
             rows.append({"comparison": label, "characteristic": c, "core_mixing": mc, "pairs": p["n"],
-                         "ratio": p["ratio"], "se": p["se"], "low": p["ratio"] - 2 * p["se"],
-                         "high": p["ratio"] + 2 * p["se"], "median": p["median"],
-                         f"verdict_{TOLERANCE:.0%}": tolerance_verdict(p["ratio"], p["se"], TOLERANCE)})
+                         "ratio": p["ratio"], "se": p["se"], "low": low, "high": high, "median": p["median"],
+                         f"verdict_{TOLERANCE:.0%}": tolerance_verdict(p["ratio"], p["se"], p["n"], TOLERANCE)})
     return rows
 
 
@@ -172,17 +172,34 @@ def timestep_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def contact_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
-    """Each changed contact parameter against the defaults at the same speed and time step."""
+def _contact_changes(runs: pd.DataFrame):
+    """(label, runs with a changed contact parameter, the default-contact runs at the same
+    speed and time step) for each changed contact parameter set."""
     ok = broken_runs(runs)
     ok = ok[ok.early_stop]
     default = is_default_contact(ok)
-    rows = []
     for key, g in ok[~default].groupby(["speed", "timestep_factor", *DEFAULT_CONTACT]):
         speed, factor, *values = key
         changed = [f"{k} {v:g}" for (k, d), v in zip(DEFAULT_CONTACT.items(), values) if not np.isclose(v, d)]
         ref = ok[default & (ok.speed == speed) & np.isclose(ok.timestep_factor, factor)]
-        rows += paired(ref, g, f"{', '.join(changed)} at {speed:g} m/s")
+        yield f"{', '.join(changed)} at {speed:g} m/s", g, ref
+
+
+def contact_comparisons(runs: pd.DataFrame) -> pd.DataFrame:
+    """Each changed contact parameter against the defaults at the same speed and time step."""
+    rows = []
+    for label, changed, ref in _contact_changes(runs):
+        rows += paired(ref, changed, label)
+    return pd.DataFrame(rows)
+
+
+def contact_verdicts(runs: pd.DataFrame) -> pd.DataFrame:
+    """The same comparisons characteristic by characteristic (at breakage and at the force
+    peak, the mixing ratios pooled too): ``outside`` says the parameter moves the result by
+    more than 5 %, ``within`` that it does not."""
+    rows = []
+    for label, changed, ref in _contact_changes(runs):
+        rows += verdicts(ref, changed, label)
     return pd.DataFrame(rows)
 
 

@@ -15,6 +15,7 @@ from wrapper.statistics import (
     directions,
     mark_correlation,
     mark_permutation_test,
+    paired_interval,
     paired_ratio,
     relative_energy_statistics,
     spread_order,
@@ -228,14 +229,19 @@ def test_paired_ratio_of_known_pairs():
         paired_ratio(a, b[:3])
 
 
-def test_tolerance_verdict_reads_the_two_standard_error_interval():
-    assert tolerance_verdict(1.01, 0.01) == "within"      # [0.99, 1.03] inside [0.95, 1.05]
-    assert tolerance_verdict(0.96, 0.006) == "undecided"  # [0.948, 0.972]: reaches below 0.95
-    assert tolerance_verdict(0.96, 0.004) == "within"
-    assert tolerance_verdict(0.90, 0.02) == "outside"     # [0.86, 0.94] wholly below 0.95
-    assert tolerance_verdict(1.10, 0.02) == "outside"
-    assert tolerance_verdict(0.91, 0.034) == "undecided"  # [0.842, 0.978] straddles 0.95
-    assert tolerance_verdict(1.0, float("nan")) == "undecided"
-    assert tolerance_verdict(0.97, 0.02, tolerance=0.1) == "within"
+def test_tolerance_verdict_reads_the_student_t_interval():
+    # 25 pairs: t(0.975, 24) = 2.064
+    assert paired_interval(1.0, 0.01, 25) == pytest.approx((1.0 - 0.02064, 1.0 + 0.02064), abs=1e-5)
+    assert tolerance_verdict(1.01, 0.01, 25) == "within"      # [0.989, 1.031] inside [0.95, 1.05]
+    assert tolerance_verdict(0.97, 0.01, 25) == "undecided"   # [0.949, 0.991] reaches below 0.95
+    assert tolerance_verdict(0.90, 0.02, 25) == "outside"     # [0.859, 0.941] wholly below
+    assert tolerance_verdict(1.10, 0.02, 25) == "outside"
+    assert tolerance_verdict(0.91, 0.034, 12) == "undecided"  # [0.835, 0.985] straddles 0.95
+    # the same ratio and standard error from 2 pairs decide nothing (t = 12.7)
+    assert tolerance_verdict(0.90, 0.02, 2) == "undecided"
+    assert tolerance_verdict(1.0, float("nan"), 1) == "undecided"
+    assert tolerance_verdict(0.97, 0.02, 25, tolerance=0.1) == "within"
     with pytest.raises(ValueError):
-        tolerance_verdict(1.0, 0.01, tolerance=0.0)
+        tolerance_verdict(1.0, 0.01, 25, tolerance=0.0)
+    with pytest.raises(ValueError):
+        paired_interval(1.0, 0.01, 25, confidence=1.0)

@@ -9,7 +9,7 @@
 
 from wrapper.statistics.directions import angular_distance, directions, spread_order
 from wrapper.statistics.mark_correlation import default_bandwidth, mark_correlation, mark_permutation_test
-from wrapper.statistics.paired import paired_ratio, tolerance_verdict
+from wrapper.statistics.paired import paired_interval, paired_ratio, tolerance_verdict
 from wrapper.statistics.summary import agglomerate_means, relative_energy_statistics
 
 __all__ = [
@@ -19,6 +19,7 @@ __all__ = [
     "directions",
     "mark_correlation",
     "mark_permutation_test",
+    "paired_interval",
     "paired_ratio",
     "relative_energy_statistics",
     "spread_order",

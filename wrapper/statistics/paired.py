@@ -8,6 +8,7 @@ scatter of the setting itself.
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import t as student_t
 
 
 def paired_ratio(reference: np.ndarray, other: np.ndarray) -> dict[str, float]:
@@ -27,19 +28,30 @@ def paired_ratio(reference: np.ndarray, other: np.ndarray) -> dict[str, float]:
             "n": len(a)}
 
 
-def tolerance_verdict(ratio: float, se: float, tolerance: float = 0.05, z: float = 2.0) -> str:
-    """Whether a ratio is shown to lie within ``1 +- tolerance``.
+def paired_interval(ratio: float, se: float, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Two-sided interval ``ratio -+ t se`` for a paired ratio of ``n`` pairs, with Student's
+    ``t`` quantile for ``n - 1`` degrees of freedom (2.57 for 6 pairs, 2.07 for 24; with 2
+    pairs the standard error itself is a guess, and t = 12.7 says so). NaN for one pair."""
+    if not 0.0 < confidence < 1.0:
+        raise ValueError("confidence must lie between 0 and 1")
+    if n < 2 or not np.isfinite(se):
+        return float("nan"), float("nan")
+    t = float(student_t.ppf(0.5 + confidence / 2.0, n - 1))
+    return ratio - t * se, ratio + t * se
 
-    ``"within"`` when the whole interval ``ratio +- z se`` lies inside ``[1 - tolerance,
-    1 + tolerance]``, ``"outside"`` when it lies wholly outside that band, ``"undecided"``
-    otherwise (too few pairs for the scatter), and ``"undecided"`` for a NaN standard
-    error (one pair). With ``z = 2`` the statement holds at about 95 % confidence.
+
+def tolerance_verdict(ratio: float, se: float, n: int, tolerance: float = 0.05, confidence: float = 0.95) -> str:
+    """Whether a paired ratio is shown to lie within ``1 +- tolerance``.
+
+    ``"within"`` when its whole :func:`paired_interval` lies inside ``[1 - tolerance,
+    1 + tolerance]``, ``"outside"`` when the interval lies wholly outside that band,
+    ``"undecided"`` otherwise (too few pairs for the scatter) and for a single pair.
     """
-    if not (tolerance > 0 and z > 0):
-        raise ValueError("tolerance and z must be positive")
-    if not np.isfinite(ratio) or not np.isfinite(se):
+    if not tolerance > 0:
+        raise ValueError("tolerance must be positive")
+    lo, hi = paired_interval(ratio, se, n, confidence)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
         return "undecided"
-    lo, hi = ratio - z * se, ratio + z * se
     if lo >= 1.0 - tolerance and hi <= 1.0 + tolerance:
         return "within"
     if hi < 1.0 - tolerance or lo > 1.0 + tolerance:
