@@ -155,6 +155,38 @@ VERDICT_LEGEND = (f"Paired ratio of the means (`ratio`, `se` as above), its 95 %
                   f"largest force before breakage.")
 
 
+def plot_verdicts(table: pd.DataFrame, path: Path) -> Path:
+    """Forest plot: each characteristic's paired ratio with its 95 % interval, per mixing
+    ratio and pooled, beside the 5 % band."""
+    plt = pyplot()
+    groups = list(dict.fromkeys(table.core_mixing))
+    chars = list(dict.fromkeys(table.characteristic))
+    fig, ax = plt.subplots(figsize=(7.5, 0.5 + 0.32 * len(chars) * len(groups)), dpi=130)
+    colors = dict(zip(groups, ["tab:blue", "tab:orange", "k", "tab:green"]))
+    y, ticks, labels = 0, [], []
+    for c in chars:
+        for mc in groups:
+            row = table[(table.characteristic == c) & (table.core_mixing == mc)]
+            if row.empty:
+                continue
+            r = row.iloc[0]
+            ax.errorbar(r.ratio, y, xerr=[[r.ratio - r.low], [r.high - r.ratio]], fmt="o", ms=4, capsize=3,
+                        color=colors[mc])
+            ticks.append(y)
+            labels.append(f"{c}, m_C {mc} ({int(r.pairs)} pairs)")
+            y -= 1
+        y -= 0.6
+    ax.axvspan(1 - TOLERANCE, 1 + TOLERANCE, color="0.85", zorder=0, label=f"within {TOLERANCE:.0%}")
+    ax.axvline(1.0, color="k", lw=0.8)
+    ax.set_yticks(ticks, labels, fontsize=7)
+    ax.set_xlabel("paired ratio of the means (95 % interval)")
+    ax.set_title(table.comparison.iloc[0], fontsize=9)
+    ax.grid(alpha=0.3, axis="x")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
 def verdict_markdown(table: pd.DataFrame) -> str:
     return table_markdown(table, ".3g", {"low": ".3f", "high": ".3f", "ratio": ".3f", "se": ".3f"})
 
@@ -206,7 +238,9 @@ def main() -> None:
     verdict = defaults_verdicts(runs)
     if not verdict.empty:
         verdict.to_csv(docs / "convergence_verdicts.csv", index=False)
-        sections += [f"### Within {TOLERANCE:.0%}?", "", VERDICT_LEGEND, "", verdict_markdown(verdict), ""]
+        plot_verdicts(verdict, images / "convergence_defaults.png")
+        sections += [f"### Within {TOLERANCE:.0%}?", "", VERDICT_LEGEND, "", verdict_markdown(verdict), "",
+                     "![defaults](images/convergence_defaults.png)", ""]
     slow = slow_verdicts(runs)
     if not slow.empty:
         slow.to_csv(docs / "convergence_slow.csv", index=False)
