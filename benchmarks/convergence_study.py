@@ -8,6 +8,12 @@ spread over the runs of each setting, and the ratio to the slowest, most careful
     .venv/bin/python benchmarks/convergence_study.py --out convergence --workers 2 \
         --speeds 1.0 0.5 0.2 0.1 --factors 0.2 --directions 2
 
+``--set SECTION.KEY=VALUE`` (repeatable, numbers) changes a further setting, e.g. a contact
+parameter, in every folder of the call; the folder name says what changed:
+
+    .venv/bin/python benchmarks/convergence_study.py --out convergence_contact --speeds 0.5 \
+        --factors 0.4 --directions 8 --set contact.friction=0.3
+
 The directions are a Fibonacci set of ``--directions`` points of their own (not a subset
 of the table2 study's 20), as in the first sessions, so that new runs pair with the old
 ones; runs of different folders pair by agglomerate and direction vector
@@ -42,14 +48,25 @@ def main() -> None:
     p.add_argument("--factors", type=float, nargs="+", default=[0.2])
     p.add_argument("--core-mixing", type=float, nargs="+", default=[0.3, 0.7])
     p.add_argument("--directions", type=int, default=2)
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="a further setting (a number) for every folder of this call (repeatable)")
     args = p.parse_args()
+    changes = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        try:
+            changes[key] = float(value)
+        except ValueError:  # also no "=" at all
+            raise SystemExit(f"--set {item!r}: expected SECTION.KEY=NUMBER") from None
+    suffix = "".join(f"_{key.rpartition('.')[2]}{value:g}" for key, value in changes.items())
     out = Path(args.out)
     table2 = Study.from_toml("table2").scaled(agglomerates=1, select={"core_mixing": args.core_mixing})
     base = dataclasses.replace(table2, directions=args.directions, direction_subset=None)
     for factor in args.factors:
         for speed in args.speeds:
-            study = base.scaled(overrides={"compression.speed": speed, "compression.timestep_factor": factor})
-            run_study(study, out / f"speed{speed:g}_dt{factor:g}", workers=args.workers)
+            overrides = {"compression.speed": speed, "compression.timestep_factor": factor, **changes}
+            study = base.scaled(overrides=overrides)  # validated there: unknown keys, bad values
+            run_study(study, out / f"speed{speed:g}_dt{factor:g}{suffix}", workers=args.workers)
             summarize(out)
 
 
