@@ -55,7 +55,8 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
     """Ratio of the means to the slowest speed, with 2 standard errors, per speed."""
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=130)
-    slowest = broken_runs(runs).speed.min()
+    series = speed_series(runs)  # the ratios are to the slowest speed of this series
+    slowest = series.speed.min()
     for ax, c in zip(axes, CHARS):
         short = short_name(c)
         for k, (mc, g) in enumerate(table.groupby("core_mixing")):
@@ -66,7 +67,7 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
         ax.axhspan(0.95, 1.05, color="0.85", zorder=0, label="within 5 %")
         ax.axhline(1.0, color="k", lw=0.8)
         ax.set_xscale("log")
-        ticks = sorted(broken_runs(runs).speed.unique())
+        ticks = sorted(series.speed.unique())
         ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
         ax.xaxis.set_minor_formatter(plt.NullFormatter())
         ax.set_xlabel("platen speed [m/s]")
