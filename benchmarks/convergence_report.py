@@ -13,6 +13,7 @@ the same agglomerate and direction (see ``convergence_tables.py``).
 from __future__ import annotations
 
 import argparse
+import itertools
 import sys
 from pathlib import Path
 
@@ -23,9 +24,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
     CHARS, DEFAULT_CONTACT, PEAK_CHARS, SETTING, TOLERANCE, broken_runs, collect_runs, contact_comparisons,
-    contact_verdicts,
-    defaults_comparison, defaults_verdicts, early_stop_table, rate_fit, short_name, slow_verdicts,
-    speed_comparisons, speed_series, timestep_comparisons,
+    contact_verdicts, defaults_comparison, defaults_verdicts, early_stop_table, rate_fit, short_name,
+    slow_verdicts, speed_comparisons, speed_series, timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -163,7 +163,7 @@ def plot_verdicts(table: pd.DataFrame, path: Path) -> Path:
     groups = list(dict.fromkeys(table.core_mixing))
     chars = list(dict.fromkeys(table.characteristic))
     fig, ax = plt.subplots(figsize=(7.5, 0.5 + 0.32 * len(chars) * len(groups)), dpi=130)
-    colors = dict(zip(groups, ["tab:blue", "tab:orange", "k", "tab:green"]))
+    colors = dict(zip(groups, itertools.cycle(["tab:blue", "tab:orange", "k", "tab:green"])))
     y, ticks, labels = 0, [], []
     for c in chars:
         for mc in groups:

@@ -21,14 +21,14 @@ import numpy as np
 import pandas as pd
 
 from wrapper.campaign.runner import load_study
-from wrapper.campaign.table import fill_peak_characteristics, study_table
+from wrapper.campaign.table import PEAK_KEYS, fill_peak_characteristics, study_table
 from wrapper.deck.settings import CompressionSettings, ContactSettings
 from wrapper.statistics import paired_interval, paired_ratio, tolerance_verdict
 
 CHARS = ("breakage_energy", "breakage_force", "deformation_at_breakage")
 #: At the largest force before breakage: the loading up to the first large crack, without
 #: the later fragmentation event that sometimes decides the paper's criterion.
-PEAK_CHARS = ("energy_at_peak", "deformation_at_peak")
+PEAK_CHARS = PEAK_KEYS
 #: The band the issue asks the defaults to stay within.
 TOLERANCE = 0.05
 SETTING = ["speed", "timestep_factor", "friction", "restitution", "rolling_friction", "early_stop"]

@@ -83,7 +83,8 @@ def write_table(study: "Study", out: Path) -> pd.DataFrame:
     return frame
 
 
-PEAK_KEYS = ("deformation_at_peak", "energy_at_peak")
+#: At the largest force before breakage (columns of BREAKAGE_KEYS and attributes of Breakage).
+PEAK_KEYS = ("energy_at_peak", "deformation_at_peak")
 
 
 def fill_peak_characteristics(table: pd.DataFrame, study: "Study", out: Path) -> pd.DataFrame:
@@ -96,12 +97,14 @@ def fill_peak_characteristics(table: pd.DataFrame, study: "Study", out: Path) ->
     for key in PEAK_KEYS:
         if key not in table:
             table[key] = np.nan
-    folders = {run.run_id: run.folder for run in study.run_plan()}
     todo = table.index[(table.status == "ok") & table.broken.astype(bool) & table.energy_at_peak.isna()]
+    if todo.empty:  # the usual case: no run plan to build
+        return table
+    folders = {run.run_id: run.folder for run in study.run_plan()}
     for i in todo:
         run_id = table.at[i, "run_id"]
         result = read_breakage(Path(out) / folders[run_id]).result
         if not np.isclose(result.breakage_energy, table.at[i, "breakage_energy"], rtol=1e-9):
             raise DataError(f"{out}: run {run_id} no longer gives its stored breakage energy")
-        table.loc[i, list(PEAK_KEYS)] = [result.deformation_at_peak, result.energy_at_peak]
+        table.loc[i, list(PEAK_KEYS)] = [getattr(result, key) for key in PEAK_KEYS]
     return table
