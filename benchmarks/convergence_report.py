@@ -23,9 +23,10 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
-    CHARS, DEFAULT_CONTACT, PEAK_CHARS, SETTING, TOLERANCE, broken_runs, collect_runs, contact_comparisons,
-    contact_verdicts, defaults_comparison, defaults_verdicts, early_stop_table, rate_fit, short_name,
-    slow_verdicts, speed_comparisons, speed_series, timestep_comparisons,
+    CHARS, DEFAULT_CONTACT, PAIR, PEAK_CHARS, SERIES_FACTOR, SETTING, TOLERANCE, broken_runs, collect_runs,
+    contact_comparisons, contact_verdicts, defaults_comparison, defaults_verdicts, early_stop_table,
+    is_default_contact, rate_fit, short_name, slow_verdicts, speed_comparisons, speed_series,
+    timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -101,6 +102,46 @@ def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.suptitle("Paper's agglomerate (r = 4 mm): one line per agglomerate and direction", fontsize=9)
+    fig.tight_layout()
+    return save_png(fig, path)
+
+
+def plot_slow(runs: pd.DataFrame, path: Path) -> Path | None:
+    """The directions run slower than the speed series, at every speed and time-step factor
+    they were run at (0.02 to 1 m/s): one line per direction and factor."""
+    ok = broken_runs(runs)
+    ok = ok[is_default_contact(ok) & ok.early_stop.astype(bool)]
+    series = ok[np.isclose(ok.timestep_factor, SERIES_FACTOR)]
+    if series.empty:
+        return None
+    slow = ok[ok.speed < series.speed.min()]
+    if slow.empty:
+        return None
+    keys = slow[PAIR].drop_duplicates()
+    runs_of_keys = ok.merge(keys, on=PAIR)
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=130)
+    styles = {}
+    for ax, c in zip(axes, CHARS):
+        for (mc, factor, _, _), g in runs_of_keys.groupby(["core_mixing", "timestep_factor", "agglomerate",
+                                                           "direction_key"]):
+            color = "tab:blue" if mc < 0.5 else "tab:orange"
+            style = styles.setdefault(factor, ["-", "--", ":", "-."][len(styles) % 4])
+            g = g.sort_values("speed")
+            ax.plot(g.speed, g[c], "o" + style, ms=3, lw=1, color=color,
+                    label=f"m_C = {mc:g}, factor {factor:g}")
+        ax.set_xscale("log")
+        speeds = sorted(runs_of_keys.speed.unique())
+        ax.set_xticks(speeds, [f"{v:g}" for v in speeds])
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())
+        ax.set_xlabel("platen speed [m/s]")
+        ax.set_ylabel(LABELS[c])
+        ax.grid(alpha=0.3)
+    handles, labels = axes[0].get_legend_handles_labels()
+    unique = dict(zip(labels, handles))  # one entry per mixing ratio and factor
+    axes[0].legend(unique.values(), unique.keys(), fontsize=7)
+    fig.suptitle(f"The {len(keys)} directions run down to {slow.speed.min():g} m/s, at every speed they "
+                 "were run at (one line per direction and time-step factor)", fontsize=9)
     fig.tight_layout()
     return save_png(fig, path)
 
@@ -249,6 +290,8 @@ def main() -> None:
                      "Runs slower than the speed series, at a larger time-step factor (which does not "
                      "move the results, below), against the most careful runs of the series and "
                      "against the defaults. " + VERDICT_LEGEND, "", verdict_markdown(slow), ""]
+        if plot_slow(runs, images / "convergence_slow.png"):
+            sections += ["![slow](images/convergence_slow.png)", ""]
     speed = speed_comparisons(runs)
     if not speed.empty:
         speed.to_csv(docs / "convergence_speed.csv", index=False)
