@@ -23,10 +23,9 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from convergence_tables import (  # noqa: E402
-    CHARS, DEFAULT_CONTACT, PAIR, PEAK_CHARS, SERIES_FACTOR, SETTING, TOLERANCE, broken_runs, collect_runs,
-    contact_comparisons, contact_verdicts, defaults_comparison, defaults_verdicts, early_stop_table,
-    is_default_contact, rate_fit, short_name, slow_verdicts, speed_comparisons, speed_series,
-    timestep_comparisons,
+    CHARS, DEFAULT_CONTACT, PAIR, PEAK_CHARS, SETTING, TOLERANCE, broken_runs, collect_runs,
+    contact_comparisons, contact_verdicts, defaults_comparison, defaults_verdicts, early_stop_table, rate_fit,
+    short_name, slow_directions, slow_verdicts, speed_comparisons, speed_series, timestep_comparisons,
 )
 
 from wrapper.fileio import write_text_atomic  # noqa: E402
@@ -52,6 +51,17 @@ def setting_means(runs: pd.DataFrame) -> pd.DataFrame:
     return out.join(total, on=["core_mixing", *SETTING])
 
 
+def speed_axis(ax, speeds, ylabel: str) -> None:
+    """A log platen-speed axis ticked at the speeds run, labelled, with a light grid."""
+    ax.set_xscale("log")
+    ticks = sorted(set(speeds))
+    ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
+    ax.xaxis.set_minor_formatter(pyplot().NullFormatter())
+    ax.set_xlabel("platen speed [m/s]")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+
+
 def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
     """Ratio of the means to the slowest speed, with 2 standard errors, per speed."""
     plt = pyplot()
@@ -67,13 +77,7 @@ def plot_ratios(table: pd.DataFrame, runs: pd.DataFrame, path: Path) -> Path:
                         label=f"m_C = {mc:g} (n = {int(g.pairs.min())}-{int(g.pairs.max())} pairs)")
         ax.axhspan(0.95, 1.05, color="0.85", zorder=0, label="within 5 %")
         ax.axhline(1.0, color="k", lw=0.8)
-        ax.set_xscale("log")
-        ticks = sorted(series.speed.unique())
-        ax.set_xticks(ticks, [f"{v:g}" for v in ticks])
-        ax.xaxis.set_minor_formatter(plt.NullFormatter())
-        ax.set_xlabel("platen speed [m/s]")
-        ax.set_ylabel(f"{short}: ratio to {slowest:g} m/s")
-        ax.grid(alpha=0.3)
+        speed_axis(ax, series.speed, f"{short}: ratio to {slowest:g} m/s")
     axes[0].legend(fontsize=7)
     fig.suptitle("Paired ratios of the means to the slowest speed (error bars: 2 standard errors)", fontsize=9)
     fig.tight_layout()
@@ -93,13 +97,7 @@ def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
                 ax.plot(run.speed, run[c], "o-", ms=2, lw=0.6, alpha=0.45, color=color)
             mean = group.groupby("speed")[c].mean()
             ax.plot(mean.index, mean.values, "s-", lw=2, color=color, label=f"m_C = {mc:g} (mean)")
-        ax.set_xscale("log")
-        speeds = sorted(ok.speed.unique())
-        ax.set_xticks(speeds, [f"{v:g}" for v in speeds])
-        ax.xaxis.set_minor_formatter(plt.NullFormatter())
-        ax.set_xlabel("platen speed [m/s]")
-        ax.set_ylabel(LABELS[c])
-        ax.grid(alpha=0.3)
+        speed_axis(ax, ok.speed, LABELS[c])
     axes[0].legend(fontsize=8)
     fig.suptitle("Paper's agglomerate (r = 4 mm): one line per agglomerate and direction", fontsize=9)
     fig.tight_layout()
@@ -109,16 +107,10 @@ def plot_runs(runs: pd.DataFrame, path: Path) -> Path:
 def plot_slow(runs: pd.DataFrame, path: Path) -> Path | None:
     """The directions run slower than the speed series, at every speed and time-step factor
     they were run at (0.02 to 1 m/s): one line per direction and factor."""
-    ok = broken_runs(runs)
-    ok = ok[is_default_contact(ok) & ok.early_stop.astype(bool)]
-    series = ok[np.isclose(ok.timestep_factor, SERIES_FACTOR)]
-    if series.empty:
+    runs_of_keys = slow_directions(runs)
+    if runs_of_keys.empty:
         return None
-    slow = ok[ok.speed < series.speed.min()]
-    if slow.empty:
-        return None
-    keys = slow[PAIR].drop_duplicates()
-    runs_of_keys = ok.merge(keys, on=PAIR)
+    n_keys = len(runs_of_keys[PAIR].drop_duplicates())
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=130)
     styles = {}
@@ -130,17 +122,11 @@ def plot_slow(runs: pd.DataFrame, path: Path) -> Path | None:
             g = g.sort_values("speed")
             ax.plot(g.speed, g[c], "o" + style, ms=3, lw=1, color=color,
                     label=f"m_C = {mc:g}, factor {factor:g}")
-        ax.set_xscale("log")
-        speeds = sorted(runs_of_keys.speed.unique())
-        ax.set_xticks(speeds, [f"{v:g}" for v in speeds])
-        ax.xaxis.set_minor_formatter(plt.NullFormatter())
-        ax.set_xlabel("platen speed [m/s]")
-        ax.set_ylabel(LABELS[c])
-        ax.grid(alpha=0.3)
+        speed_axis(ax, runs_of_keys.speed, LABELS[c])
     handles, labels = axes[0].get_legend_handles_labels()
     unique = dict(zip(labels, handles))  # one entry per mixing ratio and factor
     axes[0].legend(unique.values(), unique.keys(), fontsize=7)
-    fig.suptitle(f"The {len(keys)} directions run down to {slow.speed.min():g} m/s, at every speed they "
+    fig.suptitle(f"The {n_keys} directions run down to {runs_of_keys.speed.min():g} m/s, at every speed they "
                  "were run at (one line per direction and time-step factor)", fontsize=9)
     fig.tight_layout()
     return save_png(fig, path)

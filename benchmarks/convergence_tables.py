@@ -295,10 +295,23 @@ def slow_verdicts(runs: pd.DataFrame) -> pd.DataFrame:
     ok, ref, mine, name, ref_name = _reference_and_defaults(runs)
     if ref.empty:
         return pd.DataFrame()
-    slow = ok[ok.speed < ref.speed.min()]
+    slow = _slower_than(ok, ref)
     rows = []
     for (speed, factor), g in slow.groupby(["speed", "timestep_factor"]):
         label = f"{speed:g} m/s, factor {factor:g}"
         rows += verdicts(g, ref, f"{ref_name} vs {label}")
         rows += verdicts(g, mine, f"{name} vs {label}")
     return pd.DataFrame(rows)
+
+
+def _slower_than(ok: pd.DataFrame, ref: pd.DataFrame) -> pd.DataFrame:
+    return ok[ok.speed < ref.speed.min()]
+
+
+def slow_directions(runs: pd.DataFrame) -> pd.DataFrame:
+    """Every run (broken, default contacts, early stop) of the agglomerates and directions
+    that were also run slower than the speed series: at every speed and time-step factor."""
+    ok, ref, *_ = _reference_and_defaults(runs)
+    if ref.empty:
+        return ok.iloc[:0]
+    return ok.merge(_slower_than(ok, ref)[PAIR].drop_duplicates(), on=PAIR)
