@@ -264,7 +264,7 @@ class Study:
 
     def run_plan(self) -> list[PlannedRun]:
         dirs = spread_directions(self.directions)
-        sim = self.simulation.to_dict()
+        sim = self.simulation.identity()
         runs = []
         for agg in self.agglomerate_plan():
             for k in self.direction_indices:

@@ -18,6 +18,7 @@ from typing import Any
 import jinja2
 import numpy as np
 
+from wrapper.deck.bond_rule import COEFF_COLUMNS, NEVER, ShearRule, shear_rule
 from wrapper.deck.physics import (
     bond_coefficients,
     bond_timestep,
@@ -78,11 +79,14 @@ class Deck:
 
     ``meta`` holds the resolved numbers (SI units) that ``run.json`` records: time step and
     its limits, steps, sampling interval, platen positions, initial height, rotation.
+    ``shear_rule``, with MUSEN's breakage rule, is what the driver needs to apply its shear
+    criterion (written to ``shear_rule.csv``).
     """
 
     text: str
     data: str
     meta: dict[str, Any]
+    shear_rule: ShearRule | None = None
 
     @property
     def setup_text(self) -> str:
@@ -92,6 +96,8 @@ class Deck:
     def write(self, folder: Path) -> None:
         (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
         (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
+        if self.shear_rule is not None:
+            self.shear_rule.write(folder)
 
 
 RUN_MARKER = "# --- run ---"
@@ -205,6 +211,14 @@ def render_deck(
     m_small = part.density * 4.0 / 3.0 * math.pi * r_small**3
     rolling_damping = 2.0 * contact.rolling_damping_ratio * math.sqrt(contact.rolling_stiffness * 1.6 * m_small)
 
+    # MUSEN's rule: LAMMPS checks the normal criterion (the shear terms of its sum out of
+    # reach), the driver the shear one from the true limits kept in the rule.
+    rows = np.array(coeffs.rows(), dtype=float).reshape(-1, len(COEFF_COLUMNS))
+    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0
+    rule = shear_rule(agg.bonds, positions, rows) if musen_rule else None
+    if musen_rule:
+        rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
+
     values = dict(
         n_atoms=len(radii),
         n_bonds=len(agg.bonds),
@@ -218,7 +232,9 @@ def render_deck(
         rolling_damping=rolling_damping,
         rolling_friction=2.0 * contact.rolling_friction,
         wall_E=effective_wall_modulus(part, settings.wall),
-        bond_rows=coeffs.rows(),
+        bond_rows=[tuple(float(v) for v in row) for row in rows],
+        musen_rule=musen_rule,
+        shear_check_every=comp.shear_check_every,
         skin=skin,
         timestep=timestep,
         speed=comp.speed,
@@ -258,5 +274,7 @@ def render_deck(
         "platen_gap": gap,
         "n_atoms": len(radii),
         "n_bonds": len(agg.bonds),
+        "breakage_rule": binder.breakage_rule,
+        "shear_check_every": comp.shear_check_every if musen_rule else 0,
     }
-    return Deck(text=text, data=data, meta=meta)
+    return Deck(text=text, data=data, meta=meta, shear_rule=rule)

@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from wrapper.deck.profiles import PROFILES, resolve_profile
 from wrapper.errors import ParameterError
 from wrapper.microstructure.parameters import check_integer, check_number, reject_unknown_keys
 
@@ -41,6 +42,16 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
         value = getattr(obj, name)
         if not 0.0 <= value <= 1.0:
             raise ParameterError(f"{name} must lie in [0, 1], got {value:g}")
+
+
+#: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`.
+BREAKAGE_RULES = ("sum", "musen")
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
+    """A setting that picks one of a fixed set of names (it never reaches a deck as text)."""
+    if not isinstance(value, str) or value not in choices:
+        raise ParameterError(f"{name} must be one of {', '.join(choices)}, got {value!r}")
 
 
 def _poisson(name: str, value: float) -> None:
@@ -86,8 +97,15 @@ class BinderMaterial(_FromMapping):
 
     ``poisson_ratio`` and ``damping_ratio`` are not in the paper. ``damping_ratio`` is the
     fraction of the critical damping of each bond's own spring-mass system applied to its
-    four modes (LAMMPS gn, gs, gr, gt); MUSEN's elastic bond has none, but undamped bonds
-    let the energy of one break cascade through the network (``../shared/notes/model.md``).
+    four modes (LAMMPS gn, gs, gr, gt); MUSEN's elastic bond has none.
+
+    ``breakage_rule`` (see :data:`BREAKAGE_RULES`): ``"sum"`` is LAMMPS's own rule for
+    ``bpm/rotational``, one linear sum of four ratios
+    ``Fr/Fcr + |Fs|/Fcs + |Tb|/Tcb + |Tt|/Tct >= 1``; ``"musen"`` is MUSEN's (the paper's):
+    the normal stress with bending ``Fn/A + |Mb| R_B/I >= sigma`` *or* the shear stress
+    with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets bending). LAMMPS
+    checks the normal criterion on every step, the driver the shear one every
+    ``compression.shear_check_every`` steps (``wrapper.run.bond_rule``).
     """
 
     section = "binder"
@@ -96,12 +114,14 @@ class BinderMaterial(_FromMapping):
     normal_strength: float = 5e7  # Pa
     tangential_strength: float = 5e7  # Pa
     damping_ratio: float = 0.1
+    breakage_rule: str = "sum"
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("youngs_modulus", "normal_strength", "tangential_strength"))
         _poisson("poisson_ratio", self.poisson_ratio)
         if self.damping_ratio < 0:
             raise ParameterError(f"damping_ratio must be >= 0, got {self.damping_ratio:g}")
+        _choice("breakage_rule", self.breakage_rule, BREAKAGE_RULES)
 
     @property
     def shear_modulus(self) -> float:
@@ -172,6 +192,13 @@ class CompressionSettings(_FromMapping):
     dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
     platen_gap : initial gap [m] between each platen and the agglomerate (0: touching);
         the run then travels the gap plus ``max_deformation`` x the initial height.
+    shear_check_every : steps between two checks of MUSEN's shear criterion by the driver
+        (only with ``binder.breakage_rule = "musen"``); a bond that meets it breaks on the
+        next step. 1 is exact up to that one step; docs/compression.md measures the cost
+        and the effect of larger values.
+    profile : the named set of settings these were built on (:mod:`wrapper.deck.profiles`);
+        a label, chosen when the settings are read (``profile = "musen"`` in a config
+        file or a study's ``[compression]`` table, ``--profile`` on the command line).
     """
 
     section = "compression"
@@ -184,11 +211,16 @@ class CompressionSettings(_FromMapping):
     early_stop_margin: float = 0.005
     dump_every: int = 0
     platen_gap: float = 0.0
+    shear_check_every: int = 10
+    profile: str = "default"
 
     def __post_init__(self) -> None:
         _check_fields(
             self, positive=("speed", "timestep", "timestep_factor", "sample_deformation")
         )
+        if self.shear_check_every < 1:
+            raise ParameterError(f"shear_check_every must be >= 1 step, got {self.shear_check_every}")
+        _choice("profile", self.profile, tuple(PROFILES))
         if self.platen_gap < 0:
             raise ParameterError(f"platen_gap must be >= 0 m, got {self.platen_gap:g}")
         if not 0.0 < self.max_deformation < 1.0:
@@ -221,18 +253,55 @@ class SimulationSettings:
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> "SimulationSettings":
+        """Settings from TOML-like tables, on top of a profile.
+
+        The profile is named by ``profile`` in the ``compression`` table (or at the top
+        level, as in a ``coreshell compress --config`` file); its values replace the
+        defaults, and every value given explicitly replaces the profile's.
+        """
+        data = dict(data)
+        top = data.pop("profile", None)
         reject_unknown_keys("settings section", data, set(cls._SECTIONS))
-        return cls(**{k: cls._SECTIONS[k].from_mapping(v) for k, v in data.items()})
+        for name, table in data.items():
+            if not isinstance(table, Mapping):
+                raise ParameterError(f"[{name}] must be a table")
+        named = data.get("compression", {}).get("profile")
+        if top is not None and named is not None and top != named:
+            raise ParameterError(f"two profiles given: {top!r} and [compression] profile = {named!r}")
+        profile = named if named is not None else top
+        merged = resolve_profile("default" if profile is None else profile, data)
+        return cls(**{k: cls._SECTIONS[k].from_mapping(v) for k, v in merged.items()})
 
     def replace(self, section: str, **changes: Any) -> "SimulationSettings":
         """A copy with some values of one section changed (validated again)."""
         current = getattr(self, section).to_dict()
         reject_unknown_keys(f"[{section}]", changes, set(current))
+        if section == "compression" and "profile" in changes and changes["profile"] != current["profile"]:
+            raise ParameterError("a profile is chosen when settings are read (profile = ... in the config "
+                                 "or the study's [compression] table, or --profile), not changed afterwards")
         new = self._SECTIONS[section](**{**current, **changes})
         return dataclasses.replace(self, **{section: new})
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k).to_dict() for k in self._SECTIONS}
+
+    def identity(self) -> dict[str, Any]:
+        """:meth:`to_dict` without the settings added after the first study schema while
+        they hold their default: what a run's id is made from, so the runs of existing
+        study folders keep their ids."""
+        data = self.to_dict()
+        for section, defaults in LATER_SETTINGS.items():
+            for key, default in defaults.items():
+                if data[section][key] == default:
+                    del data[section][key]
+        return data
+
+
+#: Settings added after study schema 1, with the default they had before they existed.
+LATER_SETTINGS = {
+    "binder": {"breakage_rule": "sum"},
+    "compression": {"shear_check_every": 10, "profile": "default"},
+}
 
 
 def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:

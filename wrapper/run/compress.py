@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from wrapper import __version__
+from wrapper.deck.bond_rule import RULE_CSV
 from wrapper.deck.render import DATA_NAME, DECK_NAME, render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
@@ -36,6 +37,7 @@ OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
     FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
+    RULE_CSV,
 }
 
 
@@ -89,6 +91,7 @@ def compress(
         max_deformation=comp.max_deformation,
         early_stop=comp.early_stop,
         early_stop_margin=comp.early_stop_margin,
+        shear_check_every=deck.meta["shear_check_every"],
     )
     if ranks > 1:
         mpiexec_executable()  # fail before writing anything if it is missing
@@ -127,6 +130,8 @@ def compress(
             steps_done=outcome.steps_done,
             stopped_early=outcome.stopped_early,
             breakage_detected_at=outcome.breakage_detected_at,
+            shear_breaks=outcome.shear_breaks,
+            shear_check_time=outcome.shear_check_time,
             wall_time=outcome.wall_time,
             lammps_version=outcome.lammps_version,
         )

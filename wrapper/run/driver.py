@@ -7,6 +7,12 @@ run is not bit-identical to one long run: each chunk's setup recomputes forces, 
 moving platen's velocity; so the deck chunks too.) Between chunks the driver updates the
 progress bar and, if asked, checks the breakage criterion for an early stop.
 
+With MUSEN's breakage rule (``binder.breakage_rule = "musen"``) each chunk is run in
+pieces of ``shear_check_every`` steps (``run K pre no post no``: the same simulation as
+one ``run`` of the chunk), and after each piece the driver checks MUSEN's shear criterion
+on every intact bond (:mod:`wrapper.deck.bond_rule`) and makes LAMMPS break those that
+meet it on the next step.
+
 The same code runs in this process or, for ``--ranks N``, on every rank of
 ``mpiexec -n N python -m wrapper.run.worker``; every decision is taken from data all ranks
 share (gathered bonds and radii), so the ranks stay in step.
@@ -27,6 +33,7 @@ from typing import Iterator
 import numpy as np
 
 from wrapper.analysis.fragments import fragment_labels, fragment_state
+from wrapper.deck.bond_rule import ShearRule, shear_ratio
 from wrapper.errors import CoreShellError
 from wrapper.run.lammps_loader import new_lammps
 
@@ -62,6 +69,7 @@ class RunPlan:
     max_deformation: float
     early_stop: bool
     early_stop_margin: float
+    shear_check_every: int = 0  # steps between checks of MUSEN's shear criterion; 0: none
 
 
 @dataclass(frozen=True)
@@ -71,6 +79,59 @@ class RunOutcome:
     wall_time: float  # s
     lammps_version: int
     breakage_detected_at: float | None  # deformation at the chunk that first saw breakage
+    shear_breaks: int = 0  # bonds the driver broke by MUSEN's shear criterion
+    shear_check_time: float = 0.0  # s spent in those checks
+
+
+class ShearChecker:
+    """MUSEN's shear criterion, applied by the driver between runs of a few steps."""
+
+    def __init__(self, rule: ShearRule, every: int) -> None:
+        self.rule = rule
+        self.every = every
+        self.requested = np.zeros(len(rule), dtype=bool)
+        self.seconds = 0.0
+
+    def check(self, lmp) -> None:
+        """Break (on LAMMPS's next step) every intact bond whose shear ratio reaches 1.
+
+        Collective with MPI: every rank gathers the same data and issues the same commands.
+        """
+        t0 = time.perf_counter()
+        n, data = lmp.gather_bonds()
+        types = np.ctypeslib.as_array(data).reshape(-1, 3)[:n, 0] if n else np.empty(0, dtype=np.int64)
+        intact = np.zeros(len(self.rule), dtype=bool)
+        intact[types[types > 0] - 1] = True  # bond type k + 1 is bond k
+        candidates = np.flatnonzero(intact & ~self.requested)
+        if len(candidates):
+            x = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(-1, 3)
+            quat = np.ctypeslib.as_array(lmp.gather_atoms("quat", 1, 4)).reshape(-1, 4)
+            breaking = candidates[shear_ratio(self.rule, x, quat, candidates) >= 1.0]
+            for k in breaking:
+                lmp.command(self.rule.break_command(int(k)))
+            self.requested[breaking] = True
+        self.seconds += time.perf_counter() - t0
+
+
+def _run_chunk(lmp, steps: int, first: bool, checker: ShearChecker | None) -> None:
+    """One chunk of the deck's run section, in pieces of ``checker.every`` steps if any.
+
+    Every ``run`` writes its thermo lines to the log; only the chunk's last piece is
+    logged, so the log has the same shape (and size) as without the checks.
+    """
+    pieces = [steps] if checker is None else [checker.every] * (steps // checker.every)
+    if checker is not None and steps % checker.every:
+        pieces.append(steps % checker.every)
+    for k, n in enumerate(pieces):
+        last = k == len(pieces) - 1
+        if len(pieces) > 1 and k == 0:
+            lmp.command("log none")
+        if len(pieces) > 1 and last:
+            lmp.command(f"log {LOG_NAME} append")
+        lmp.command(f"run {n} post no" if first else f"run {n} pre no post no")
+        first = False
+        if checker is not None:
+            checker.check(lmp)
 
 
 @contextlib.contextmanager
@@ -119,10 +180,13 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None 
             if plan.early_stop:
                 radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
                 volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
+            checker = None
+            if plan.shear_check_every > 0:
+                checker = ShearChecker(ShearRule.read(folder), plan.shear_check_every)
             bar = _progress(plan.max_deformation, progress) if rank == 0 else None
             done, stopped, detected = 0, False, None
             while done < plan.steps:
-                lmp.command(f"run {plan.chunk} post no" if done == 0 else f"run {plan.chunk} pre no post no")
+                _run_chunk(lmp, plan.chunk, done == 0, checker)
                 done += plan.chunk
                 deformation = done * plan.timestep * plan.speed / plan.height
                 if bar is not None:
@@ -153,4 +217,6 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None 
         wall_time=time.perf_counter() - t0,
         lammps_version=int(version),
         breakage_detected_at=detected,
+        shear_breaks=0 if checker is None else int(checker.requested.sum()),
+        shear_check_time=0.0 if checker is None else checker.seconds,
     )
