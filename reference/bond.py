@@ -5,8 +5,13 @@ higher index to the one with the lower, fixed at the first force evaluation). Fr
 current positions and orientations it computes the normal force ``Kr (r - r0)``, the shear
 force and torque from the tilt ``gamma`` of the bond in the second sphere's frame, the
 bending and twisting torques from the relative rotation (angles ``theta``, ``psi``), and
-damping of the four relative motions. It breaks, before acting, when
-``Fr/Fcr + |Fs|/Fcs + |Tb|/Tcb + |Tt|/Tct >= 1`` (negative sums count as 0).
+damping of the four relative motions. It breaks, before acting, by one of two rules:
+
+``"sum"`` (LAMMPS's own): ``Fr/Fcr + |Fs|/Fcs + |Tb|/Tcb + |Tt|/Tct >= 1`` (negative sums
+count as 0);
+``"musen"`` (MUSEN's ``ModelSBElastic``, the paper's engine): ``Fr/Fcr + |Tb|/Tcb >= 1``
+(normal stress with bending; ``Fr`` < 0 in compression offsets the bending) *or*
+``|Fs|/Fcs + |Tt|/Tct >= 1`` (shear stress with twisting), each checked on its own.
 SI units throughout.
 """
 
@@ -63,6 +68,8 @@ class BondResult:
     torque_on_2: np.ndarray  # [N m]
     torque_on_1: np.ndarray  # [N m]
     breaking: np.ndarray  # the breakage sum B [-]
+    normal_ratio: np.ndarray  # Fr/Fcr + |Tb|/Tcb: MUSEN's normal criterion [-]
+    shear_ratio: np.ndarray  # |Fs|/Fcs + |Tt|/Tct: MUSEN's shear criterion [-]
     normal: np.ndarray  # Fr [N], tension positive
     shear: np.ndarray  # |Fs| [N]
     bending: np.ndarray  # |Tb| [N m]
@@ -137,7 +144,9 @@ def bond_forces(
     fs_mag = np.sqrt(_dot(fs, fs))
     tb_mag = np.sqrt(_dot(tb, tb))
     tt_mag = np.sqrt(_dot(tt, tt))
-    breaking = np.maximum(0.0, fr / c.fcr + fs_mag / c.fcs + tb_mag / c.tcb + tt_mag / c.tct)
+    normal_ratio = fr / c.fcr + tb_mag / c.tcb
+    shear_ratio = fs_mag / c.fcs + tt_mag / c.tct
+    breaking = np.maximum(0.0, normal_ratio + shear_ratio)
 
     # Damping of the relative normal, sliding, rolling and twisting motions.
     v1, v2, w1, w2 = v[i1], v[i2], omega[i1], omega[i2]
@@ -159,4 +168,17 @@ def bond_forces(
     td = 0.5 * c.gt[:, None] * (_dot(w1, rhat)[:, None] * rhat - _dot(w2, rhat)[:, None] * rhat)
     torque_on_2 = torque_on_2 + td
     torque_on_1 = torque_on_1 - td
-    return BondResult(force_on_2, torque_on_2, torque_on_1, breaking, fr, fs_mag, tb_mag, tt_mag)
+    return BondResult(force_on_2, torque_on_2, torque_on_1, breaking, normal_ratio, shear_ratio, fr, fs_mag, tb_mag,
+                      tt_mag)
+
+
+BREAKAGE_RULES = ("sum", "musen")
+
+
+def breaks(result: BondResult, rule: str = "sum") -> np.ndarray:
+    """Which bonds break by ``rule`` (see the module docstring)."""
+    if rule == "sum":
+        return result.breaking >= 1.0
+    if rule == "musen":
+        return (result.normal_ratio >= 1.0) | (result.shear_ratio >= 1.0)
+    raise ValueError(f"unknown breakage rule {rule!r} (one of {', '.join(BREAKAGE_RULES)})")

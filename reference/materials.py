@@ -17,7 +17,7 @@ from reference.contact import ContactModel
 DEFAULTS: dict[str, dict[str, Any]] = {
     "particles": {"density": 2500.0, "youngs_modulus": 6e10, "poisson_ratio": 0.21},
     "binder": {"youngs_modulus": 4e8, "poisson_ratio": 0.3, "normal_strength": 5e7,
-               "tangential_strength": 5e7, "damping_ratio": 0.1},
+               "tangential_strength": 5e7, "damping_ratio": 0.1, "breakage_rule": "sum"},
     "contact": {"restitution": 0.9, "friction": 0.45, "rolling_friction": 0.05,
                 "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5},
     "wall": {"youngs_modulus": 2.1e11, "poisson_ratio": 0.3},
@@ -78,3 +78,8 @@ def bond_coefficients(radii: np.ndarray, bonds: np.ndarray, bond_radius: np.ndar
         gn=2 * zeta * np.sqrt(kr * m_red), gs=2 * zeta * np.sqrt(ks * m_red),
         gr=4 * zeta * np.sqrt(kb * i_red) / length, gt=4 * zeta * np.sqrt(kt * i_red),
     )
+
+
+def breakage_rule(settings: Mapping[str, Any]) -> str:
+    """The bond breakage rule of the settings: ``"sum"`` (LAMMPS's) or ``"musen"``."""
+    return str(section(settings, "binder")["breakage_rule"])

@@ -5,7 +5,7 @@ One step, in LAMMPS's order (``docs/model.md``):
 1. half kick of v and omega with the last forces, drift of x, Richardson update of the
    orientation quaternions with the half-step omega;
 2. forces at the new positions (with the half-step velocities): sphere contacts, bonds
-   (a bond whose breakage sum reaches 1 breaks and acts no more), the fixed lower platen,
+   (a bond that meets the breakage rule breaks and acts no more), the fixed lower platen,
    the moving upper platen;
 3. second half kick with the new forces.
 
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reference import quaternion as quat
-from reference.bond import BondCoefficients, bond_forces
+from reference.bond import BondCoefficients, bond_forces, breaks
 from reference.contact import HISTORY, ContactModel, contact_forces, hertz_energy
 
 
@@ -68,12 +68,15 @@ class Simulation:
     z_bottom, z_top : initial platen heights [m]; the upper one moves at ``-speed`` [m/s].
         ``platens=False`` leaves them out.
     velocities, angular_velocities : initial values (default zero).
+    breakage_rule : ``"sum"`` (LAMMPS's ``bpm/rotational``) or ``"musen"`` (MUSEN's two
+        criteria), see :mod:`reference.bond`.
     """
 
     def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients,
                  pair_model: ContactModel, wall_model: ContactModel, density: float, dt: float,
                  z_bottom: float = 0.0, z_top: float = 0.0, speed: float = 0.0, *, platens: bool = True,
-                 velocities=None, angular_velocities=None, skin: float | None = None) -> None:
+                 velocities=None, angular_velocities=None, skin: float | None = None,
+                 breakage_rule: str = "sum") -> None:
         self.x = np.array(positions, dtype=float)
         n = len(self.x)
         self.radius = np.asarray(radii, dtype=float)
@@ -85,6 +88,7 @@ class Simulation:
         bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
         self.b1, self.b2 = np.minimum(bonds[:, 0], bonds[:, 1]), np.maximum(bonds[:, 0], bonds[:, 1])
         self.bond_coefficients = bond_coefficients
+        self.breakage_rule = breakage_rule
         self.alive = np.ones(len(bonds), dtype=bool)
         self.r0_length = np.zeros(len(bonds))
         self.r0_unit = np.zeros((len(bonds), 3))
@@ -166,11 +170,11 @@ class Simulation:
             return
         res = bond_forces(self.b1[idx], self.b2[idx], self.x, self.v, self.omega, self.q, self.r0_length[idx],
                           self.r0_unit[idx], self.bond_coefficients.subset(idx))
-        breaks = res.breaking >= 1.0
-        for k in idx[breaks]:
+        broken = breaks(res, self.breakage_rule)
+        for k in idx[broken]:
             self.record.broken.append((self.step, int(self.b1[k]), int(self.b2[k])))
-        self.alive[idx[breaks]] = False
-        act = ~breaks
+        self.alive[idx[broken]] = False
+        act = ~broken
         a1, a2 = self.b1[idx][act], self.b2[idx][act]
         _scatter_add(self.f, a1, -res.force_on_2[act])
         _scatter_add(self.f, a2, res.force_on_2[act])

@@ -96,7 +96,7 @@ def shear_rule(bonds: np.ndarray, positions: np.ndarray, coeffs: np.ndarray) -> 
     [m], with their ``bond_coeff`` rows ``coeffs`` (m, 12) holding the true shear limits."""
     bonds = np.asarray(bonds, dtype=np.int64).reshape(-1, 2)
     lower, upper = bonds.min(axis=1), bonds.max(axis=1)
-    coeffs = np.asarray(coeffs, dtype=float).reshape(len(bonds), len(COEFF_COLUMNS))
+    coeffs = np.array(coeffs, dtype=float).reshape(len(bonds), len(COEFF_COLUMNS))  # a copy
     return ShearRule(bond_type=np.arange(1, len(bonds) + 1), lower=lower, upper=upper,
                      r0=positions[lower] - positions[upper], coeffs=coeffs)
 

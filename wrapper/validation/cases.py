@@ -109,9 +109,10 @@ L0 = 2 * R + 1e-4  # bond length [m]
 WEAK = {"normal_strength": 5e6, "tangential_strength": 5e6, "damping_ratio": 0.0}
 
 
-def _bond_case(v=None, w=None, steps=600, dt=1e-8):
+def _bond_case(v=None, w=None, steps=600, dt=1e-8, rule="sum"):
     agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
-    settings = _settings(binder=WEAK, contact={"friction": 0.0}, compression={**AWAY, "timestep": dt})
+    settings = _settings(binder={**WEAK, "breakage_rule": rule}, contact={"friction": 0.0},
+                         compression={**AWAY, "timestep": dt, "shear_check_every": 1})
     both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
     # The four breakage ratios along the reference trajectory, from its own bond model.
     sim = both.simulation
@@ -122,7 +123,7 @@ def _bond_case(v=None, w=None, steps=600, dt=1e-8):
         res = reference.bond_forces(np.array([0]), np.array([1]), frames.x[k], frames.v[k], frames.omega[k],
                                     both.quaternions[k], sim.r0_length, sim.r0_unit, c)
         ratios.append([res.normal[0] / c.fcr[0], res.shear[0] / c.fcs[0], res.bending[0] / c.tcb[0],
-                       res.twisting[0] / c.tct[0]])
+                       res.twisting[0] / c.tct[0], res.normal_ratio[0], res.shear_ratio[0]])
     return agg, settings, both, np.array(ratios)
 
 
@@ -243,7 +244,7 @@ def case_bond_modes(plots: list | None = None) -> list[Row]:
 
 def _rule_rows(case: str, ratios: np.ndarray, broken_at: int) -> list[Row]:
     """LAMMPS's linear sum against MUSEN's two criteria at the last intact step."""
-    fr, fs, tb, tt = ratios[broken_at - 1]
+    fr, fs, tb, tt = ratios[broken_at - 1][:4]
     lammps_sum = max(0.0, fr + fs + tb + tt)
     musen = max(fr + tb, fs + tt)  # normal+bending, shear+twisting (Fcr = sigma A etc.)
     return [
@@ -280,9 +281,9 @@ def case_platen(plots: list | None = None) -> list[Row]:
 CLUSTER = AgglomerateParameters(radius=0.45e-3, r_large=0.16e-3, r_small=0.08e-3, core_mixing=0.7)
 
 
-def cluster_run(steps: int = 3000, seed: int = 3):
+def cluster_run(steps: int = 3000, seed: int = 3, **sections):
     agg = generate_agglomerate(CLUSTER, seed)
-    settings = _settings(compression={"speed": 2.0})
+    settings = _settings(**{**sections, "compression": {"speed": 2.0, **sections.get("compression", {})}})
     from wrapper.deck.render import render_deck
 
     meta = render_deck(agg, settings).meta
@@ -292,29 +293,88 @@ def cluster_run(steps: int = 3000, seed: int = 3):
 def case_cluster(plots: list | None = None) -> list[Row]:
     plots = [] if plots is None else plots
     agg, both = cluster_run()
+    return _cluster_rows("5 cluster", agg, both, plots)
+
+
+def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0) -> list[Row]:
+    """Platen forces up to the first broken bond and the first broken bonds of both codes.
+
+    ``max_step_lag``: how many steps later LAMMPS may break a bond (MUSEN's shear
+    criterion is checked by the driver after the step)."""
     lmp, ref = both.lammps_samples, both.reference_samples
     first = [b[0] for b in (both.lammps_broken[:1] + both.reference_broken[:1])]
     upto = min(first) if first else int(lmp[-1, 0])
     keep = lmp[:, 0] < upto
     peak = float(np.max(np.abs(lmp[keep, 4])))
-    plots.append(Plot(f"5 cluster of {agg.n_particles} spheres (first break at step {upto})", "step",
+    plots.append(Plot(f"{case} of {agg.n_particles} spheres (first break at step {upto})", "step",
                       "upper platen force [N]", [("LAMMPS", lmp[:, 0], lmp[:, 4], "-"),
                                                  ("reference", ref[:, 0], ref[:, 3], "--")]))
     rms_top = float(np.sqrt(np.mean((lmp[keep, 4] - ref[keep, 3]) ** 2))) / peak
     rms_bottom = float(np.sqrt(np.mean((lmp[keep, 5] - ref[keep, 4]) ** 2))) / peak
     rows = [
-        Row("5 cluster", f"{agg.n_particles} spheres, {len(agg.bonds)} bonds, {int(lmp[-1, 0])} steps: "
+        Row(case, f"{agg.n_particles} spheres, {len(agg.bonds)} bonds, {int(lmp[-1, 0])} steps: "
             "upper force RMS difference / peak, up to the first break", peak, peak, None, rms_top, 0.01),
-        Row("5 cluster", "lower force RMS difference / peak, up to the first break", peak, peak, None, rms_bottom, 0.01),
+        Row(case, "lower force RMS difference / peak, up to the first break", peak, peak, None, rms_bottom, 0.01),
     ]
     n = min(5, len(both.lammps_broken), len(both.reference_broken))
-    same = [tuple(b[1:]) for b in both.lammps_broken[:n]] == [tuple(b[1:]) for b in both.reference_broken[:n]]
-    rows.append(Row("5 cluster", f"first {n} broken bonds identical (pairs)", float(n), float(n), None,
+    same = sorted(tuple(b[1:]) for b in both.lammps_broken[:n]) == sorted(tuple(b[1:]) for b in both.reference_broken[:n])
+    rows.append(Row(case, f"first {n} broken bonds identical (pairs)", float(n), float(n), None,
                     0.0 if same and n > 0 else math.inf, 0.0))
     if n:
-        rows.append(Row("5 cluster", "step of the first broken bond", both.lammps_broken[0][0],
-                        both.reference_broken[0][0], None,
-                        relative_error(both.reference_broken[0][0], both.lammps_broken[0][0]), 0.01))
+        lag = both.lammps_broken[0][0] - both.reference_broken[0][0]
+        rows.append(Row(case, f"step of the first broken bond (LAMMPS up to {max_step_lag} later)",
+                        both.lammps_broken[0][0], both.reference_broken[0][0], None,
+                        0.0 if 0 <= lag <= max_step_lag else relative_error(both.reference_broken[0][0],
+                                                                            both.lammps_broken[0][0]), 0.01))
+    return rows
+
+
+# --------------------------------------------------------------------- 7. MUSEN's rule
+MUSEN_LAG = "LAMMPS checks the normal criterion in the step, the driver the shear one after it"
+
+
+def _musen_bond(case: str, v=None, w=None, steps=900) -> tuple[list[Row], int, int]:
+    """One bond under MUSEN's rule in both codes: the step it breaks and which criterion.
+
+    LAMMPS breaks by the normal criterion in the same step as the reference and by the
+    shear criterion one step later (the driver checks after the step, ``shear_check_every``
+    = 1, and LAMMPS breaks the bond at its next force evaluation)."""
+    _, _, both, ratios = _bond_case(v=v, w=w, steps=steps, rule="musen")
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    normal, shear = ratios[br][4], ratios[br][5]  # the reference's ratios in its breaking step
+    lag = 0 if normal >= 1.0 else 1
+    before = max(ratios[br - 1][4], ratios[br - 1][5])
+    rows = [
+        Row(case, f"breakage step, LAMMPS - reference = {lag} ({'normal' if lag == 0 else 'shear'} criterion; "
+            f"{MUSEN_LAG})", bl, br, None, abs((bl - br) - lag) if bl is not None and br is not None else math.inf, 0.0),
+        Row(case, "MUSEN's larger criterion at the reference's last intact step (< 1)", before, before, None,
+            0.0 if before < 1.0 else math.inf, 0.0),
+    ]
+    return rows, bl, br
+
+
+def case_musen_rule(plots: list | None = None) -> list[Row]:
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    # Tension with twist: MUSEN's criteria are separate, so its bond outlasts LAMMPS's sum.
+    # (At 1.5 m/s, where the sum breaks the bond in case 3, MUSEN's rule never does.)
+    v = np.array([[-3.0, 0, 0], [3.0, 0, 0]])
+    w = np.array([[1e4, 0, 0], [-1e4, 0, 0]])
+    found, bl, br = _musen_bond("7 MUSEN rule, tension + twist", v=v, w=w, steps=900)
+    rows += found
+    _, _, both_sum, _ = _bond_case(v=v, w=w, steps=600)
+    sum_step = _break_step(both_sum.reference_broken)
+    rows.append(Row("7 MUSEN rule, tension + twist", "breakage step: MUSEN's rule later than the sum (reference)",
+                    br, sum_step, None, 0.0 if br > sum_step else math.inf, 0.0))
+    # Pure twist (the shear criterion) and compression with bending (the normal criterion,
+    # offset by the compression).
+    rows += _musen_bond("7 MUSEN rule, twist", w=np.array([[2e4, 0, 0], [-2e4, 0, 0]]), steps=800)[0]
+    rows += _musen_bond("7 MUSEN rule, compression + bending", v=np.array([[0.3, 0, 0], [-0.3, 0, 0]]),
+                        w=np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]]), steps=1200)[0]
+    # The bonded cluster under MUSEN's rule, undamped bonds (the musen profile).
+    agg, both = cluster_run(binder={"breakage_rule": "musen", "damping_ratio": 0.0},
+                            compression={"shear_check_every": 1})
+    rows += _cluster_rows("7 MUSEN rule, cluster", agg, both, plots, max_step_lag=1)
     return rows
 
 
@@ -358,4 +418,5 @@ CASES = {
     "platen": case_platen,
     "cluster": case_cluster,
     "energy": case_energy,
+    "musen": case_musen_rule,
 }

@@ -110,7 +110,7 @@ def run_both(
         m = deck.meta
         plan = RunPlan(steps=m["steps"], sample_every=m["sample_every"], chunk=m["chunk"], height=m["height"],
                        speed=m["speed"], timestep=m["timestep"], max_deformation=1.0, early_stop=False,
-                       early_stop_margin=0.0)
+                       early_stop_margin=0.0, shear_check_every=m["shear_check_every"])
         execute(run_dir, deck.setup_text, plan, progress=False)
         curve = read_force_raw(run_dir)
         lammps = np.stack([curve.step, curve.time, curve.displacement, curve.deformation, curve.force_top,
@@ -132,7 +132,8 @@ def run_both(
         sim = reference.Simulation(
             ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
             m["timestep"], float(np.min(z - ref_agg.radii)) - gap, float(np.max(z + ref_agg.radii)) + gap,
-            comp["speed"], velocities=velocities, angular_velocities=angular_velocities)
+            comp["speed"], velocities=velocities, angular_velocities=angular_velocities,
+            breakage_rule=reference.breakage_rule(sim_settings))
         captured = []
 
         def capture(s: reference.Simulation) -> None:
