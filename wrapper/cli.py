@@ -15,6 +15,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from wrapper.deck.profiles import PROFILES
 from wrapper.errors import CoreShellError, ParameterError
 from wrapper.microstructure.parameters import (
     AgglomerateParameters,
@@ -125,6 +126,11 @@ def compression_inputs(args: argparse.Namespace):
 
     config: dict[str, Any] = read_toml(args.config) if args.config else {}
     direction = config.pop("direction", (0.0, 0.0, 1.0))
+    if getattr(args, "profile", None) is not None:
+        # --profile wins over a profile named in the config; the config's values stay explicit.
+        config.pop("profile", None)
+        table = config.get("compression", {})
+        config["compression"] = {**table, "profile": args.profile} if isinstance(table, dict) else table
     settings = SimulationSettings.from_mapping(config)
     changes = {
         name: getattr(args, name)
@@ -155,6 +161,52 @@ def cmd_compress(args: argparse.Namespace) -> int:
     print(
         f"{args.out}: {record['steps_done']} of {deck['steps']} steps, dt {deck['timestep']:.3e} s, "
         f"{record['wall_time']:.1f} s wall{' (stopped early)' if record['stopped_early'] else ''}"
+    )
+    return 0
+
+
+def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
+    """The settings options of `compress`, for the MUSEN commands (same names, so that
+    `compression_inputs` reads them alike)."""
+    from wrapper.deck.profiles import PROFILES
+
+    parser.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                        help="compression direction in the agglomerate's frame (default 0 0 1)")
+    parser.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.5)")
+    parser.add_argument("--max-deformation", type=float, help="final deformation (default 0.35)")
+    parser.add_argument("--timestep", type=float, help="time step [s] (default: automatic, as for compress)")
+    parser.add_argument("--early-stop", action="store_true",
+                        help="accepted as for compress; MUSEN always runs to --max-deformation")
+    parser.add_argument("--dump-every", type=int, help="accepted as for compress; MUSEN writes no dumps")
+    parser.add_argument("--profile", default=None, choices=tuple(PROFILES),
+                        help="named settings to start from, as for compress (MUSEN uses the "
+                             "material and contact values only)")
+    parser.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
+
+
+def cmd_export_musen(args: argparse.Namespace) -> int:
+    from wrapper.deck.musen import DEFAULT_SAVING_STEP, export_musen
+
+    settings, direction = compression_inputs(args)
+    saving_step = DEFAULT_SAVING_STEP if args.saving_step is None else args.saving_step
+    musen = export_musen(args.agglomerate, args.out, settings, direction, saving_step=saving_step)
+    deck, job = musen.meta["deck"], musen.meta["musen"]
+    print(
+        f"{args.out}: {deck['n_atoms']} spheres, {deck['n_bonds']} bonds, {job['steps']} steps of "
+        f"{job['timestep']:.3e} s to {job['end_time']:.4e} s; run `CMUSEN -script=script.txt` in that folder"
+    )
+    return 0
+
+
+def cmd_import_musen(args: argparse.Namespace) -> int:
+    from wrapper.run.musen_outputs import import_musen
+
+    settings, direction = compression_inputs(args)
+    record = import_musen(args.musen_dir, args.agglomerate, args.out, settings, direction)
+    job = record["musen"]
+    print(
+        f"{args.out}: {job['n_samples']} samples to step {job['steps_done']} of {job['steps']}, "
+        f"{job['n_broken_bonds']} broken bonds; next: coreshell analyze {args.out}"
     )
     return 0
 
@@ -272,8 +324,25 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--early-stop", action="store_true", help="stop soon after breakage")
     comp.add_argument("--dump-every", type=int, help="sphere and bond dumps every N steps")
     comp.add_argument("--ranks", type=int, default=1, help="MPI ranks (mpiexec of the wheel)")
+    comp.add_argument("--profile", choices=tuple(PROFILES),
+                      help="named settings to start from: default (LAMMPS's bond model) or musen "
+                           "(MUSEN's breakage rule, undamped bonds); explicit settings win")
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.set_defaults(func=cmd_compress)
+
+    exm = sub.add_parser("export-musen", help="write MUSEN's text scene and CMUSEN job script for a compression")
+    exm.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    exm.add_argument("--out", required=True, help="MUSEN folder (scene.txt, script.txt, bondmap.csv)")
+    add_musen_settings_options(exm)
+    exm.add_argument("--saving-step", type=float, help="MUSEN's saving interval [s] (default 4e-6)")
+    exm.set_defaults(func=cmd_export_musen)
+
+    imm = sub.add_parser("import-musen", help="turn CMUSEN's outputs into a run folder for `coreshell analyze`")
+    imm.add_argument("musen_dir", metavar="MUSEN_DIR", help="MUSEN folder after CMUSEN ran its script")
+    imm.add_argument("--agglomerate", required=True, help="the exported agglomerate folder")
+    imm.add_argument("--out", required=True, help="run folder")
+    add_musen_settings_options(imm)
+    imm.set_defaults(func=cmd_import_musen)
 
     ana = sub.add_parser("analyze", help="breakage of a run folder: breakage.json and force.png")
     ana.add_argument("run", help="run folder (from `coreshell compress` or a kept deck run by lmp)")

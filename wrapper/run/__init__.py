@@ -5,6 +5,8 @@
 ``worker``         the same driver on each MPI rank (``--ranks N``)
 ``outputs``        force.txt / broken_bonds.txt -> force.csv / broken_bonds.csv
 ``compress``       one compression: agglomerate folder -> run folder
+``musen_outputs``  CMUSEN's monitors and bond export -> a run folder (``import-musen``)
+``musen``          one compression in MUSEN: export, run CMUSEN, import
 """
 
 from wrapper.run.compress import compress
