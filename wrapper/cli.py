@@ -16,6 +16,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from wrapper.deck.profiles import PROFILES
+from wrapper.deck.settings import ENGINES
 from wrapper.errors import CoreShellError, ParameterError
 from wrapper.microstructure.parameters import (
     AgglomerateParameters,
@@ -139,6 +140,8 @@ def compression_inputs(args: argparse.Namespace):
     }
     if args.early_stop:
         changes["early_stop"] = True
+    if getattr(args, "engine", None) is not None:
+        changes["engine"] = args.engine
     if changes:
         settings = settings.replace("compression", **changes)
     if args.direction is not None:
@@ -149,13 +152,15 @@ def compression_inputs(args: argparse.Namespace):
 def cmd_compress(args: argparse.Namespace) -> int:
     from wrapper.run.compress import compress
     from wrapper.run.driver import LammpsError
+    from wrapper.run.musen import MusenError
 
     settings, direction = compression_inputs(args)
     try:
         record = compress(args.agglomerate, args.out, settings, direction, ranks=args.ranks)
-    except LammpsError as exc:
+    except (LammpsError, MusenError) as exc:
         message = " ".join(str(exc).split())
-        sys.stderr.write(f"coreshell: error: {message} (log: {args.out}/log.lammps)\n")
+        log = "log.lammps" if isinstance(exc, LammpsError) else "run.json"
+        sys.stderr.write(f"coreshell: error: {message} (log: {args.out}/{log})\n")
         return 1
     deck = record["deck"]
     print(
@@ -168,8 +173,6 @@ def cmd_compress(args: argparse.Namespace) -> int:
 def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
     """The settings options of `compress`, for the MUSEN commands (same names, so that
     `compression_inputs` reads them alike)."""
-    from wrapper.deck.profiles import PROFILES
-
     parser.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="compression direction in the agglomerate's frame (default 0 0 1)")
     parser.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.5)")
@@ -324,6 +327,8 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--early-stop", action="store_true", help="stop soon after breakage")
     comp.add_argument("--dump-every", type=int, help="sphere and bond dumps every N steps")
     comp.add_argument("--ranks", type=int, default=1, help="MPI ranks (mpiexec of the wheel)")
+    comp.add_argument("--engine", choices=ENGINES,
+                      help="DEM engine: lammps (default) or musen (MUSEN's CMUSEN, if on PATH)")
     comp.add_argument("--profile", choices=tuple(PROFILES),
                       help="named settings to start from: default (LAMMPS's bond model) or musen "
                            "(MUSEN's breakage rule, undamped bonds); explicit settings win")

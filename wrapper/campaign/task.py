@@ -59,6 +59,7 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     from wrapper.deck.settings import SimulationSettings
     from wrapper.run.compress import compress
     from wrapper.run.driver import LammpsError
+    from wrapper.run.musen import MusenError
 
     settings = SimulationSettings.from_mapping(job["simulation"])
     t0 = time.time()
@@ -69,7 +70,7 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
         result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
                       stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
                       run_wall_time=record["wall_time"])
-    except LammpsError as exc:
+    except (LammpsError, MusenError) as exc:
         result.update(status="failed", error=str(exc), log_tail=exc.log_tail)
     except Exception as exc:  # any other failure is recorded too, and the study goes on
         result.update(status="failed", error=f"{type(exc).__name__}: {exc}",

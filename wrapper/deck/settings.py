@@ -46,6 +46,8 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
 
 #: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`.
 BREAKAGE_RULES = ("sum", "musen")
+#: DEM engines that run a compression (``compression.engine``).
+ENGINES = ("lammps", "musen")
 
 
 def _choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
@@ -196,6 +198,9 @@ class CompressionSettings(_FromMapping):
         (only with ``binder.breakage_rule = "musen"``); a bond that meets it breaks on the
         next step. 1 is exact up to that one step; docs/compression.md measures the cost
         and the effect of larger values.
+    engine : ``"lammps"`` (the default: the ``lammps`` Python module) or ``"musen"``
+        (MUSEN's CMUSEN, where it is on PATH: ``wrapper.run.musen``; LAMMPS-only settings
+        such as bond damping, the rolling spring and the breakage rule do not reach it).
     profile : the named set of settings these were built on (:mod:`wrapper.deck.profiles`);
         a label, chosen when the settings are read (``profile = "musen"`` in a config
         file or a study's ``[compression]`` table, ``--profile`` on the command line).
@@ -212,6 +217,7 @@ class CompressionSettings(_FromMapping):
     dump_every: int = 0
     platen_gap: float = 0.0
     shear_check_every: int = 10
+    engine: str = "lammps"
     profile: str = "default"
 
     def __post_init__(self) -> None:
@@ -220,6 +226,7 @@ class CompressionSettings(_FromMapping):
         )
         if self.shear_check_every < 1:
             raise ParameterError(f"shear_check_every must be >= 1 step, got {self.shear_check_every}")
+        _choice("engine", self.engine, ENGINES)
         _choice("profile", self.profile, tuple(PROFILES))
         if self.platen_gap < 0:
             raise ParameterError(f"platen_gap must be >= 0 m, got {self.platen_gap:g}")
@@ -300,7 +307,7 @@ class SimulationSettings:
 #: Settings added after study schema 1, with the default they had before they existed.
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum"},
-    "compression": {"shear_check_every": 10, "profile": "default"},
+    "compression": {"shear_check_every": 10, "engine": "lammps", "profile": "default"},
 }
 
 

@@ -73,9 +73,19 @@ def compress(
     (bad agglomerate folder) or :class:`~wrapper.errors.ParameterError` (bad settings,
     direction, ranks or output folder) before anything is written, and
     :class:`LammpsError` after publishing a failed run.
+
+    With ``settings.compression.engine = "musen"`` the compression runs in MUSEN's CMUSEN
+    instead (``wrapper.run.musen``; ``ranks`` becomes its thread count): its own folder
+    (scene, job script, CMUSEN's outputs) is kept beside the run folder as
+    ``OUT_DIR.musen``, and the run folder is the same contract as LAMMPS's.
     """
     ranks = check_integer("ranks", ranks, 1)
     out_dir = Path(out_dir)
+    if settings.compression.engine == "musen":
+        from wrapper.run.musen import run_musen
+
+        return run_musen(out_dir.with_name(out_dir.name + ".musen"), agglomerate_dir, out_dir, settings,
+                         direction, threads=ranks)
     check_replaceable(out_dir, RUN_FILES)
     agglomerate_dir = Path(agglomerate_dir)
     agg = read_agglomerate(agglomerate_dir)

@@ -9,7 +9,8 @@ progress bar and, if asked, checks the breakage criterion for an early stop.
 
 With MUSEN's breakage rule (``binder.breakage_rule = "musen"``) each chunk is run in
 pieces of ``shear_check_every`` steps (``run K pre no post no``: the same simulation as
-one ``run`` of the chunk), and after each piece the driver checks MUSEN's shear criterion
+one ``run`` of the chunk up to round-off, since every ``run`` restarts LAMMPS's sum of the
+elapsed time that moves the platen), and after each piece the driver checks MUSEN's shear criterion
 on every intact bond (:mod:`wrapper.deck.bond_rule`) and makes LAMMPS break those that
 meet it on the next step.
 

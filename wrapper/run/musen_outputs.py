@@ -362,6 +362,10 @@ def import_musen(
         "settings": settings.to_dict(),
         "direction": list(d),
         "deck": deck.meta,
+        # The same keys as a LAMMPS run's record (studies read them).
+        "steps_done": raw["last_step"],
+        "stopped_early": False,
+        "wall_time": (extra or {}).get("wall_time"),
         "musen": {
             "folder": str(musen_dir.resolve()),
             "timestep": deck.meta["timestep"],

@@ -1,0 +1,248 @@
+"""The ``musen`` profile: settings, MUSEN's breakage rule in the deck and the driver, the
+comparison of two runs, and ``benchmarks/musen_compare.py``'s bookkeeping."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reference
+from lammps_cases import SMALL
+from wrapper import generate_agglomerate
+from wrapper.analysis.compare import RunCurves, compare_runs
+from wrapper.campaign.study import Study
+from wrapper.cli import main
+from wrapper.deck.bond_rule import AT_ONCE, COEFF_COLUMNS, NEVER, RULE_CSV, ShearRule, shear_ratio, shear_rule
+from wrapper.deck.render import render_deck
+from wrapper.deck.settings import LATER_SETTINGS, SimulationSettings
+from wrapper.errors import ParameterError
+from wrapper.microstructure.io import write_agglomerate
+from wrapper.run.compress import compress
+from wrapper.run.outputs import read_force_raw
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import musen_compare  # noqa: E402
+
+
+# ------------------------------------------------------------------ settings and profiles
+def test_profile_sets_musen_models_and_explicit_values_win():
+    s = SimulationSettings.from_mapping({"profile": "musen"})
+    assert s.binder.breakage_rule == "musen" and s.binder.damping_ratio == 0.0
+    assert s.compression.profile == "musen"
+    assert s.contact == SimulationSettings().contact  # the rest stays at the defaults
+    s = SimulationSettings.from_mapping({"compression": {"profile": "musen", "speed": 0.2},
+                                         "binder": {"damping_ratio": 0.05}})
+    assert s.binder.damping_ratio == 0.05 and s.binder.breakage_rule == "musen" and s.compression.speed == 0.2
+    # A resolved profile reads back as itself (run folders and study jobs store to_dict()).
+    assert SimulationSettings.from_mapping(s.to_dict()) == s
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"profile": "mucen"}, "profile must be one of"),
+    ({"profile": "musen", "compression": {"profile": "default"}}, "two profiles"),
+    ({"binder": {"breakage_rule": "max"}}, "breakage_rule must be one of"),
+    ({"binder": {"breakage_rule": 1}}, "breakage_rule must be one of"),
+    ({"compression": {"shear_check_every": 0}}, "shear_check_every must be >= 1"),
+    ({"compression": {"engine": "edem"}}, "engine must be one of"),
+])
+def test_bad_profile_settings(data, message):
+    with pytest.raises(ParameterError, match=message):
+        SimulationSettings.from_mapping(data)
+
+
+def test_profile_is_not_changed_after_reading():
+    with pytest.raises(ParameterError, match="profile is chosen when settings are read"):
+        SimulationSettings().replace("compression", profile="musen")
+
+
+def test_run_ids_of_existing_studies_are_unchanged():
+    # Pinned from the code before the later settings existed (commit 8e88444).
+    plan = Study.from_toml("table2").run_plan()
+    assert (plan[0].run_id, plan[-1].run_id, len(plan)) == ("b10bd3a1d909ead4", "7899ab9bbe12b312", 2200)
+    identity = SimulationSettings().identity()
+    for section, keys in LATER_SETTINGS.items():
+        assert not set(keys) & set(identity[section])
+    musen = SimulationSettings.from_mapping({"profile": "musen"}).identity()
+    assert musen["binder"]["breakage_rule"] == "musen" and musen["compression"]["profile"] == "musen"
+
+
+def test_study_compression_table_takes_a_profile():
+    study = Study.from_mapping({"study": {"name": "p"}, "agglomerate": {"core_mixing": 0.7},
+                                "compression": {"profile": "musen"}})
+    assert study.simulation.binder.breakage_rule == "musen"
+    base = Study.from_mapping({"study": {"name": "p"}, "agglomerate": {"core_mixing": 0.7}})
+    assert study.run_plan()[0].run_id != base.run_plan()[0].run_id
+
+
+# ------------------------------------------------------------------ the deck
+@pytest.fixture(scope="module")
+def small():
+    return generate_agglomerate(SMALL, 5)
+
+
+def test_musen_deck_leaves_shear_to_the_driver(small):
+    default = render_deck(small)
+    musen = render_deck(small, SimulationSettings.from_mapping({"profile": "musen"}))
+    assert default.shear_rule is None and default.meta["shear_check_every"] == 0
+    rule = musen.shear_rule
+    assert len(rule) == len(small.bonds) and musen.meta["breakage_rule"] == "musen"
+    rows = [line.split()[2:] for line in musen.text.splitlines() if line.startswith("bond_coeff")]
+    values = np.array(rows, dtype=float)
+    fcs, tct = COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")
+    assert np.all(values[:, fcs] == NEVER) and np.all(values[:, tct] == NEVER)
+    # The rule keeps the true limits: tau A and tau J / R_B, and the damping is zero.
+    area = np.pi * small.bond_radii**2
+    assert rule.column("fcs") == pytest.approx(5e7 * area, rel=1e-12)
+    assert rule.column("tct") == pytest.approx(5e7 * np.pi * small.bond_radii**3 / 2, rel=1e-12)
+    assert np.all(values[:, COEFF_COLUMNS.index("gn"):] == 0.0)
+    # The other columns are the deck's own.
+    keep = [k for k in range(len(COEFF_COLUMNS)) if k not in (fcs, tct)]
+    assert np.array_equal(values[:, keep], rule.coeffs[:, keep])
+    command = rule.break_command(0).split()
+    assert command[:2] == ["bond_coeff", "1"] and float(command[2 + fcs]) == AT_ONCE == float(command[2 + tct])
+
+
+def test_rule_file_reads_back(small, tmp_path):
+    rule = render_deck(small, SimulationSettings.from_mapping({"profile": "musen"})).shear_rule
+    rule.write(tmp_path)
+    back = ShearRule.read(tmp_path)
+    for name in ("bond_type", "lower", "upper", "r0", "coeffs"):
+        assert np.array_equal(getattr(back, name), getattr(rule, name))
+    (tmp_path / RULE_CSV).write_text("type,i\n1,2\n")
+    with pytest.raises(Exception, match="columns"):
+        ShearRule.read(tmp_path)
+
+
+def test_shear_ratio_is_the_reference_bonds_shear_and_twist():
+    """The driver's rebuilt shear force and twisting torque are those of ``bpm/rotational``
+    as the independent reference computes them, on random states."""
+    rng = np.random.default_rng(3)
+    n = 40
+    x0 = rng.normal(size=(n, 3)) * 1e-3
+    pairs = np.array([(i, j) for i in range(n) for j in range(i + 1, n) if rng.random() < 0.2])
+    m = len(pairs)
+    coeffs = np.ones((m, len(COEFF_COLUMNS)))
+    for name, lo, hi in (("ks", 1e4, 1e5), ("kt", 1e-4, 1e-3), ("fcs", 0.5, 2.0), ("tct", 1e-4, 1e-3)):
+        coeffs[:, COEFF_COLUMNS.index(name)] = rng.uniform(lo, hi, m)
+    rule = shear_rule(pairs, x0, coeffs)
+    x = x0 + rng.normal(size=(n, 3)) * 2e-5
+    q = rng.normal(size=(n, 4)) * 0.05
+    q[:, 0] += 1
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    zero = np.zeros(m)
+    c = reference.BondCoefficients(kr=zero + 1, ks=rule.column("ks"), kt=rule.column("kt"), kb=zero + 1, fcr=zero + 1,
+                                   fcs=rule.column("fcs"), tct=rule.column("tct"), tcb=zero + 1, gn=zero, gs=zero,
+                                   gr=zero, gt=zero)
+    lo, up = pairs.min(axis=1), pairs.max(axis=1)
+    d = x0[lo] - x0[up]
+    length = np.linalg.norm(d, axis=1)
+    res = reference.bond_forces(lo, up, x, np.zeros((n, 3)), np.zeros((n, 3)), q, length, d / length[:, None], c)
+    assert shear_ratio(rule, x, q) == pytest.approx(res.shear_ratio, rel=1e-10)
+    subset = np.array([3, 0, 7])
+    assert shear_ratio(rule, x, q, subset) == pytest.approx(res.shear_ratio[subset], rel=1e-10)
+    # At the reference state there is no shear and no twist.
+    assert np.all(shear_ratio(rule, x0, np.tile([1.0, 0, 0, 0], (n, 1))) == 0.0)
+
+
+def test_checks_in_pieces_are_the_same_simulation(small, tmp_path):
+    """Running the chunks in pieces of a few steps (for the shear checks) changes nothing
+    but round-off while no bond meets the shear criterion (each ``run`` restarts LAMMPS's
+    time sum, which moves the platen): the same force curves for pieces of 1 and 7 steps."""
+    write_agglomerate(small, tmp_path / "agg")
+    curves = []
+    for every in (1, 7):
+        s = SimulationSettings.from_mapping({"profile": "musen",
+                                             "compression": {"max_deformation": 0.01, "shear_check_every": every}})
+        record = compress(tmp_path / "agg", tmp_path / f"run{every}", s, progress=False)
+        assert record["shear_breaks"] == 0 and record["deck"]["shear_check_every"] == every
+        curves.append(read_force_raw(tmp_path / f"run{every}"))
+        assert (tmp_path / f"run{every}" / RULE_CSV).is_file()
+        log = (tmp_path / f"run{every}" / "log.lammps").read_text()
+        assert log.count("run ") < 3 * record["deck"]["n_chunks"] + 10  # one logged piece per chunk
+    a, b = curves
+    assert len(a) > 10 and np.array_equal(a.step, b.step) and np.array_equal(a.bonds_intact, b.bonds_intact)
+    assert np.allclose(a.time, b.time, rtol=1e-12, atol=0)
+    # Round-off grows through the contacts (here to about 1e-4 of the largest force).
+    assert np.allclose(a.force_top, b.force_top, rtol=0, atol=1e-3 * a.force_top.max())
+
+
+# ------------------------------------------------------------------ the command line
+def test_cli_profile_and_engine(small, tmp_path, capsys, monkeypatch):
+    write_agglomerate(small, tmp_path / "agg")
+    with pytest.raises(SystemExit) as exit_info:
+        main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--profile", "mucen"])
+    assert exit_info.value.code == 2 and "invalid choice" in capsys.readouterr().err
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--engine", "musen"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "CMUSEN not found on PATH" in err
+    assert not (tmp_path / "r").exists()
+    config = tmp_path / "c.toml"
+    config.write_text('profile = "musen"\n[compression]\nmax_deformation = 0.002\n')
+    assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--config", str(config)]) == 0
+    record = json.loads((tmp_path / "r" / "run.json").read_text())
+    assert record["settings"]["binder"]["breakage_rule"] == "musen" and record["settings"]["compression"]["profile"] == "musen"
+    config.write_text('profile = "musen"\n[binder]\nbreakage_rule = "sum"\n[compression]\nmax_deformation = 0.002\n')
+    assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r2"), "--config", str(config),
+                 "--profile", "default"]) == 0
+    record = json.loads((tmp_path / "r2" / "run.json").read_text())
+    assert record["settings"]["compression"]["profile"] == "default"
+    assert record["settings"]["binder"]["damping_ratio"] == 0.1 and record["deck"]["shear_check_every"] == 0
+
+
+# ------------------------------------------------------------------ comparing two runs
+def _curves(scale: float = 1.0, shift: float = 0.0, broken_times=(1e-3, 2e-3, 3e-3)) -> RunCurves:
+    x = np.linspace(0, 2e-3, 201)
+    force = scale * 300 * np.sin(np.pi * x / 2.4e-3)
+    peak = int(np.argmax(force))
+    breakage = {"broken": True, "peak_force": float(force[peak]), "breakage_force": float(force[peak]),
+                "deformation_at_breakage": 0.2 + shift, "breakage_energy": 0.3 * scale,
+                "displacement_at_breakage": 1.9e-3, "time_at_breakage": 2.5e-3, "platen": "top"}
+    return RunCurves(x, force, np.array(broken_times), breakage)
+
+
+def test_compare_runs():
+    ref = _curves()
+    same = compare_runs(ref, ref)
+    assert same.rms_to_peak == 0.0 and same.peak_force == 1.0 and same.broken_at_breakage == 1.0
+    higher = compare_runs(_curves(1.1, 0.02, (1e-3,)), ref)
+    # Up to the reference's peak the curves differ by 10 % of it at the peak, less before.
+    assert 0.05 < higher.rms_to_peak < 0.1
+    assert higher.peak_force == pytest.approx(1.1) and higher.breakage_energy == pytest.approx(1.1)
+    assert higher.deformation_at_breakage == pytest.approx(1.1) and higher.broken_at_breakage == pytest.approx(0.5)
+
+
+# ------------------------------------------------------------------ the benchmark's bookkeeping
+def test_musen_compare_modes_and_summary():
+    name, tables = musen_compare.parse_mode("exact=musen,compression.shear_check_every=1")
+    assert name == "exact" and tables == {"profile": "musen", "compression": {"shear_check_every": 1}}
+    settings = musen_compare.case_settings({"timestep": 1e-7, "speed": 0.5}, tables)
+    assert settings.compression.shear_check_every == 1 and settings.compression.max_deformation == 0.35
+    assert settings.binder.breakage_rule == "musen" and settings.compression.timestep == 1e-7
+    with pytest.raises(ParameterError):
+        musen_compare.parse_mode("exact=musen,shear_check_every")
+
+    def row(case, mode, energy, peak, ms):
+        comparison = {"rms_to_peak": 0.03, "peak_force": peak / 300, "deformation_at_breakage": 1.0,
+                      "breakage_force": peak / 300, "breakage_energy": energy / 0.4, "broken_at_breakage": 1.0}
+        return {"case": case, "mode": mode, "comparison": comparison, "ms_per_step": ms, "shear_check_share": 0.1,
+                "shear_breaks": 3,
+                "ours": {"peak_force": peak, "breakage_energy": energy, "deformation_at_breakage": 0.2,
+                         "breakage_force": peak, "broken_at_breakage": 900},
+                "musen": {"peak_force": 300.0, "breakage_energy": 0.4, "deformation_at_breakage": 0.2,
+                          "breakage_force": 300.0, "broken_at_breakage": 900}}
+
+    rows = [row("a", "default", 0.2, 200, 2.0), row("b", "default", 0.16, 190, 2.2),
+            row("a", "musen", 0.42, 310, 2.3), row("b", "musen", 0.34, 290, 2.5)]
+    summary = musen_compare.summarise(rows, ["default", "musen"])
+    assert summary["musen"]["breakage_energy_ratio_of_means"] == pytest.approx(0.95)
+    assert summary["musen"]["breakage_energy_worst"] == pytest.approx(0.85)
+    assert summary["musen"]["targets"]["mean_breakage_energy_within_10pc"]
+    assert not summary["default"]["targets"]["mean_breakage_energy_within_10pc"]
+    assert summary["musen"]["cost_per_step_vs_default"] == pytest.approx(2.4 / 2.1)
+    text = musen_compare.markdown(rows, summary, {"default": "default", "musen": "musen"})
+    assert "| a | musen |" in text and "ratio" in text
