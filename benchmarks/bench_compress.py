@@ -4,7 +4,13 @@ Prints JSON: steps per second of the driver (lammps Python module, in this proce
 its overhead against the plain ``lmp`` executable on the same deck for the same steps,
 measured alternately in one run (medians of --repeats each).
 
+With ``--profiles``, the cost per step of settings profiles instead, measured alternately
+in one run: ``default``, ``musen`` (MUSEN's breakage rule: LAMMPS checks the normal
+criterion, the driver the shear one every 10 steps) and ``musen-exact`` (the shear check
+after every step), each relative to ``default``.
+
     .venv/bin/python benchmarks/bench_compress.py [--repeats 3] [--deformation 0.004]
+    .venv/bin/python benchmarks/bench_compress.py --profiles [--repeats 5] [--deformation 0.01]
 """
 
 from __future__ import annotations
@@ -32,7 +38,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--deformation", type=float, default=0.004)
+    parser.add_argument("--profiles", action="store_true", help="cost per step of the settings profiles")
     args = parser.parse_args()
+    if args.profiles:
+        profiles(args.repeats, args.deformation)
+        return
 
     work = Path(tempfile.mkdtemp(prefix="bench_compress."))
     try:
@@ -71,6 +81,49 @@ def main() -> None:
             "overhead_driver_vs_lmp": statistics.median(ours) / statistics.median(plain) - 1.0,
             "overhead_total_vs_lmp": statistics.median(totals) / statistics.median(plain) - 1.0,
             "target_overhead": 0.03,
+        }
+        print(json.dumps(result, indent=2))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+#: Settings compared by --profiles: name -> tables for SimulationSettings.from_mapping.
+PROFILES = {
+    "default": {},
+    "musen": {"profile": "musen"},
+    "musen-exact": {"profile": "musen", "compression": {"shear_check_every": 1}},
+}
+
+
+def profiles(repeats: int, deformation: float) -> None:
+    work = Path(tempfile.mkdtemp(prefix="bench_profiles."))
+    try:
+        agg = generate_agglomerate(AgglomerateParameters(core_mixing=0.7), 0)
+        write_agglomerate(agg, work / "agg")
+        per_step: dict[str, list[float]] = {name: [] for name in PROFILES}
+        checks: dict[str, list[float]] = {name: [] for name in PROFILES}
+        steps = 0
+        for k in range(repeats):
+            for name, tables in PROFILES.items():
+                tables = {**tables, "compression": {**tables.get("compression", {}), "max_deformation": deformation}}
+                settings = SimulationSettings.from_mapping(tables)
+                record = compress(work / "agg", work / f"{name}{k}", settings, progress=False)
+                steps = record["steps_done"]
+                per_step[name].append(record["wall_time"] / steps)
+                checks[name].append(record.get("shear_check_time", 0.0) / record["wall_time"])
+                shutil.rmtree(work / f"{name}{k}")
+        median = {name: statistics.median(v) for name, v in per_step.items()}
+        result = {
+            "benchmark": "compress_profiles",
+            "case": "paper agglomerate r=4 mm, m_C=0.7, seed 0, first steps (no bond broken yet)",
+            "spheres": agg.n_particles,
+            "bonds": len(agg.bonds),
+            "steps": steps,
+            "repeats": repeats,
+            "ms_per_step_median": {name: 1e3 * v for name, v in median.items()},
+            "shear_check_share_median": {name: statistics.median(v) for name, v in checks.items()},
+            "cost_vs_default": {name: v / median["default"] for name, v in median.items()},
+            "target_musen_vs_default": 1.3,
         }
         print(json.dumps(result, indent=2))
     finally:

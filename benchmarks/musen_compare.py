@@ -14,7 +14,8 @@ Prints JSON; ``--markdown FILE`` also writes the table (docs/musen.md). Runs lan
 ``--out`` and are reused when the script is run again (delete a run folder to redo it).
 
     .venv/bin/python benchmarks/musen_compare.py --out /tmp/musen_cmp --workers 2 \\
-        [--mode default=default --mode musen=musen --mode exact=musen,compression.shear_check_every=1] \\
+        [--mode default=default --mode rule=musen,contact.spin_drag=0 --mode musen=musen \\
+         --mode exact=musen,compression.shear_check_every=1] \\
         [--markdown docs/musen.md]
 """
 
@@ -39,7 +40,7 @@ from wrapper.errors import ParameterError  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CASES = REPO.parent / "shared" / "musen-reference"
-DEFAULT_MODES = ("default=default", "musen=musen")
+DEFAULT_MODES = ("default=default", "rule=musen,contact.spin_drag=0", "musen=musen")
 RATIOS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy", "broken_at_breakage")
 #: Targets of the musen profile (issue 14).
 RMS_TARGET, MEAN_TARGET, CASE_TARGET = 0.05, 0.10, 0.25
@@ -79,7 +80,9 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict
     settings = case_settings(case, tables)
     done = (run_dir / "run.json").is_file() and (run_dir / "breakage.json").is_file()
     record = read_run_record(run_dir) if done else None
-    if record is None or record.get("status") != "ok" or record["settings"] != settings.to_dict():
+    # A finished run counts if its settings read back as these (keys added since take their defaults).
+    same = record is not None and SimulationSettings.from_mapping(record["settings"]) == settings
+    if record is None or record.get("status") != "ok" or not same:
         record = compress(case_dir / "agglomerate", run_dir, settings, case["direction"], progress=False)
         analyze_run(run_dir)
     ours = read_run_curves(run_dir)

@@ -12,7 +12,7 @@ Verlet with Richardson quaternion integration.
 from reference.bond import BondCoefficients, bond_forces, breaks
 from reference.contact import ContactModel, contact_forces
 from reference.files import read_agglomerate, rotation_to_z
-from reference.materials import bond_coefficients, breakage_rule, contact_models
+from reference.materials import bond_coefficients, breakage_rule, contact_models, spin_drag
 from reference.simulation import Record, Simulation
 
 __all__ = [
@@ -27,5 +27,6 @@ __all__ = [
     "contact_forces",
     "contact_models",
     "read_agglomerate",
+    "spin_drag",
     "rotation_to_z",
 ]

@@ -19,7 +19,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "binder": {"youngs_modulus": 4e8, "poisson_ratio": 0.3, "normal_strength": 5e7,
                "tangential_strength": 5e7, "damping_ratio": 0.1, "breakage_rule": "sum"},
     "contact": {"restitution": 0.9, "friction": 0.45, "rolling_friction": 0.05,
-                "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5},
+                "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5, "spin_drag": 0.0},
     "wall": {"youngs_modulus": 2.1e11, "poisson_ratio": 0.3},
 }
 
@@ -83,3 +83,8 @@ def bond_coefficients(radii: np.ndarray, bonds: np.ndarray, bond_radius: np.ndar
 def breakage_rule(settings: Mapping[str, Any]) -> str:
     """The bond breakage rule of the settings: ``"sum"`` (LAMMPS's) or ``"musen"``."""
     return str(section(settings, "binder")["breakage_rule"])
+
+
+def spin_drag(settings: Mapping[str, Any]) -> float:
+    """The spin drag fraction c of the settings (torque -c I / dt omega on every sphere)."""
+    return float(section(settings, "contact")["spin_drag"])

@@ -70,13 +70,15 @@ class Simulation:
     velocities, angular_velocities : initial values (default zero).
     breakage_rule : ``"sum"`` (LAMMPS's ``bpm/rotational``) or ``"musen"`` (MUSEN's two
         criteria), see :mod:`reference.bond`.
+    spin_drag : c of a viscous torque ``-c I / dt omega`` on every sphere (LAMMPS's
+        ``fix viscous/sphere``), applied with the other forces; 0 by default.
     """
 
     def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients,
                  pair_model: ContactModel, wall_model: ContactModel, density: float, dt: float,
                  z_bottom: float = 0.0, z_top: float = 0.0, speed: float = 0.0, *, platens: bool = True,
                  velocities=None, angular_velocities=None, skin: float | None = None,
-                 breakage_rule: str = "sum") -> None:
+                 breakage_rule: str = "sum", spin_drag: float = 0.0) -> None:
         self.x = np.array(positions, dtype=float)
         n = len(self.x)
         self.radius = np.asarray(radii, dtype=float)
@@ -89,6 +91,7 @@ class Simulation:
         self.b1, self.b2 = np.minimum(bonds[:, 0], bonds[:, 1]), np.maximum(bonds[:, 0], bonds[:, 1])
         self.bond_coefficients = bond_coefficients
         self.breakage_rule = breakage_rule
+        self.spin_gamma = spin_drag * self.inertia / float(dt)
         self.alive = np.ones(len(bonds), dtype=bool)
         self.r0_length = np.zeros(len(bonds))
         self.r0_unit = np.zeros((len(bonds), 3))
@@ -226,6 +229,7 @@ class Simulation:
         self._bond_forces()
         if self.platens:
             self._platen_forces(update_history, setup)
+        self.torque -= self.spin_gamma[:, None] * self.omega
 
     # ------------------------------------------------------------------ time stepping
     def _sample(self) -> None:

@@ -32,8 +32,10 @@ import musen_compare  # noqa: E402
 def test_profile_sets_musen_models_and_explicit_values_win():
     s = SimulationSettings.from_mapping({"profile": "musen"})
     assert s.binder.breakage_rule == "musen" and s.binder.damping_ratio == 0.0
-    assert s.compression.profile == "musen"
-    assert s.contact == SimulationSettings().contact  # the rest stays at the defaults
+    assert s.compression.profile == "musen" and s.contact.spin_drag == 0.5
+    # The rest stays at the defaults.
+    assert s.contact == SimulationSettings().contact.__class__(spin_drag=0.5)
+    assert s.particles == SimulationSettings().particles and s.wall == SimulationSettings().wall
     s = SimulationSettings.from_mapping({"compression": {"profile": "musen", "speed": 0.2},
                                          "binder": {"damping_ratio": 0.05}})
     assert s.binder.damping_ratio == 0.05 and s.binder.breakage_rule == "musen" and s.compression.speed == 0.2
@@ -48,6 +50,8 @@ def test_profile_sets_musen_models_and_explicit_values_win():
     ({"binder": {"breakage_rule": 1}}, "breakage_rule must be one of"),
     ({"compression": {"shear_check_every": 0}}, "shear_check_every must be >= 1"),
     ({"compression": {"engine": "edem"}}, "engine must be one of"),
+    ({"contact": {"spin_drag": 1.0}}, "spin_drag must lie in"),
+    ({"contact": {"spin_drag": -0.1}}, "spin_drag must lie in"),
 ])
 def test_bad_profile_settings(data, message):
     with pytest.raises(ParameterError, match=message):
@@ -102,6 +106,12 @@ def test_musen_deck_leaves_shear_to_the_driver(small):
     # The other columns are the deck's own.
     keep = [k for k in range(len(COEFF_COLUMNS)) if k not in (fcs, tct)]
     assert np.array_equal(values[:, keep], rule.coeffs[:, keep])
+    # The spin drag: gamma = 0.5 I / dt of a small sphere, scaled by the inertia ratio.
+    assert not any("viscous/sphere" in line for line in default.text.splitlines())
+    (line,) = [line.split() for line in musen.text.splitlines() if "viscous/sphere" in line]
+    inertia = 0.4 * 2500 * 4 / 3 * np.pi * np.array([SMALL.r_large, SMALL.r_small]) ** 5
+    assert float(line[4]) == pytest.approx(0.5 * inertia[1] / musen.meta["timestep"], rel=1e-12)
+    assert line[5:7] == ["scale", "1"] and float(line[7]) == pytest.approx(32.0)
     command = rule.break_command(0).split()
     assert command[:2] == ["bond_coeff", "1"] and float(command[2 + fcs]) == AT_ONCE == float(command[2 + tct])
 

@@ -9,8 +9,10 @@ profile's values in turn. ``profile = "musen"`` in a config file or a study's
              breakage rule (one sum of four ratios) and bonds damped at 0.1 of critical.
 ``musen``    as close to MUSEN's models (the paper's engine) as the installed LAMMPS
              allows: MUSEN's breakage rule (normal with bending *or* shear with
-             twisting, ``wrapper.run.bond_rule``) and undamped bonds, as MUSEN's
-             ``ModelSBElastic``. Measured against MUSEN itself in ``docs/musen.md``.
+             twisting, ``wrapper.deck.bond_rule``), undamped bonds, as MUSEN's
+             ``ModelSBElastic``, and a spin drag that stands in for MUSEN's rolling
+             resistance (``contact.spin_drag``). Measured against MUSEN itself in
+             ``docs/musen.md``.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "default": {},
     "musen": {
         "binder": {"breakage_rule": "musen", "damping_ratio": 0.0},
+        "contact": {"spin_drag": 0.5},
     },
 }
 

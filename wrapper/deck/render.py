@@ -219,6 +219,13 @@ def render_deck(
     if musen_rule:
         rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
 
+    # Spin drag gamma = c I / dt per atom type (1: r_large, 2: the others), as a base value
+    # for type 2 and a scale for type 1 (fix viscous/sphere's own form).
+    r_large = agg.parameters.r_large
+    r_other = float(radii[radii != r_large].min()) if np.any(radii != r_large) else agg.parameters.r_small
+    inertia = [0.4 * part.density * 4.0 / 3.0 * math.pi * r**5 for r in (r_large, r_other)]
+    spin_gamma = contact.spin_drag * inertia[1] / timestep
+
     values = dict(
         n_atoms=len(radii),
         n_bonds=len(agg.bonds),
@@ -232,6 +239,9 @@ def render_deck(
         rolling_damping=rolling_damping,
         rolling_friction=2.0 * contact.rolling_friction,
         wall_E=effective_wall_modulus(part, settings.wall),
+        spin_gamma=spin_gamma,
+        spin_scale_large=inertia[0] / inertia[1],
+        spin_drag=contact.spin_drag,
         bond_rows=[tuple(float(v) for v in row) for row in rows],
         musen_rule=musen_rule,
         shear_check_every=comp.shear_check_every,
@@ -275,6 +285,7 @@ def render_deck(
         "n_atoms": len(radii),
         "n_bonds": len(agg.bonds),
         "breakage_rule": binder.breakage_rule,
+        "spin_drag_gamma_small": spin_gamma,  # N m s, type 2
         "shear_check_every": comp.shear_check_every if musen_rule else 0,
     }
     return Deck(text=text, data=data, meta=meta, shear_rule=rule)

@@ -139,6 +139,15 @@ class ContactSettings(_FromMapping):
     LAMMPS limits the rolling torque to mu R* |F_n| with R* the effective radius, so the
     deck passes 2 mu_r (exact for equal spheres). The rolling spring of LAMMPS's ``sds``
     model needs a stiffness [N/m] and a damping ratio of its own.
+
+    ``spin_drag`` (c, 0 by default) adds a viscous torque ``-gamma omega`` on every
+    sphere (LAMMPS ``fix viscous/sphere``) with ``gamma = c I / dt``, I its moment of
+    inertia: a fraction c of each sphere's spin is taken away per time step. It stands in
+    for MUSEN's rolling resistance, a torque ``mu_r |F_n| r`` against each sphere's own
+    angular velocity at every contact, which LAMMPS cannot express: at the paper's values
+    it changes a loaded sphere's spin by ``mu_r r sum|F_n| dt / I`` ~ 1e3 rad/s in one step,
+    far more than the spin it opposes, so MUSEN's loaded spheres (and fragments) barely
+    turn. The ``musen`` profile sets c = 0.5 (docs/compression.md).
     """
 
     section = "contact"
@@ -147,11 +156,14 @@ class ContactSettings(_FromMapping):
     rolling_friction: float = 0.05
     rolling_stiffness: float = 1e5  # N/m
     rolling_damping_ratio: float = 0.5
+    spin_drag: float = 0.0
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("rolling_stiffness",))
         if not 0.0 < self.restitution <= 1.0:
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
+        if not 0.0 <= self.spin_drag < 1.0:
+            raise ParameterError(f"spin_drag must lie in [0, 1) (a fraction per step), got {self.spin_drag:g}")
         for name in ("friction", "rolling_friction", "rolling_damping_ratio"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"{name} must be >= 0, got {getattr(self, name):g}")
@@ -307,6 +319,7 @@ class SimulationSettings:
 #: Settings added after study schema 1, with the default they had before they existed.
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum"},
+    "contact": {"spin_drag": 0.0},
     "compression": {"shear_check_every": 10, "engine": "lammps", "profile": "default"},
 }
 

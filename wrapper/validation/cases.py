@@ -371,8 +371,8 @@ def case_musen_rule(plots: list | None = None) -> list[Row]:
     rows += _musen_bond("7 MUSEN rule, twist", w=np.array([[2e4, 0, 0], [-2e4, 0, 0]]), steps=800)[0]
     rows += _musen_bond("7 MUSEN rule, compression + bending", v=np.array([[0.3, 0, 0], [-0.3, 0, 0]]),
                         w=np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]]), steps=1200)[0]
-    # The bonded cluster under MUSEN's rule, undamped bonds (the musen profile).
-    agg, both = cluster_run(binder={"breakage_rule": "musen", "damping_ratio": 0.0},
+    # The bonded cluster in the musen profile: MUSEN's rule, undamped bonds, spin drag.
+    agg, both = cluster_run(binder={"breakage_rule": "musen", "damping_ratio": 0.0}, contact={"spin_drag": 0.5},
                             compression={"shear_check_every": 1})
     rows += _cluster_rows("7 MUSEN rule, cluster", agg, both, plots, max_step_lag=1)
     return rows

@@ -133,7 +133,7 @@ def run_both(
             ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
             m["timestep"], float(np.min(z - ref_agg.radii)) - gap, float(np.max(z + ref_agg.radii)) + gap,
             comp["speed"], velocities=velocities, angular_velocities=angular_velocities,
-            breakage_rule=reference.breakage_rule(sim_settings))
+            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings))
         captured = []
 
         def capture(s: reference.Simulation) -> None:
