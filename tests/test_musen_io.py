@@ -309,6 +309,26 @@ def test_run_musen_failure_is_recorded(fake_cmusen, agg_dir, tmp_path, monkeypat
     assert record["status"] == "failed" and "cannot be opened" in record["log_tail"]
 
 
+def test_compress_engine_musen(fake_cmusen, agg_dir, tmp_path, capsys):
+    """``compression.engine = "musen"``: compress() (and so a study's runs) go through CMUSEN,
+    the run folder is the usual contract, MUSEN's own folder is kept beside it."""
+    from wrapper.run.compress import compress
+
+    settings = FAST.replace("compression", engine="musen")
+    record = compress(agg_dir, tmp_path / "run", settings)
+    assert record["engine"] == "musen" and record["status"] == "ok" and record["stopped_early"] is False
+    assert record["steps_done"] > 0 and record["wall_time"] >= 0
+    assert (tmp_path / "run.musen" / "scene.txt").is_file() and (tmp_path / "run" / "force.csv").is_file()
+    assert analyze_run(tmp_path / "run", plot=False).broken
+    config = tmp_path / "c.toml"
+    config.write_text("[compression]\n" + "".join(f"{k} = {v!r}\n" for k, v in FAST.compression.to_dict().items()
+                                                  if v is not None and not isinstance(v, bool) and k != "profile"))
+    assert main(["compress", str(agg_dir), "--out", str(tmp_path / "cli"), "--engine", "musen",
+                 "--config", str(config)]) == 0
+    assert "steps" in capsys.readouterr().out
+    assert json.loads((tmp_path / "cli" / "run.json").read_text())["engine"] == "musen"
+
+
 def test_cmusen_command_line():
     assert cmusen_command("/opt/musen/CMUSEN", 4) == ["/opt/musen/CMUSEN", "-script=script.txt", "-threads=4"]
 

@@ -102,6 +102,12 @@ value where there is one, otherwise between LAMMPS and the reference. SI units.
    broken bond, and the first broken bonds.
 6. Energy conservation of the reference without damping and friction (normal bond springs
    and Hertz contacts, random initial velocities).
+7. MUSEN's breakage rule (`binder.breakage_rule = "musen"`, the `musen` profile): LAMMPS
+   checks the normal criterion in the step, the driver the shear one after it (here after
+   every step), against the reference integrator with MUSEN's rule: the breakage step of
+   one bond under tension with twist, pure twist, compression with bending (equal, or one
+   step later when the shear criterion decides), and the 62-sphere cluster of case 5 in
+   the `musen` profile (MUSEN's rule, undamped bonds, spin drag).
 
 Rows marked "info" are values to read, not checks (MUSEN's criterion at LAMMPS's breakage).
 """
