@@ -58,6 +58,17 @@ def _run_mpi(stage: Path, ranks: int) -> RunOutcome:
     return RunOutcome(**outcome)
 
 
+def agglomerate_record(agg, folder: Path) -> dict[str, Any]:
+    """What a run's ``run.json`` records of its agglomerate (any engine)."""
+    return {
+        "folder": str(Path(folder).resolve()),
+        "seed": agg.seed,
+        "parameters": agg.parameters.to_dict(),
+        "n_particles": agg.n_particles,
+        "n_bonds": len(agg.bonds),
+    }
+
+
 def compress(
     agglomerate_dir: str | Path,
     out_dir: str | Path,
@@ -109,13 +120,7 @@ def compress(
     stage = new_stage(out_dir)
     record: dict[str, Any] = {
         "status": "running",
-        "agglomerate": {
-            "folder": str(agglomerate_dir.resolve()),
-            "seed": agg.seed,
-            "parameters": agg.parameters.to_dict(),
-            "n_particles": agg.n_particles,
-            "n_bonds": len(agg.bonds),
-        },
+        "agglomerate": agglomerate_record(agg, agglomerate_dir),
         "settings": settings.to_dict(),
         "deck": deck.meta,
         "ranks": ranks,

@@ -58,7 +58,7 @@ from wrapper.errors import DataError
 from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
-from wrapper.run.compress import RUN_FILES, RUN_JSON
+from wrapper.run.compress import RUN_FILES, RUN_JSON, agglomerate_record
 from wrapper.run.outputs import BROKEN_RAW, FORCE_RAW, write_csvs
 
 FORCE_TOP_CSV = f"{FORCE_TOP_MONITOR}.csv"
@@ -352,13 +352,7 @@ def import_musen(
     record = {
         "status": "ok",
         "engine": "musen",
-        "agglomerate": {
-            "folder": str(agglomerate_dir.resolve()),
-            "seed": agg.seed,
-            "parameters": agg.parameters.to_dict(),
-            "n_particles": agg.n_particles,
-            "n_bonds": len(agg.bonds),
-        },
+        "agglomerate": agglomerate_record(agg, agglomerate_dir),
         "settings": settings.to_dict(),
         "direction": list(d),
         "deck": deck.meta,
