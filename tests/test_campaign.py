@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -111,6 +112,54 @@ def test_sigkill_and_resume(local_run, tiny_toml):
     assert len(table) == 4 and table.run_id.is_unique
     pd.testing.assert_frame_equal(table[COMPARED], _table(local_run[0])[COMPARED])
     assert not [p for p in (out / "runs").iterdir() if p.name.endswith((".tmp", ".old"))]
+
+
+def test_two_coordinators_on_one_folder(local_run, tiny_toml):
+    # Started together (a study restarted while it still runs, two nodes of a cluster):
+    # both plan all four runs; each run is simulated by one of them, the other waits for it.
+    out = tiny_toml.parent / "together"
+    cmd = [sys.executable, "-m", "wrapper.cli", "study", "run", str(tiny_toml), "--out", str(out), "--workers", "2"]
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outputs = [proc.communicate(timeout=300) for proc in procs]
+    for proc, (stdout, stderr) in zip(procs, outputs):
+        assert proc.returncode == 0 and stderr == "", stderr
+        assert "4 finished, 0 failed, 0 missing of 4 runs" in stdout
+    ran = [int(re.search(r"\((\d+) run now", stdout)[1]) for stdout, _ in outputs]
+    assert sum(ran) == 4, outputs  # every run simulated exactly once
+    results = {p.parent.name: json.loads(p.read_text()) for p in (out / "runs").glob("*/result.json")}
+    assert len(results) == 4 and all(r["status"] == "ok" and "found" not in r for r in results.values())
+    table = _table(out)
+    assert len(table) == 4 and set(table.run_id) == set(results)
+    for row in table.itertuples():
+        breakage = results[row.run_id]["breakage"]
+        assert row.steps == results[row.run_id]["steps"] and row.peak_force == breakage["peak_force"]
+        assert row.n_broken_bonds == breakage["n_broken_bonds"]
+    parquet = pd.read_parquet(out / "results.parquet").sort_values("run_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(parquet[COMPARED], table[COMPARED], check_dtype=False)
+    pd.testing.assert_frame_equal(table[COMPARED], _table(local_run[0])[COMPARED])
+    leftovers = [p for d in (out, out / "runs", out / "agglomerates") for p in d.iterdir()
+                 if p.name.endswith((".tmp", ".old"))]
+    assert not leftovers
+
+
+def test_stage_folders_of_a_task_at_work_are_not_cleaned(tmp_path):
+    # A coordinator started while another still runs must not remove that one's stages.
+    from wrapper.campaign.store import clean_stale, item_lock, record_result
+
+    runs = tmp_path / "runs"
+    busy, stale = runs / ".0123abcd.k2j4h5g6.tmp", runs / ".4567cdef.x1y2z3w4.tmp"
+    musen = runs / ".0123abcd.musen.a1b2c3d4.tmp"  # MUSEN's folder beside run 0123abcd
+    for folder in (busy, stale, musen):
+        folder.mkdir(parents=True)
+    with item_lock(runs / "0123abcd"):
+        clean_stale(tmp_path)
+        assert busy.is_dir() and musen.is_dir() and not stale.exists()
+        # Nor is a result recorded for a run that a task works on.
+        assert not record_result(runs / "0123abcd", {"status": "failed"}, None)
+    clean_stale(tmp_path)
+    assert not busy.exists() and not musen.exists()
+    assert record_result(runs / "0123abcd", {"status": "failed"}, None)
+    assert not record_result(runs / "0123abcd", {"status": "failed", "again": 1}, None)  # not the one seen
 
 
 def test_failed_runs_are_recorded_and_others_go_on(tiny_toml):

@@ -8,12 +8,16 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_every_subpackage_is_listed_in_pyproject():
+def test_every_folder_is_listed_in_pyproject():
+    # Every folder of code or data, listed explicitly: a folder setuptools sees as an
+    # importable package but that is not listed makes it warn at every install
+    # ("Package ... is absent from the `packages` configuration").
     listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {
-        ".".join(p.parent.relative_to(ROOT).parts)
+        ".".join(folder.relative_to(ROOT).parts)
         for top in ("wrapper", "reference")
-        for p in (ROOT / top).rglob("__init__.py")
+        for folder in [ROOT / top, *(ROOT / top).rglob("*")]
+        if folder.is_dir() and folder.name != "__pycache__" and any(p.is_file() for p in folder.iterdir())
     }
     assert found | {"wrapper.templates"} == listed
 
@@ -22,7 +26,7 @@ def test_shipped_studies_are_package_data():
     from wrapper.campaign.study import shipped_studies
 
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    assert "studies/*.toml" in data["wrapper.campaign"]
+    assert data["wrapper.campaign.studies"] == ["*.toml"]
     assert len(shipped_studies()) >= 5
 
 

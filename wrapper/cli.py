@@ -1,7 +1,9 @@
 """The ``coreshell`` command line.
 
-Every user error (bad option, bad config, impossible parameters, missing data) prints one
-line ``coreshell: error: ...`` on stderr and exits with code 2, having written nothing.
+Every user error (bad option, bad config, impossible parameters, missing data) and every
+OSError (an unwritable or full disk, missing permissions, a file where a folder belongs)
+prints one line ``coreshell: error: ...`` on stderr and exits with code 2, having written
+nothing (outputs are built in stage folders or temporary files and renamed into place).
 """
 
 from __future__ import annotations
@@ -260,8 +262,10 @@ def cmd_study_run(args: argparse.Namespace) -> int:
         raise ParameterError("--workers must be >= 1")
     counts = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
                        retry_failed=args.retry_failed)
+    ran = counts["ran_now"]["finished"] + counts["ran_now"]["failed"]
+    elsewhere = f", {counts['done_elsewhere']} by another process" if counts["done_elsewhere"] else ""
     print(f"{args.out}: {counts['finished']} finished, {counts['failed']} failed, "
-          f"{counts['missing']} missing of {counts['planned']} runs")
+          f"{counts['missing']} missing of {counts['planned']} runs ({ran} run now{elsewhere})")
     return 0 if counts["missing"] == 0 else 1
 
 
@@ -291,10 +295,43 @@ def cmd_validate(args: argparse.Namespace) -> int:
     for name in cases or []:
         if name not in CASES:
             raise ParameterError(f"unknown case {name!r} (cases: {', '.join(CASES)})")
+    if args.report:
+        _check_writable_folder(Path(args.report).parent / "images")  # before minutes of cases
     rows = validate(cases, Path(args.report) if args.report else None)
     failed = [r for r in rows if not r.passed]
     print(f"{len(rows) - len(failed)} passed, {len(failed)} failed")
     return 0 if not failed else 1
+
+
+def _check_writable_folder(folder: Path) -> None:
+    """Create ``folder`` (as the command would) and make sure a file can be written in it:
+    an OSError now rather than after the work."""
+    import tempfile
+
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryFile(dir=folder):
+        pass
+
+
+# A temporary file or stage folder beside an output: ``.NAME.xxxxxxxx.tmp`` (or ``.old``).
+_TEMPORARY = re.compile(r"^\.(?P<name>.+?)(\.[a-z0-9_]{8})?\.(tmp|old)$")
+
+
+def _shown_path(path: Any) -> str:
+    """The path as the user knows it: the output a temporary name stands in for."""
+    path = Path(str(path))
+    match = _TEMPORARY.match(path.name)
+    return str(path.with_name(match["name"]) if match else path)
+
+
+def os_error_line(exc: OSError) -> str:
+    """An OSError as one line: on which path(s), what failed."""
+    what = exc.strerror or str(exc) or type(exc).__name__
+    paths = list(dict.fromkeys(_shown_path(p) for p in (exc.filename, exc.filename2) if p is not None))
+    if isinstance(exc, FileExistsError) and len(paths) == 1 and Path(paths[0]).is_file():
+        what = "a file where a folder belongs"
+    text = f"{' -> '.join(paths)}: {what}" if paths else what
+    return " ".join(text.split())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -392,6 +429,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except CoreShellError as exc:
         sys.stderr.write(f"coreshell: error: {exc}\n")
+        return EXIT_USAGE
+    except OSError as exc:  # unwritable or full disk, missing permissions, a file for a folder
+        sys.stderr.write(f"coreshell: error: {os_error_line(exc)}\n")
         return EXIT_USAGE
 
 

@@ -51,6 +51,23 @@ def write_text_atomic(path: Path, text: str) -> None:
         raise
 
 
+@contextmanager
+def replaced_atomically(path: Path) -> Iterator[Path]:
+    """Yield a fresh temporary path beside ``path`` (a name of this process's own) to write
+    a file to; on success it replaces ``path`` by a rename, on failure it is removed."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def new_stage(out_dir: Path) -> Path:
     """A fresh temporary folder beside ``out_dir`` to build a result in."""
     out_dir = Path(out_dir)

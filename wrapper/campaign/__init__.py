@@ -4,6 +4,7 @@
 ``task``    one task in a fresh process: generate an agglomerate, or compress and analyse
 ``launcher`` a warm process that forks a fresh child per task (the local pool)
 ``runner``  the coordinator: local process pool or Dask, resumable, progress, counts
+``store``   the study folder on disk: results, per-item locks, leftovers of killed tasks
 ``table``   the study table (results.csv, results.parquet)
 ``report``  the figures and tables of a study and its REPORT.md
 """

@@ -6,7 +6,8 @@ Layout of a study folder::
     DIR/agglomerates/<key>/            one folder per agglomerate (coreshell generate)
     DIR/runs/<run_id>/                 one folder per compression (deck, curves, breakage,
                                        result.json)
-    DIR/results.csv, results.parquet   the study table, written by the coordinator alone
+    DIR/results.csv, results.parquet   the study table, rebuilt from the results by the
+                                       coordinator (under its lock: one writer at a time)
 
 Every task runs in a fresh process: LAMMPS holds process-wide state, and a crash of one
 run cannot take the others down. Locally a pool of N threads runs them, each thread
@@ -19,6 +20,13 @@ Resuming: a run whose ``result.json`` exists is not run again (``retry_failed`` 
 failed ones); its identity is the hash of everything that determines it. A study killed at
 any moment and started again ends with every run present exactly once: results are written
 atomically, run folders are published by rename, and a run being worked on is locked.
+
+Several coordinators on one study folder (a study restarted while it still runs, or one
+coordinator per node of a cluster) cooperate: each plans the runs missing when it starts,
+a task waits for the lock of a run another coordinator's task is working on and then
+returns that result instead of running it again (counted as ``done_elsewhere``), every
+file is written through a temporary file of its own, and the study table is rebuilt from
+the results on disk under the table's lock (``wrapper.campaign.store``).
 """
 
 from __future__ import annotations
@@ -27,7 +35,6 @@ import concurrent.futures as cf
 import contextlib
 import json
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -37,10 +44,12 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from wrapper.campaign.study import PlannedAgglomerate, PlannedRun, Study
+from wrapper.campaign.store import clean_stale, read_result, record_result, result_stamp
 from wrapper.campaign.table import write_table
-from wrapper.campaign.task import RESULT_JSON
 from wrapper.errors import ParameterError
 from wrapper.fileio import json_text, write_text_atomic
+
+__all__ = ["execute_in_subprocess", "load_study", "read_result", "run_study", "study_counts"]
 
 STUDY_JSON = "study.json"
 TABLE_INTERVAL = 5.0  # s between rewrites of the study table while running
@@ -125,32 +134,11 @@ def execute_in_subprocess(job: dict[str, Any], warm: bool = False) -> dict[str, 
     result = {"status": "failed", "error": f"task process exited with code {code}",
               "log_tail": (stderr or "")[-3000:]}
     if job["kind"] == "run":
-        # The process died before it could record itself (e.g. a crash inside LAMMPS).
-        folder = Path(job["folder"])
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / RESULT_JSON, json_text({**result, "run_id": job["run_id"],
-                                                          "direction": job["direction"]}))
+        # The process died before it could record itself (e.g. a crash inside LAMMPS);
+        # recorded unless another process works on the run or has recorded it meanwhile.
+        record_result(Path(job["folder"]), {**result, "run_id": job["run_id"], "direction": job["direction"]},
+                      job.get("seen"))
     return result
-
-
-def read_result(folder: Path) -> dict[str, Any] | None:
-    path = folder / RESULT_JSON
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return None  # an unreadable result counts as missing and is run again
-
-
-def _clean_stale(out: Path) -> None:
-    """Remove temporary folders of tasks that were killed (``.name.xxxx.tmp`` / ``.old``)."""
-    for sub in ("agglomerates", "runs"):
-        folder = out / sub
-        if folder.is_dir():
-            for p in folder.iterdir():
-                if p.name.startswith(".") and (p.name.endswith(".tmp") or p.name.endswith(".old")):
-                    shutil.rmtree(p, ignore_errors=True)
 
 
 def _agglomerate_job(out: Path, agg: PlannedAgglomerate, study: Study) -> dict[str, Any]:
@@ -158,10 +146,10 @@ def _agglomerate_job(out: Path, agg: PlannedAgglomerate, study: Study) -> dict[s
             "packing": study.packing.to_dict(), "seed": agg.seed}
 
 
-def _run_job(out: Path, run: PlannedRun, study: Study) -> dict[str, Any]:
+def _run_job(out: Path, run: PlannedRun, study: Study, seen: str | None) -> dict[str, Any]:
     return {"kind": "run", "run_id": run.run_id, "folder": str(out / run.folder),
             "agglomerate_folder": str(out / run.agglomerate.folder),
-            "simulation": study.simulation.to_dict(), "direction": list(run.direction)}
+            "simulation": study.simulation.to_dict(), "direction": list(run.direction), "seen": seen}
 
 
 @contextlib.contextmanager
@@ -241,18 +229,22 @@ def run_study(
     (out / "agglomerates").mkdir(exist_ok=True)
     (out / "runs").mkdir(exist_ok=True)
     write_text_atomic(out / STUDY_JSON, json_text(study.to_dict()))
-    _clean_stale(out)
+    clean_stale(out)
 
     runs = study.run_plan()
     todo = []
+    seen: dict[str, str | None] = {}  # run id -> stamp of its result when planned
     for run in runs:
-        result = read_result(out / run.folder)
+        stamp = result_stamp(out / run.folder)
+        result = None if stamp is None else read_result(out / run.folder)
         if result is None or (retry_failed and result.get("status") != "ok"):
             todo.append(run)
+            seen[run.run_id] = stamp
     needed = {run.agglomerate.key: run.agglomerate for run in todo}
     agg_todo = [a for a in needed.values() if not (out / a.folder / "summary.json").exists()]
 
     done = {"finished": 0, "failed": 0}
+    elsewhere = 0  # runs of ``todo`` that another process did meanwhile
     process_time = 0.0
     bar = _progress_bar(len(todo), progress)
     last_table = time.monotonic()
@@ -268,21 +260,25 @@ def run_study(
             if run.agglomerate.key in failed_aggs:
                 result = {"status": "failed", "run_id": run.run_id, "direction": list(run.direction),
                           "error": f"agglomerate not generated: {failed_aggs[run.agglomerate.key]}"}
-                (out / run.folder).mkdir(parents=True, exist_ok=True)
-                write_text_atomic(out / run.folder / RESULT_JSON, json_text(result))
-                done["failed"] += 1
+                if record_result(out / run.folder, result, seen[run.run_id]):
+                    done["failed"] += 1
+                else:
+                    elsewhere += 1
                 if bar is not None:
                     bar.update(1)
                 continue
-            run_futures[submit(_run_job(out, run, study))] = run
+            run_futures[submit(_run_job(out, run, study, seen[run.run_id]))] = run
         for fut in as_completed(list(run_futures)):
             result = fut.result()
-            done["finished" if result.get("status") == "ok" else "failed"] += 1
+            if result.get("found"):
+                elsewhere += 1
+            else:
+                done["finished" if result.get("status") == "ok" else "failed"] += 1
             process_time += result.get("process_time", 0.0)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(finished=done["finished"], failed=done["failed"],
-                                remaining=len(todo) - done["finished"] - done["failed"])
+                                remaining=len(todo) - done["finished"] - done["failed"] - elsewhere)
             if time.monotonic() - last_table > TABLE_INTERVAL:
                 write_table(study, out)
                 last_table = time.monotonic()
@@ -290,6 +286,7 @@ def run_study(
         bar.close()
     write_table(study, out)
     counts = study_counts(study, out)
-    counts["ran_now"] = done
+    counts["ran_now"] = done  # run by this coordinator
+    counts["done_elsewhere"] = elsewhere  # planned here, but run meanwhile by another process
     counts["process_time"] = process_time  # sum over the runs done now [s]
     return counts

@@ -9,20 +9,24 @@ agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
 ``breakage_energy`` [J], ``deformation_at_peak`` [-] and ``energy_at_peak`` [J] (at the
 largest force before breakage), ``n_fragments``, ``largest_fragment_fraction``,
 ``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``steps``,
-``stopped_early``, ``wall_time`` [s], ``error``. Written only by the coordinator, as
-``results.csv`` and ``results.parquet``, each atomically.
+``stopped_early``, ``wall_time`` [s], ``error``. Written by the coordinator, as
+``results.csv`` and ``results.parquet``, each atomically through a temporary file of its
+own, both rebuilt from the runs' results on disk while the table's lock is held: with
+several coordinators on one folder the two files always come from the same rebuild, and
+the last rebuild is as new as any.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
 
+from wrapper.campaign.store import item_lock, read_result
 from wrapper.errors import DataError
+from wrapper.fileio import replaced_atomically
 
 if TYPE_CHECKING:
     from wrapper.campaign.study import Study
@@ -38,8 +42,6 @@ FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "
 
 
 def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
-    from wrapper.campaign.runner import read_result
-
     rows = []
     for run in study.run_plan():
         result = read_result(out / run.folder)
@@ -72,14 +74,14 @@ def study_table(study: "Study", out: Path) -> pd.DataFrame:
 
 
 def write_table(study: "Study", out: Path) -> pd.DataFrame:
+    """Rebuild the study table from the results in ``out``; write both files; return it."""
     out = Path(out)
-    frame = study_table(study, out)
-    tmp_csv = out / f".{RESULTS_CSV}.tmp"
-    frame.to_csv(tmp_csv, index=False)
-    os.replace(tmp_csv, out / RESULTS_CSV)
-    tmp_pq = out / f".{RESULTS_PARQUET}.tmp"
-    frame.to_parquet(tmp_pq, index=False)
-    os.replace(tmp_pq, out / RESULTS_PARQUET)
+    with item_lock(out / RESULTS_CSV):
+        frame = study_table(study, out)
+        with replaced_atomically(out / RESULTS_CSV) as tmp:
+            frame.to_csv(tmp, index=False)
+        with replaced_atomically(out / RESULTS_PARQUET) as tmp:
+            frame.to_parquet(tmp, index=False)
     return frame
 
 

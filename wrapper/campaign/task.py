@@ -6,12 +6,17 @@ task is either ``agglomerate`` (generate and write an agglomerate folder) or ``r
 (compress one agglomerate along one direction, analyse it, write ``result.json``). The
 task records failures itself (status ``failed``, the error and the log's last lines);
 it exits 0 whenever it managed to write its result.
+
+Each task holds its item's lock (``wrapper.campaign.store``) while it works: a second task
+on the same agglomerate or run (an orphan of a killed coordinator, or a task of another
+coordinator on the same study folder) waits for it and then finds its result. A run task
+compresses only if the run's result is still the one its coordinator saw when it planned
+the task (``job["seen"]``, the result's stamp; absent: none); otherwise it returns the
+result it finds, marked ``"found": True``.
 """
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import json
 import sys
 import time
@@ -19,9 +24,10 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from wrapper.campaign.store import RESULT_JSON, item_lock, read_result, result_stamp
 from wrapper.fileio import json_text, write_text_atomic
 
-RESULT_JSON = "result.json"
+__all__ = ["RESULT_JSON", "execute", "main", "run_agglomerate", "run_compression"]
 
 
 def run_agglomerate(job: dict[str, Any]) -> dict[str, Any]:
@@ -29,28 +35,25 @@ def run_agglomerate(job: dict[str, Any]) -> dict[str, Any]:
     from wrapper.microstructure.io import write_agglomerate
 
     folder = Path(job["folder"])
-    if (folder / "summary.json").exists():
-        return {"status": "ok", "skipped": True}
-    params = AgglomerateParameters.from_mapping(job["parameters"])
-    packing = PackingSettings.from_mapping(job["packing"])
-    agg = generate_agglomerate(params, job["seed"], packing=packing)
-    write_agglomerate(agg, folder)
+    with item_lock(folder):
+        if (folder / "summary.json").exists():
+            return {"status": "ok", "skipped": True}
+        params = AgglomerateParameters.from_mapping(job["parameters"])
+        packing = PackingSettings.from_mapping(job["packing"])
+        agg = generate_agglomerate(params, job["seed"], packing=packing)
+        write_agglomerate(agg, folder)
     return {"status": "ok", "n_particles": agg.n_particles, "n_bonds": len(agg.bonds)}
 
 
 def run_compression(job: dict[str, Any]) -> dict[str, Any]:
     run_dir = Path(job["folder"])
-    run_dir.parent.mkdir(parents=True, exist_ok=True)
-    # A killed coordinator may leave an orphaned task on the same run: the lock makes
-    # the second one wait and then find the finished result.
-    with open(run_dir.parent / f".{run_dir.name}.lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        previous = run_dir / RESULT_JSON
-        if previous.exists():
-            with contextlib.suppress(ValueError):
-                old = json.loads(previous.read_text())
-                if old.get("status") == "ok":
-                    return old
+    # A killed coordinator may leave an orphaned task on the same run, and another
+    # coordinator on the same folder runs the same tasks: the lock makes the second one
+    # wait and then find the finished result.
+    with item_lock(run_dir):
+        old = read_result(run_dir)
+        if old is not None and (old.get("status") == "ok" or result_stamp(run_dir) != job.get("seen")):
+            return {**old, "found": True}
         return _compress_and_analyze(job, run_dir)
 
 
