@@ -91,7 +91,7 @@ def main() -> None:
 PROFILES = {
     "default": {},
     "musen": {"profile": "musen"},
-    "musen-exact": {"profile": "musen", "compression": {"shear_check_every": 1}},
+    "musen-exact": {"profile": "musen", "compression": {"check_every": 1}},
 }
 
 

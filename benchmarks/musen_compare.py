@@ -15,7 +15,7 @@ Prints JSON; ``--markdown FILE`` also writes the table (docs/musen.md). Runs lan
 
     .venv/bin/python benchmarks/musen_compare.py --out /tmp/musen_cmp --workers 2 \\
         [--mode default=default --mode rule=musen,contact.spin_drag=0 --mode musen=musen \\
-         --mode exact=musen,compression.shear_check_every=1] \\
+         --mode exact=musen,compression.check_every=1] \\
         [--markdown docs/musen.md]
 """
 
@@ -201,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--mode", action="append", help="NAME=PROFILE[,SECTION.KEY=VALUE,...] (repeatable)")
     parser.add_argument("--only", help="comma-separated case names")
     parser.add_argument("--markdown", help="write the Markdown table here (e.g. docs/musen.md)")
+    parser.add_argument("--notes", help="a Markdown file of findings to put under the tables")
     args = parser.parse_args(argv)
     specs = args.mode or list(DEFAULT_MODES)
     modes = dict(parse_mode(m) for m in specs)
@@ -224,7 +225,10 @@ def main(argv: list[str] | None = None) -> int:
               "rows": sorted(rows, key=lambda r: (r["case"], r["mode"])), "summary": summary}
     print(json.dumps(result, indent=2))
     if args.markdown:
-        Path(args.markdown).write_text(markdown(rows, summary, spec_text), encoding="utf-8")
+        text = markdown(rows, summary, spec_text)
+        if args.notes:
+            text += "\n" + Path(args.notes).read_text(encoding="utf-8")
+        Path(args.markdown).write_text(text, encoding="utf-8")
     return 0
 
 

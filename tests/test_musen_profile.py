@@ -32,9 +32,9 @@ import musen_compare  # noqa: E402
 def test_profile_sets_musen_models_and_explicit_values_win():
     s = SimulationSettings.from_mapping({"profile": "musen"})
     assert s.binder.breakage_rule == "musen" and s.binder.damping_ratio == 0.0
-    assert s.compression.profile == "musen" and s.contact.spin_drag == 0.5
+    assert s.compression.profile == "musen" and s.contact.rolling_model == "musen" and s.contact.spin_drag == 0.0
     # The rest stays at the defaults.
-    assert s.contact == SimulationSettings().contact.__class__(spin_drag=0.5)
+    assert s.contact == SimulationSettings().contact.__class__(rolling_model="musen")
     assert s.particles == SimulationSettings().particles and s.wall == SimulationSettings().wall
     s = SimulationSettings.from_mapping({"compression": {"profile": "musen", "speed": 0.2},
                                          "binder": {"damping_ratio": 0.05}})
@@ -48,10 +48,11 @@ def test_profile_sets_musen_models_and_explicit_values_win():
     ({"profile": "musen", "compression": {"profile": "default"}}, "two profiles"),
     ({"binder": {"breakage_rule": "max"}}, "breakage_rule must be one of"),
     ({"binder": {"breakage_rule": 1}}, "breakage_rule must be one of"),
-    ({"compression": {"shear_check_every": 0}}, "shear_check_every must be >= 1"),
+    ({"compression": {"check_every": 0}}, "check_every must be >= 1"),
     ({"compression": {"engine": "edem"}}, "engine must be one of"),
     ({"contact": {"spin_drag": 1.0}}, "spin_drag must lie in"),
     ({"contact": {"spin_drag": -0.1}}, "spin_drag must lie in"),
+    ({"contact": {"rolling_model": "constant"}}, "rolling_model must be one of"),
 ])
 def test_bad_profile_settings(data, message):
     with pytest.raises(ParameterError, match=message):
@@ -91,7 +92,7 @@ def small():
 def test_musen_deck_leaves_shear_to_the_driver(small):
     default = render_deck(small)
     musen = render_deck(small, SimulationSettings.from_mapping({"profile": "musen"}))
-    assert default.shear_rule is None and default.meta["shear_check_every"] == 0
+    assert default.shear_rule is None and default.meta["check_every"] == 0
     rule = musen.shear_rule
     assert len(rule) == len(small.bonds) and musen.meta["breakage_rule"] == "musen"
     rows = [line.split()[2:] for line in musen.text.splitlines() if line.startswith("bond_coeff")]
@@ -106,11 +107,18 @@ def test_musen_deck_leaves_shear_to_the_driver(small):
     # The other columns are the deck's own.
     keep = [k for k in range(len(COEFF_COLUMNS)) if k not in (fcs, tct)]
     assert np.array_equal(values[:, keep], rule.coeffs[:, keep])
-    # The spin drag: gamma = 0.5 I / dt of a small sphere, scaled by the inertia ratio.
-    assert not any("viscous/sphere" in line for line in default.text.splitlines())
-    (line,) = [line.split() for line in musen.text.splitlines() if "viscous/sphere" in line]
+    # MUSEN's rolling model: LAMMPS's rolling limit 0, the contact load recorded for the driver.
+    assert "rolling sds 100000.0" in musen.text and "contactload all stress/atom NULL pair" in musen.text
+    assert all(line.split()[line.split().index("sds") + 3] == "0.0"
+               for line in musen.text.splitlines() if " sds " in line)
+    assert musen.meta["musen_rolling_friction"] == 0.05 and default.meta["musen_rolling_friction"] == 0.0
+    assert "contactload" not in default.text
+    # The spin drag (an option): gamma = c I / dt of a small sphere, scaled by the inertia ratio.
+    assert not any("viscous/sphere" in line for line in default.text.splitlines() + musen.text.splitlines())
+    drag = render_deck(small, SimulationSettings.from_mapping({"contact": {"spin_drag": 0.5}}))
+    (line,) = [line.split() for line in drag.text.splitlines() if "viscous/sphere" in line]
     inertia = 0.4 * 2500 * 4 / 3 * np.pi * np.array([SMALL.r_large, SMALL.r_small]) ** 5
-    assert float(line[4]) == pytest.approx(0.5 * inertia[1] / musen.meta["timestep"], rel=1e-12)
+    assert float(line[4]) == pytest.approx(0.5 * inertia[1] / drag.meta["timestep"], rel=1e-12)
     assert line[5:7] == ["scale", "1"] and float(line[7]) == pytest.approx(32.0)
     command = rule.break_command(0).split()
     assert command[:2] == ["bond_coeff", "1"] and float(command[2 + fcs]) == AT_ONCE == float(command[2 + tct])
@@ -165,10 +173,10 @@ def test_checks_in_pieces_are_the_same_simulation(small, tmp_path):
     write_agglomerate(small, tmp_path / "agg")
     curves = []
     for every in (1, 7):
-        s = SimulationSettings.from_mapping({"profile": "musen",
-                                             "compression": {"max_deformation": 0.01, "shear_check_every": every}})
+        s = SimulationSettings.from_mapping({"profile": "musen", "contact": {"rolling_model": "sds"},
+                                             "compression": {"max_deformation": 0.01, "check_every": every}})
         record = compress(tmp_path / "agg", tmp_path / f"run{every}", s, progress=False)
-        assert record["shear_breaks"] == 0 and record["deck"]["shear_check_every"] == every
+        assert record["shear_breaks"] == 0 and record["deck"]["check_every"] == every
         curves.append(read_force_raw(tmp_path / f"run{every}"))
         assert (tmp_path / f"run{every}" / RULE_CSV).is_file()
         log = (tmp_path / f"run{every}" / "log.lammps").read_text()
@@ -178,6 +186,49 @@ def test_checks_in_pieces_are_the_same_simulation(small, tmp_path):
     assert np.allclose(a.time, b.time, rtol=1e-12, atol=0)
     # Round-off grows through the contacts (here to about 1e-4 of the largest force).
     assert np.allclose(a.force_top, b.force_top, rtol=0, atol=1e-3 * a.force_top.max())
+
+
+class FakeLammps:
+    """What MusenRolling reads from and writes to LAMMPS, for three spheres."""
+
+    def __init__(self):
+        self.radius = np.array([0.25e-3, 0.25e-3, 0.5e-3])
+        self.rmass = 2500 * 4 / 3 * np.pi * self.radius**3
+        self.omega = np.array([[100.0, 0, 0], [0, 3e4, -4e4], [1.0, 1.0, 0]])
+        # Pair virial diagonal: sphere 0 carries 2 N of contacts (-tr = sum d F / 2 = r F with
+        # d = 2 r), sphere 1 none, sphere 2 0.5 N; sphere 1 touches the top platen with 4 N.
+        self.virial = np.array([[-0.25e-3 * 2.0 / 3] * 3, [0.0] * 3, [-0.5e-3 * 0.5 / 3] * 3])
+        self.platen = {"top": np.zeros((3, 8)), "bottom": np.zeros((3, 8))}
+        self.platen["top"][1, 3] = -4.0
+
+    def gather_atoms(self, name, kind, count):
+        return np.ascontiguousarray({"radius": self.radius, "rmass": self.rmass, "omega": self.omega}[name].ravel())
+
+    def gather(self, name, kind, count):
+        data = self.virial if name == "f_contactload" else self.platen[name[2:]]
+        return np.ascontiguousarray(data.ravel())
+
+    def scatter_atoms(self, name, kind, count, data):
+        self.omega = np.ctypeslib.as_array(data).reshape(-1, 3).copy()
+
+
+def test_musen_rolling_takes_spin_without_reversing_it():
+    from wrapper.run.rolling import MusenRolling
+
+    lmp = FakeLammps()
+    before = lmp.omega.copy()
+    rolling = MusenRolling(lmp, friction=0.05, every=10, timestep=1e-7)
+    assert rolling.contact_load(lmp) == pytest.approx([2.0, 4.0, 0.5])
+    inertia = 0.4 * lmp.rmass * lmp.radius**2
+    kick = 0.05 * lmp.radius * np.array([2.0, 4.0, 0.5]) * 10 * 1e-7 / inertia  # rad/s taken
+    rolling.check(lmp)
+    spin = np.linalg.norm(before, axis=1)
+    expected = np.maximum(spin - kick, 0.0)
+    assert np.linalg.norm(lmp.omega, axis=1) == pytest.approx(expected)
+    assert expected[0] == 0.0 and 0 < expected[1] < spin[1]  # stopped, slowed
+    # The direction stays: the torque opposes the spin.
+    assert np.cross(lmp.omega[1], before[1]) == pytest.approx(np.zeros(3), abs=1e-9)
+    assert lmp.omega[1] @ before[1] > 0
 
 
 # ------------------------------------------------------------------ the command line
@@ -201,7 +252,7 @@ def test_cli_profile_and_engine(small, tmp_path, capsys, monkeypatch):
                  "--profile", "default"]) == 0
     record = json.loads((tmp_path / "r2" / "run.json").read_text())
     assert record["settings"]["compression"]["profile"] == "default"
-    assert record["settings"]["binder"]["damping_ratio"] == 0.1 and record["deck"]["shear_check_every"] == 0
+    assert record["settings"]["binder"]["damping_ratio"] == 0.1 and record["deck"]["check_every"] == 0
 
 
 # ------------------------------------------------------------------ comparing two runs
@@ -228,13 +279,13 @@ def test_compare_runs():
 
 # ------------------------------------------------------------------ the benchmark's bookkeeping
 def test_musen_compare_modes_and_summary():
-    name, tables = musen_compare.parse_mode("exact=musen,compression.shear_check_every=1")
-    assert name == "exact" and tables == {"profile": "musen", "compression": {"shear_check_every": 1}}
+    name, tables = musen_compare.parse_mode("exact=musen,compression.check_every=1")
+    assert name == "exact" and tables == {"profile": "musen", "compression": {"check_every": 1}}
     settings = musen_compare.case_settings({"timestep": 1e-7, "speed": 0.5}, tables)
-    assert settings.compression.shear_check_every == 1 and settings.compression.max_deformation == 0.35
+    assert settings.compression.check_every == 1 and settings.compression.max_deformation == 0.35
     assert settings.binder.breakage_rule == "musen" and settings.compression.timestep == 1e-7
     with pytest.raises(ParameterError):
-        musen_compare.parse_mode("exact=musen,shear_check_every")
+        musen_compare.parse_mode("exact=musen,check_every")
 
     def row(case, mode, energy, peak, ms):
         comparison = {"rms_to_peak": 0.03, "peak_force": peak / 300, "deformation_at_breakage": 1.0,

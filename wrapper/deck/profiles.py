@@ -10,9 +10,9 @@ profile's values in turn. ``profile = "musen"`` in a config file or a study's
 ``musen``    as close to MUSEN's models (the paper's engine) as the installed LAMMPS
              allows: MUSEN's breakage rule (normal with bending *or* shear with
              twisting, ``wrapper.deck.bond_rule``), undamped bonds, as MUSEN's
-             ``ModelSBElastic``, and a spin drag that stands in for MUSEN's rolling
-             resistance (``contact.spin_drag``). Measured against MUSEN itself in
-             ``docs/musen.md``.
+             ``ModelSBElastic``, and MUSEN's rolling resistance (a torque against each
+             sphere's own spin, applied by the driver: ``contact.rolling_model``).
+             Measured against MUSEN itself in ``docs/musen.md``.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "default": {},
     "musen": {
         "binder": {"breakage_rule": "musen", "damping_ratio": 0.0},
-        "contact": {"spin_drag": 0.5},
+        "contact": {"rolling_model": "musen"},
     },
 }
 

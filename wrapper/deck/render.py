@@ -226,6 +226,9 @@ def render_deck(
     inertia = [0.4 * part.density * 4.0 / 3.0 * math.pi * r**5 for r in (r_large, r_other)]
     spin_gamma = contact.spin_drag * inertia[1] / timestep
 
+    musen_rolling = contact.rolling_model == "musen"
+    check_every = comp.check_every if (musen_rule or musen_rolling) else 0
+
     values = dict(
         n_atoms=len(radii),
         n_bonds=len(agg.bonds),
@@ -237,14 +240,16 @@ def render_deck(
         friction=contact.friction,
         rolling_stiffness=contact.rolling_stiffness,
         rolling_damping=rolling_damping,
-        rolling_friction=2.0 * contact.rolling_friction,
+        # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.
+        rolling_friction=0.0 if musen_rolling else 2.0 * contact.rolling_friction,
+        musen_rolling=musen_rolling,
         wall_E=effective_wall_modulus(part, settings.wall),
         spin_gamma=spin_gamma,
         spin_scale_large=inertia[0] / inertia[1],
         spin_drag=contact.spin_drag,
         bond_rows=[tuple(float(v) for v in row) for row in rows],
         musen_rule=musen_rule,
-        shear_check_every=comp.shear_check_every,
+        check_every=comp.check_every,
         skin=skin,
         timestep=timestep,
         speed=comp.speed,
@@ -286,6 +291,9 @@ def render_deck(
         "n_bonds": len(agg.bonds),
         "breakage_rule": binder.breakage_rule,
         "spin_drag_gamma_small": spin_gamma,  # N m s, type 2
-        "shear_check_every": comp.shear_check_every if musen_rule else 0,
+        "check_every": check_every,
+        "rolling_model": contact.rolling_model,
+        # MUSEN's rolling torque limit mu_r |F_n| r, applied by the driver (0: none).
+        "musen_rolling_friction": contact.rolling_friction if musen_rolling else 0.0,
     }
     return Deck(text=text, data=data, meta=meta, shear_rule=rule)

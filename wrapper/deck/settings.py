@@ -46,6 +46,8 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
 
 #: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`.
 BREAKAGE_RULES = ("sum", "musen")
+#: Rolling resistance models (``contact.rolling_model``), see :class:`ContactSettings`.
+ROLLING_MODELS = ("sds", "musen")
 #: DEM engines that run a compression (``compression.engine``).
 ENGINES = ("lammps", "musen")
 
@@ -107,7 +109,7 @@ class BinderMaterial(_FromMapping):
     the normal stress with bending ``Fn/A + |Mb| R_B/I >= sigma`` *or* the shear stress
     with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets bending). LAMMPS
     checks the normal criterion on every step, the driver the shear one every
-    ``compression.shear_check_every`` steps (``wrapper.run.bond_rule``).
+    ``compression.check_every`` steps (``wrapper.deck.bond_rule``).
     """
 
     section = "binder"
@@ -147,7 +149,16 @@ class ContactSettings(_FromMapping):
     angular velocity at every contact, which LAMMPS cannot express: at the paper's values
     it changes a loaded sphere's spin by ``mu_r r sum|F_n| dt / I`` ~ 1e3 rad/s in one step,
     far more than the spin it opposes, so MUSEN's loaded spheres (and fragments) barely
-    turn. The ``musen`` profile sets c = 0.5 (docs/compression.md).
+    turn. Measured, it holds MUSEN's fragments in place but also keeps unloaded ones from
+    turning, where MUSEN's do (docs/compression.md); the ``musen`` profile uses
+    ``rolling_model = "musen"`` instead.
+
+    ``rolling_model`` (see :data:`ROLLING_MODELS`): ``"sds"`` is LAMMPS's spring-slider on
+    the relative rolling of two spheres (capped at ``2 mu_r R* |F_n|``); ``"musen"`` is
+    MUSEN's torque ``mu_r |F_n| r`` against each sphere's own spin at every contact,
+    applied by the driver every ``compression.check_every`` steps as the spin it takes
+    away in that time (never more than the sphere has), with LAMMPS's own rolling
+    resistance off (``wrapper.run.rolling``).
     """
 
     section = "contact"
@@ -157,11 +168,13 @@ class ContactSettings(_FromMapping):
     rolling_stiffness: float = 1e5  # N/m
     rolling_damping_ratio: float = 0.5
     spin_drag: float = 0.0
+    rolling_model: str = "sds"
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("rolling_stiffness",))
         if not 0.0 < self.restitution <= 1.0:
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
+        _choice("rolling_model", self.rolling_model, ROLLING_MODELS)
         if not 0.0 <= self.spin_drag < 1.0:
             raise ParameterError(f"spin_drag must lie in [0, 1) (a fraction per step), got {self.spin_drag:g}")
         for name in ("friction", "rolling_friction", "rolling_damping_ratio"):
@@ -206,10 +219,11 @@ class CompressionSettings(_FromMapping):
     dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
     platen_gap : initial gap [m] between each platen and the agglomerate (0: touching);
         the run then travels the gap plus ``max_deformation`` x the initial height.
-    shear_check_every : steps between two checks of MUSEN's shear criterion by the driver
-        (only with ``binder.breakage_rule = "musen"``); a bond that meets it breaks on the
-        next step. 1 is exact up to that one step; docs/compression.md measures the cost
-        and the effect of larger values.
+    check_every : steps between two of the driver's checks: MUSEN's shear criterion
+        (with ``binder.breakage_rule = "musen"``; a bond that meets it breaks on the next
+        step) and MUSEN's rolling torque (with ``contact.rolling_model = "musen"``). 1 is
+        exact up to that one step; docs/compression.md measures the cost and the effect
+        of larger values.
     engine : ``"lammps"`` (the default: the ``lammps`` Python module) or ``"musen"``
         (MUSEN's CMUSEN, where it is on PATH: ``wrapper.run.musen``; LAMMPS-only settings
         such as bond damping, the rolling spring and the breakage rule do not reach it).
@@ -228,7 +242,7 @@ class CompressionSettings(_FromMapping):
     early_stop_margin: float = 0.005
     dump_every: int = 0
     platen_gap: float = 0.0
-    shear_check_every: int = 10
+    check_every: int = 10
     engine: str = "lammps"
     profile: str = "default"
 
@@ -236,8 +250,8 @@ class CompressionSettings(_FromMapping):
         _check_fields(
             self, positive=("speed", "timestep", "timestep_factor", "sample_deformation")
         )
-        if self.shear_check_every < 1:
-            raise ParameterError(f"shear_check_every must be >= 1 step, got {self.shear_check_every}")
+        if self.check_every < 1:
+            raise ParameterError(f"check_every must be >= 1 step, got {self.check_every}")
         _choice("engine", self.engine, ENGINES)
         _choice("profile", self.profile, tuple(PROFILES))
         if self.platen_gap < 0:
@@ -319,8 +333,8 @@ class SimulationSettings:
 #: Settings added after study schema 1, with the default they had before they existed.
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum"},
-    "contact": {"spin_drag": 0.0},
-    "compression": {"shear_check_every": 10, "engine": "lammps", "profile": "default"},
+    "contact": {"spin_drag": 0.0, "rolling_model": "sds"},
+    "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
 }
 
 

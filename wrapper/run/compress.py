@@ -112,7 +112,8 @@ def compress(
         max_deformation=comp.max_deformation,
         early_stop=comp.early_stop,
         early_stop_margin=comp.early_stop_margin,
-        shear_check_every=deck.meta["shear_check_every"],
+        check_every=deck.meta["check_every"],
+        rolling_friction=deck.meta["musen_rolling_friction"],
     )
     if ranks > 1:
         mpiexec_executable()  # fail before writing anything if it is missing
@@ -147,6 +148,7 @@ def compress(
             breakage_detected_at=outcome.breakage_detected_at,
             shear_breaks=outcome.shear_breaks,
             shear_check_time=outcome.shear_check_time,
+            rolling_time=outcome.rolling_time,
             wall_time=outcome.wall_time,
             lammps_version=outcome.lammps_version,
         )

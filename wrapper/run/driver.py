@@ -7,12 +7,14 @@ run is not bit-identical to one long run: each chunk's setup recomputes forces, 
 moving platen's velocity; so the deck chunks too.) Between chunks the driver updates the
 progress bar and, if asked, checks the breakage criterion for an early stop.
 
-With MUSEN's breakage rule (``binder.breakage_rule = "musen"``) each chunk is run in
-pieces of ``shear_check_every`` steps (``run K pre no post no``: the same simulation as
-one ``run`` of the chunk up to round-off, since every ``run`` restarts LAMMPS's sum of the
-elapsed time that moves the platen), and after each piece the driver checks MUSEN's shear criterion
-on every intact bond (:mod:`wrapper.deck.bond_rule`) and makes LAMMPS break those that
-meet it on the next step.
+With MUSEN's breakage rule (``binder.breakage_rule = "musen"``) or MUSEN's rolling
+resistance (``contact.rolling_model = "musen"``) each chunk is run in pieces of
+``check_every`` steps (``run K pre no post no``: the same simulation as one ``run`` of
+the chunk up to round-off, since every ``run`` restarts LAMMPS's sum of the elapsed time
+that moves the platen). After each piece the driver checks MUSEN's shear criterion on
+every intact bond (:mod:`wrapper.deck.bond_rule`) and makes LAMMPS break those that meet
+it on the next step, and takes from each sphere the spin MUSEN's rolling torque would
+have taken in those steps (:mod:`wrapper.run.rolling`).
 
 The same code runs in this process or, for ``--ranks N``, on every rank of
 ``mpiexec -n N python -m wrapper.run.worker``; every decision is taken from data all ranks
@@ -34,9 +36,10 @@ from typing import Iterator
 import numpy as np
 
 from wrapper.analysis.fragments import fragment_labels, fragment_state
-from wrapper.deck.bond_rule import ShearRule, shear_ratio
+from wrapper.deck.bond_rule import RULE_CSV, ShearRule, shear_ratio
 from wrapper.errors import CoreShellError
 from wrapper.run.lammps_loader import new_lammps
+from wrapper.run.rolling import MusenRolling
 
 LOG_NAME = "log.lammps"
 
@@ -70,7 +73,8 @@ class RunPlan:
     max_deformation: float
     early_stop: bool
     early_stop_margin: float
-    shear_check_every: int = 0  # steps between checks of MUSEN's shear criterion; 0: none
+    check_every: int = 0  # steps between the driver's checks (MUSEN's rule, rolling); 0: none
+    rolling_friction: float = 0.0  # MUSEN's rolling friction mu_r applied by the driver; 0: none
 
 
 @dataclass(frozen=True)
@@ -82,6 +86,7 @@ class RunOutcome:
     breakage_detected_at: float | None  # deformation at the chunk that first saw breakage
     shear_breaks: int = 0  # bonds the driver broke by MUSEN's shear criterion
     shear_check_time: float = 0.0  # s spent in those checks
+    rolling_time: float = 0.0  # s spent applying MUSEN's rolling torque
 
 
 class ShearChecker:
@@ -114,15 +119,16 @@ class ShearChecker:
         self.seconds += time.perf_counter() - t0
 
 
-def _run_chunk(lmp, steps: int, first: bool, checker: ShearChecker | None) -> None:
-    """One chunk of the deck's run section, in pieces of ``checker.every`` steps if any.
+def _run_chunk(lmp, steps: int, first: bool, every: int, checks: list) -> None:
+    """One chunk of the deck's run section, in pieces of ``every`` steps when there are
+    ``checks`` (objects with ``check(lmp)``, called after each piece).
 
     Every ``run`` writes its thermo lines to the log; only the chunk's last piece is
     logged, so the log has the same shape (and size) as without the checks.
     """
-    pieces = [steps] if checker is None else [checker.every] * (steps // checker.every)
-    if checker is not None and steps % checker.every:
-        pieces.append(steps % checker.every)
+    pieces = [steps] if not checks else [every] * (steps // every)
+    if checks and steps % every:
+        pieces.append(steps % every)
     for k, n in enumerate(pieces):
         last = k == len(pieces) - 1
         if len(pieces) > 1 and k == 0:
@@ -131,8 +137,8 @@ def _run_chunk(lmp, steps: int, first: bool, checker: ShearChecker | None) -> No
             lmp.command(f"log {LOG_NAME} append")
         lmp.command(f"run {n} post no" if first else f"run {n} pre no post no")
         first = False
-        if checker is not None:
-            checker.check(lmp)
+        for check in checks:
+            check.check(lmp)
 
 
 @contextlib.contextmanager
@@ -181,13 +187,16 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None 
             if plan.early_stop:
                 radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
                 volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
-            checker = None
-            if plan.shear_check_every > 0:
-                checker = ShearChecker(ShearRule.read(folder), plan.shear_check_every)
+            checker = rolling = None
+            if plan.check_every > 0 and (folder / RULE_CSV).is_file():
+                checker = ShearChecker(ShearRule.read(folder), plan.check_every)
+            if plan.check_every > 0 and plan.rolling_friction > 0:
+                rolling = MusenRolling(lmp, plan.rolling_friction, plan.check_every, plan.timestep)
+            checks = [c for c in (checker, rolling) if c is not None]
             bar = _progress(plan.max_deformation, progress) if rank == 0 else None
             done, stopped, detected = 0, False, None
             while done < plan.steps:
-                _run_chunk(lmp, plan.chunk, done == 0, checker)
+                _run_chunk(lmp, plan.chunk, done == 0, plan.check_every, checks)
                 done += plan.chunk
                 deformation = done * plan.timestep * plan.speed / plan.height
                 if bar is not None:
@@ -220,4 +229,5 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None 
         breakage_detected_at=detected,
         shear_breaks=0 if checker is None else int(checker.requested.sum()),
         shear_check_time=0.0 if checker is None else checker.seconds,
+        rolling_time=0.0 if rolling is None else rolling.seconds,
     )

@@ -112,7 +112,7 @@ WEAK = {"normal_strength": 5e6, "tangential_strength": 5e6, "damping_ratio": 0.0
 def _bond_case(v=None, w=None, steps=600, dt=1e-8, rule="sum"):
     agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
     settings = _settings(binder={**WEAK, "breakage_rule": rule}, contact={"friction": 0.0},
-                         compression={**AWAY, "timestep": dt, "shear_check_every": 1})
+                         compression={**AWAY, "timestep": dt, "check_every": 1})
     both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
     # The four breakage ratios along the reference trajectory, from its own bond model.
     sim = both.simulation
@@ -337,7 +337,7 @@ def _musen_bond(case: str, v=None, w=None, steps=900) -> tuple[list[Row], int, i
     """One bond under MUSEN's rule in both codes: the step it breaks and which criterion.
 
     LAMMPS breaks by the normal criterion in the same step as the reference and by the
-    shear criterion one step later (the driver checks after the step, ``shear_check_every``
+    shear criterion one step later (the driver checks after the step, ``check_every``
     = 1, and LAMMPS breaks the bond at its next force evaluation)."""
     _, _, both, ratios = _bond_case(v=v, w=w, steps=steps, rule="musen")
     bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
@@ -373,7 +373,7 @@ def case_musen_rule(plots: list | None = None) -> list[Row]:
                         w=np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]]), steps=1200)[0]
     # The bonded cluster in the musen profile: MUSEN's rule, undamped bonds, spin drag.
     agg, both = cluster_run(binder={"breakage_rule": "musen", "damping_ratio": 0.0}, contact={"spin_drag": 0.5},
-                            compression={"shear_check_every": 1})
+                            compression={"check_every": 1})
     rows += _cluster_rows("7 MUSEN rule, cluster", agg, both, plots, max_step_lag=1)
     return rows
 

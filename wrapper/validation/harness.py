@@ -110,7 +110,8 @@ def run_both(
         m = deck.meta
         plan = RunPlan(steps=m["steps"], sample_every=m["sample_every"], chunk=m["chunk"], height=m["height"],
                        speed=m["speed"], timestep=m["timestep"], max_deformation=1.0, early_stop=False,
-                       early_stop_margin=0.0, shear_check_every=m["shear_check_every"])
+                       early_stop_margin=0.0, check_every=m["check_every"],
+                       rolling_friction=m["musen_rolling_friction"])
         execute(run_dir, deck.setup_text, plan, progress=False)
         curve = read_force_raw(run_dir)
         lammps = np.stack([curve.step, curve.time, curve.displacement, curve.deformation, curve.force_top,
