@@ -41,7 +41,9 @@ from wrapper.errors import ParameterError  # noqa: E402
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CASES = REPO.parent / "shared" / "musen-reference"
 DEFAULT_MODES = ("default=default", "rule=musen,contact.spin_drag=0", "musen=musen")
-RATIOS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy", "broken_at_breakage")
+RATIOS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy", "broken_at_breakage",
+          "deformation_at_peak", "energy_at_peak")
+BREAKAGE_KEYS = tuple(k for k in RATIOS if k != "broken_at_breakage")
 #: Targets of the musen profile (issue 14).
 RMS_TARGET, MEAN_TARGET, CASE_TARGET = 0.05, 0.10, 0.25
 
@@ -93,8 +95,8 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict
         "case": case_dir.name,
         "mode": mode,
         "comparison": comparison.to_dict(),
-        "ours": {k: ours.breakage.get(k) for k in RATIOS[:-1]} | {"broken_at_breakage": ours.broken_at_breakage},
-        "musen": {k: musen.breakage.get(k) for k in RATIOS[:-1]} | {"broken_at_breakage": musen.broken_at_breakage},
+        "ours": {k: ours.breakage.get(k) for k in BREAKAGE_KEYS} | {"broken_at_breakage": ours.broken_at_breakage},
+        "musen": {k: musen.breakage.get(k) for k in BREAKAGE_KEYS} | {"broken_at_breakage": musen.broken_at_breakage},
         "steps": steps,
         "ms_per_step": 1e3 * record["wall_time"] / steps,
         "shear_check_share": record.get("shear_check_time", 0.0) / record["wall_time"],
@@ -111,13 +113,13 @@ def summarise(rows: list[dict[str, Any]], modes: list[str]) -> dict[str, Any]:
             continue
         summary: dict[str, Any] = {"cases": len(mine)}
         for key in ("rms_to_peak", *RATIOS):
-            values = [r["comparison"][key] for r in mine if r["comparison"][key] is not None]
+            values = [r["comparison"][key] for r in mine if r["comparison"].get(key) is not None]
             summary[f"{key}_mean"] = statistics.fmean(values) if values else None
             summary[f"{key}_worst"] = max(values, key=lambda v: abs(v - (0 if key == "rms_to_peak" else 1)),
                                           default=None)
-        for key in ("peak_force", "breakage_energy"):
-            ours = [r["ours"][key] for r in mine if r["ours"][key] is not None]
-            musen = [r["musen"][key] for r in mine if r["ours"][key] is not None]
+        for key in ("peak_force", "breakage_energy", "energy_at_peak"):
+            ours = [r["ours"].get(key) for r in mine if r["ours"].get(key) is not None]
+            musen = [r["musen"][key] for r in mine if r["ours"].get(key) is not None]
             summary[f"{key}_ratio_of_means"] = statistics.fmean(ours) / statistics.fmean(musen) if ours else None
         summary["ms_per_step_median"] = statistics.median(r["ms_per_step"] for r in mine)
         summary["shear_check_share_median"] = statistics.median(r["shear_check_share"] for r in mine)
@@ -157,18 +159,21 @@ def markdown(rows: list[dict[str, Any]], summary: dict[str, Any], modes: dict[st
         "Modes: " + "; ".join(f"`{name}` = `{spec}`" for name, spec in modes.items()) + ".",
         "",
         "| case | mode | RMS to peak | peak force | deformation at breakage | force at breakage "
-        "| energy at breakage | bonds broken at breakage | ms / step | shear breaks |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| energy at breakage | bonds broken at breakage | deformation at peak | energy at peak | ms / step "
+        "| shear breaks |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in sorted(rows, key=lambda r: (r["case"], list(modes).index(r["mode"]))):
         c = r["comparison"]
         lines.append(f"| {r['case']} | {r['mode']} | {_f(c['rms_to_peak'])} | {_f(c['peak_force'])} | "
                      f"{_f(c['deformation_at_breakage'])} | {_f(c['breakage_force'])} | "
-                     f"{_f(c['breakage_energy'])} | {_f(c['broken_at_breakage'])} | {_f(r['ms_per_step'], 2)} | "
+                     f"{_f(c['breakage_energy'])} | {_f(c['broken_at_breakage'])} | "
+                     f"{_f(c.get('deformation_at_peak'))} | {_f(c.get('energy_at_peak'))} | {_f(r['ms_per_step'], 2)} | "
                      f"{r['shear_breaks']} |")
     lines += ["", "Means over the cases (ratios of the means for peak force and energy in brackets):", "",
-              "| mode | RMS | peak force | deformation | force | energy | bonds broken | cost / step | targets met |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| mode | RMS | peak force | deformation | force | energy | bonds broken | energy at peak "
+              "| cost / step | targets met |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for mode, s in summary.items():
         met = [k for k, v in s["targets"].items() if v]
         lines.append(
@@ -177,6 +182,7 @@ def markdown(rows: list[dict[str, Any]], summary: dict[str, Any], modes: dict[st
             f"{_f(s['deformation_at_breakage_mean'])} | {_f(s['breakage_force_mean'])} | "
             f"{_f(s['breakage_energy_mean'])} [{_f(s['breakage_energy_ratio_of_means'])}] "
             f"(worst {_f(s['breakage_energy_worst'])}) | {_f(s['broken_at_breakage_mean'])} | "
+            f"{_f(s['energy_at_peak_mean'])} [{_f(s['energy_at_peak_ratio_of_means'])}] | "
             f"{_f(s[next(k for k in s if k.startswith('cost_per_step_vs_'))], 2)}x | "
             f"{len(met)} of {len(s['targets'])}: {', '.join(met) or 'none'} |")
     absolute = ["", "MUSEN's own values (the reference):", "",

@@ -275,6 +275,7 @@ def test_compare_runs():
     assert 0.05 < higher.rms_to_peak < 0.1
     assert higher.peak_force == pytest.approx(1.1) and higher.breakage_energy == pytest.approx(1.1)
     assert higher.deformation_at_breakage == pytest.approx(1.1) and higher.broken_at_breakage == pytest.approx(0.5)
+    assert same.energy_at_peak is None  # not in these breakage records
 
 
 # ------------------------------------------------------------------ the benchmark's bookkeeping
@@ -289,13 +290,16 @@ def test_musen_compare_modes_and_summary():
 
     def row(case, mode, energy, peak, ms):
         comparison = {"rms_to_peak": 0.03, "peak_force": peak / 300, "deformation_at_breakage": 1.0,
-                      "breakage_force": peak / 300, "breakage_energy": energy / 0.4, "broken_at_breakage": 1.0}
+                      "breakage_force": peak / 300, "breakage_energy": energy / 0.4, "broken_at_breakage": 1.0,
+                      "deformation_at_peak": 1.0, "energy_at_peak": energy / 0.4}
         return {"case": case, "mode": mode, "comparison": comparison, "ms_per_step": ms, "shear_check_share": 0.1,
                 "shear_breaks": 3,
                 "ours": {"peak_force": peak, "breakage_energy": energy, "deformation_at_breakage": 0.2,
-                         "breakage_force": peak, "broken_at_breakage": 900},
+                         "breakage_force": peak, "broken_at_breakage": 900, "energy_at_peak": energy,
+                         "deformation_at_peak": 0.1},
                 "musen": {"peak_force": 300.0, "breakage_energy": 0.4, "deformation_at_breakage": 0.2,
-                          "breakage_force": 300.0, "broken_at_breakage": 900}}
+                          "breakage_force": 300.0, "broken_at_breakage": 900, "energy_at_peak": 0.4,
+                          "deformation_at_peak": 0.1}}
 
     rows = [row("a", "default", 0.2, 200, 2.0), row("b", "default", 0.16, 190, 2.2),
             row("a", "musen", 0.42, 310, 2.3), row("b", "musen", 0.34, 290, 2.5)]

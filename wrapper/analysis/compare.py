@@ -20,8 +20,11 @@ from wrapper.errors import DataError
 from wrapper.run.outputs import BROKEN_CSV, FORCE_CSV
 
 BREAKAGE_JSON = "breakage.json"
-#: Characteristics compared as ratios run / reference (keys of breakage.json).
-RATIO_KEYS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy")
+#: Characteristics compared as ratios run / reference (keys of breakage.json): the peak
+#: force, the paper's breakage characteristics, and deformation and energy at the force
+#: peak (which do not hinge on the moment the largest fragment falls below 90 %).
+RATIO_KEYS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy",
+              "deformation_at_peak", "energy_at_peak")
 
 
 @dataclass(frozen=True)
@@ -80,6 +83,8 @@ class Comparison:
     breakage_force: float | None
     breakage_energy: float | None
     broken_at_breakage: float | None  # ratio of the bonds broken up to breakage
+    deformation_at_peak: float | None = None
+    energy_at_peak: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -116,4 +121,6 @@ def compare_runs(run: RunCurves, reference: RunCurves) -> Comparison:
         breakage_force=values["breakage_force"],
         breakage_energy=values["breakage_energy"],
         broken_at_breakage=_ratio(run.broken_at_breakage, reference.broken_at_breakage),
+        deformation_at_peak=values["deformation_at_peak"],
+        energy_at_peak=values["energy_at_peak"],
     )
