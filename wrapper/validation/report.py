@@ -106,8 +106,10 @@ value where there is one, otherwise between LAMMPS and the reference. SI units.
    checks the normal criterion in the step, the driver the shear one after it (here after
    every step), against the reference integrator with MUSEN's rule: the breakage step of
    one bond under tension with twist, pure twist, compression with bending (equal, or one
-   step later when the shear criterion decides), and the 62-sphere cluster of case 5 in
-   the `musen` profile (MUSEN's rule, undamped bonds, spin drag).
+   step later when the shear criterion decides), and the 62-sphere cluster of case 5 with
+   MUSEN's rule, undamped bonds and the spin drag (`contact.spin_drag`). The `musen`
+   profile's rolling torque, applied by the driver, has no counterpart in the reference
+   (tests/test_musen_profile.py checks its arithmetic, docs/compression.md its contact loads).
 
 Rows marked "info" are values to read, not checks (MUSEN's criterion at LAMMPS's breakage).
 """
