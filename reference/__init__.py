@@ -3,8 +3,8 @@
 Pure Python/NumPy, readable first and vectorised second; it imports nothing from
 ``wrapper``. It implements the same equations as the LAMMPS decks (``docs/model.md``):
 Hertz-Mindlin contacts with restitution damping, rolling and twisting resistance; the
-``bpm/rotational`` bond with its breakage rule or MUSEN's; a fixed and a moving plane platen; velocity
-Verlet with Richardson quaternion integration.
+``bpm/rotational`` bond with its breakage rule or MUSEN's; a spin drag; a fixed and a
+moving plane platen; velocity Verlet with Richardson quaternion integration.
 
     from reference import Simulation, contact_models, bond_coefficients, read_agglomerate
 """
@@ -27,6 +27,6 @@ __all__ = [
     "contact_forces",
     "contact_models",
     "read_agglomerate",
-    "spin_drag",
     "rotation_to_z",
+    "spin_drag",
 ]

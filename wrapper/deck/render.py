@@ -24,6 +24,7 @@ from wrapper.deck.physics import (
     bond_timestep,
     rayleigh_timestep,
     rotation_to_z,
+    sphere_mass,
 )
 from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
 from wrapper.fileio import fmt
@@ -223,7 +224,7 @@ def render_deck(
     # for type 2 and a scale for type 1 (fix viscous/sphere's own form).
     r_large = agg.parameters.r_large
     r_other = float(radii[radii != r_large].min()) if np.any(radii != r_large) else agg.parameters.r_small
-    inertia = [0.4 * part.density * 4.0 / 3.0 * math.pi * r**5 for r in (r_large, r_other)]
+    inertia = [0.4 * float(sphere_mass(r, part.density)) * r**2 for r in (r_large, r_other)]
     spin_gamma = contact.spin_drag * inertia[1] / timestep
 
     musen_rolling = contact.rolling_model == "musen"
@@ -249,7 +250,7 @@ def render_deck(
         spin_drag=contact.spin_drag,
         bond_rows=[tuple(float(v) for v in row) for row in rows],
         musen_rule=musen_rule,
-        check_every=comp.check_every,
+        check_every=check_every,
         skin=skin,
         timestep=timestep,
         speed=comp.speed,

@@ -102,19 +102,8 @@ def compress(
     agg = read_agglomerate(agglomerate_dir)
     deck = render_deck(agg, settings, direction)
     comp = settings.compression
-    plan = RunPlan(
-        steps=deck.meta["steps"],
-        sample_every=deck.meta["sample_every"],
-        chunk=deck.meta["chunk"],
-        height=deck.meta["height"],
-        speed=comp.speed,
-        timestep=deck.meta["timestep"],
-        max_deformation=comp.max_deformation,
-        early_stop=comp.early_stop,
-        early_stop_margin=comp.early_stop_margin,
-        check_every=deck.meta["check_every"],
-        rolling_friction=deck.meta["musen_rolling_friction"],
-    )
+    plan = RunPlan.from_meta(deck.meta, max_deformation=comp.max_deformation, early_stop=comp.early_stop,
+                             early_stop_margin=comp.early_stop_margin)
     if ranks > 1:
         mpiexec_executable()  # fail before writing anything if it is missing
 

@@ -76,6 +76,15 @@ class RunPlan:
     check_every: int = 0  # steps between the driver's checks (MUSEN's rule, rolling); 0: none
     rolling_friction: float = 0.0  # MUSEN's rolling friction mu_r applied by the driver; 0: none
 
+    @classmethod
+    def from_meta(cls, meta: dict, *, max_deformation: float, early_stop: bool,
+                  early_stop_margin: float) -> "RunPlan":
+        """The plan of a rendered deck (``Deck.meta``) with the run's stopping rules."""
+        return cls(steps=meta["steps"], sample_every=meta["sample_every"], chunk=meta["chunk"],
+                   height=meta["height"], speed=meta["speed"], timestep=meta["timestep"],
+                   max_deformation=max_deformation, early_stop=early_stop, early_stop_margin=early_stop_margin,
+                   check_every=meta["check_every"], rolling_friction=meta["musen_rolling_friction"])
+
 
 @dataclass(frozen=True)
 class RunOutcome:
@@ -92,9 +101,8 @@ class RunOutcome:
 class ShearChecker:
     """MUSEN's shear criterion, applied by the driver between runs of a few steps."""
 
-    def __init__(self, rule: ShearRule, every: int) -> None:
+    def __init__(self, rule: ShearRule) -> None:
         self.rule = rule
-        self.every = every
         self.requested = np.zeros(len(rule), dtype=bool)
         self.seconds = 0.0
 
@@ -189,7 +197,7 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | None 
                 volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
             checker = rolling = None
             if plan.check_every > 0 and (folder / RULE_CSV).is_file():
-                checker = ShearChecker(ShearRule.read(folder), plan.check_every)
+                checker = ShearChecker(ShearRule.read(folder))
             if plan.check_every > 0 and plan.rolling_friction > 0:
                 rolling = MusenRolling(lmp, plan.rolling_friction, plan.check_every, plan.timestep)
             checks = [c for c in (checker, rolling) if c is not None]

@@ -108,10 +108,7 @@ def run_both(
         run_dir.mkdir()
         deck.write(run_dir)
         m = deck.meta
-        plan = RunPlan(steps=m["steps"], sample_every=m["sample_every"], chunk=m["chunk"], height=m["height"],
-                       speed=m["speed"], timestep=m["timestep"], max_deformation=1.0, early_stop=False,
-                       early_stop_margin=0.0, check_every=m["check_every"],
-                       rolling_friction=m["musen_rolling_friction"])
+        plan = RunPlan.from_meta(m, max_deformation=1.0, early_stop=False, early_stop_margin=0.0)
         execute(run_dir, deck.setup_text, plan, progress=False)
         curve = read_force_raw(run_dir)
         lammps = np.stack([curve.step, curve.time, curve.displacement, curve.deformation, curve.force_top,
