@@ -162,6 +162,26 @@ def test_stage_folders_of_a_task_at_work_are_not_cleaned(tmp_path):
     assert not record_result(runs / "0123abcd", {"status": "failed", "again": 1}, None)  # not the one seen
 
 
+def test_leftovers_of_a_task_killed_late_go_with_the_next_task(tmp_path):
+    # A killed task whose process still held its lock when the coordinator cleaned up left
+    # its stage folder; the next task on that run removes it once it holds the lock.
+    from wrapper.campaign.store import clean_stale, item_lock, remove_leftovers
+
+    runs = tmp_path / "runs"
+    stage, old = runs / ".89abcdef.q1w2e3r4.tmp", runs / ".89abcdef.t5y6u7i8.old"
+    other = runs / ".89abcdee.a1s2d3f4.tmp"
+    for folder in (stage, old, other):
+        folder.mkdir(parents=True)
+    (runs / "89abcdef").mkdir()
+    with item_lock(runs / "89abcdef"):
+        clean_stale(tmp_path)  # the dying task's lock: nothing of it is removed
+        assert stage.is_dir() and old.is_dir() and not other.exists()
+    with item_lock(runs / "89abcdef"):
+        remove_leftovers(runs / "89abcdef")
+    assert not stage.exists() and not old.exists() and (runs / "89abcdef").is_dir()
+    assert (runs / ".89abcdef.lock").is_file()
+
+
 def test_failed_runs_are_recorded_and_others_go_on(tiny_toml):
     # A time step far too large makes LAMMPS fail; an impossible packing fails generation.
     text = TINY.replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.3]") + "timestep = 1e-5\n"

@@ -90,22 +90,34 @@ def record_result(folder: Path, result: dict[str, Any], seen: str | None) -> boo
         return True
 
 
+def remove_leftovers(item: Path) -> None:
+    """Remove the temporary folders beside ``item`` (``.NAME.xxxx.tmp`` / ``.old``).
+
+    Call it while holding the item's lock: whoever made them held the lock too, so they
+    are the leftovers of a task that was killed.
+    """
+    item = Path(item)
+    for p in item.parent.glob(f".{item.name}.*"):
+        if p.name.endswith((".tmp", ".old")) and p.is_dir():
+            shutil.rmtree(p, ignore_errors=True)
+
+
 def clean_stale(out: Path) -> None:
     """Remove temporary folders of tasks that were killed (``.NAME.xxxx.tmp`` / ``.old``).
 
     Only those whose item's lock is free: a folder whose lock is held belongs to a task at
-    work (of this coordinator's previous life, or of another coordinator on the folder).
+    work (of this coordinator's previous life, or of another coordinator on the folder),
+    or to a killed task whose process has not quite gone yet; the next task on that item
+    removes them once it holds the lock (``remove_leftovers``).
     """
     for sub in ("agglomerates", "runs"):
         folder = Path(out) / sub
         if not folder.is_dir():
             continue
-        for p in folder.iterdir():
-            if not (p.name.startswith(".") and p.name.endswith((".tmp", ".old"))):
-                continue
-            # Run ids and agglomerate keys hold no dot: ``.NAME.xxxx.tmp``, and also
-            # ``.NAME.musen.xxxx.tmp`` (MUSEN's folder beside a run) belong to NAME.
-            name = p.name[1:].split(".")[0]
+        # Run ids and agglomerate keys hold no dot: ``.NAME.xxxx.tmp`` belongs to NAME.
+        names = {p.name[1:].split(".")[0] for p in folder.iterdir()
+                 if p.name.startswith(".") and p.name.endswith((".tmp", ".old"))}
+        for name in sorted(names):
             with item_lock(folder / name, blocking=False) as got:
                 if got:
-                    shutil.rmtree(p, ignore_errors=True)
+                    remove_leftovers(folder / name)

@@ -24,7 +24,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from wrapper.campaign.store import RESULT_JSON, item_lock, read_result, result_stamp
+from wrapper.campaign.store import RESULT_JSON, item_lock, read_result, remove_leftovers, result_stamp
 from wrapper.fileio import json_text, write_text_atomic
 
 __all__ = ["RESULT_JSON", "execute", "main", "run_agglomerate", "run_compression"]
@@ -38,6 +38,7 @@ def run_agglomerate(job: dict[str, Any]) -> dict[str, Any]:
     with item_lock(folder):
         if (folder / "summary.json").exists():
             return {"status": "ok", "skipped": True}
+        remove_leftovers(folder)
         params = AgglomerateParameters.from_mapping(job["parameters"])
         packing = PackingSettings.from_mapping(job["packing"])
         agg = generate_agglomerate(params, job["seed"], packing=packing)
@@ -54,6 +55,7 @@ def run_compression(job: dict[str, Any]) -> dict[str, Any]:
         old = read_result(run_dir)
         if old is not None and (old.get("status") == "ok" or result_stamp(run_dir) != job.get("seen")):
             return {**old, "found": True}
+        remove_leftovers(run_dir)
         return _compress_and_analyze(job, run_dir)
 
 
