@@ -125,6 +125,8 @@ def generation_inputs(
     else:
         # A general model: the flags' one region (at --density) or the config's own.
         allowed = {*_MODEL_OPTIONS, "density"} if flag_sizes is not None else set(_MODEL_OPTIONS)
+        if in_config == ["regions"] and isinstance(values.get("mixing"), dict):
+            allowed.add("mixing")  # the model's overall mixing table (one outer radius from it)
         paper_only = sorted(set(values) - allowed)
         if paper_only:
             source = "--lognormal / --uniform" if flag_sizes is not None else "a model with [[regions]] or [gradient]"

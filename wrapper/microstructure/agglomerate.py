@@ -193,7 +193,13 @@ def measure_model(
             "packing_density": float(volume[mine].sum()) / (ball_volume(outer) - ball_volume(inner)),
             "packing_density_target": float(model.target_density(np.array([inner, outer]))[0]),
         })
-    return {**_packing_and_network(positions, radii, network, model.radius), "regions": regions}
+    out = {**_packing_and_network(positions, radii, network, model.radius), "regions": regions}
+    mixing = getattr(model, "mixing", None)
+    if mixing is not None:  # the overall share the model was built to (one outer radius from it)
+        at_least, target = mixing
+        out["mixing"] = {"radius_at_least": at_least, "volume_fraction_target": target,
+                         "volume_fraction": float(volume[radii >= at_least].sum() / volume.sum())}
+    return out
 
 
 def generate_agglomerate(

@@ -113,6 +113,11 @@ class DiscreteSizes:
             total = total + float(p) * r**3
         return 4.0 / 3.0 * math.pi * total
 
+    def volume_fraction_at_least(self, r: float) -> float:
+        """Share of the particle volume in spheres of radius >= r [m]: the sum of the
+        volume fractions of those radii."""
+        return float(sum(f for radius, f in zip(self.radii, self.volume_fractions) if radius >= r))
+
     def radii_from_uniform(self, u: np.ndarray) -> np.ndarray:
         """Radii [m] by the inverse CDF of the number distribution (size k where
         ``u < p_0 + ... + p_k`` first holds)."""
@@ -198,6 +203,16 @@ class LognormalSizes:
         shifted = special.ndtr(b - 3 * s) - special.ndtr(a - 3 * s)
         return 4.0 / 3.0 * math.pi * self.median**3 * math.exp(4.5 * s * s) * shifted / mass
 
+    def volume_fraction_at_least(self, r: float) -> float:
+        """Share of the particle volume in spheres of radius >= r [m]. The volume-weighted
+        density ``r^3 f(r)`` of a lognormal is a lognormal of ln-median ``ln(median) + 3 s^2``,
+        so the share is a ratio of normal CDFs shifted by ``3 s`` (exact)."""
+        s = self.sigma
+        r = min(max(float(r), self.r_min), self.r_max)
+        a, b, z = self._z(self.r_min), self._z(self.r_max), self._z(r)
+        total = special.ndtr(b - 3 * s) - special.ndtr(a - 3 * s)
+        return float((special.ndtr(b - 3 * s) - special.ndtr(z - 3 * s)) / total)
+
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "median": self.median, "sigma": self.sigma,
                 "r_min": self.r_min, "r_max": self.r_max}
@@ -232,6 +247,13 @@ class UniformSizes:
         """E[4/3 pi r^3] = pi (b^4 - a^4) / (3 (b - a))."""
         a, b = self.r_min, self.r_max
         return math.pi * (b**4 - a**4) / (3.0 * (b - a))
+
+    def volume_fraction_at_least(self, r: float) -> float:
+        """Share of the particle volume in spheres of radius >= r [m]:
+        ``(b^4 - r^4) / (b^4 - a^4)`` for r in [a, b]."""
+        a, b = self.r_min, self.r_max
+        r = min(max(float(r), a), b)
+        return (b**4 - r**4) / (b**4 - a**4)
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, "r_min": self.r_min, "r_max": self.r_max}

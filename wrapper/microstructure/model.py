@@ -20,6 +20,12 @@ A model as a TOML table (``coreshell generate --config FILE``)::
     density = 0.5
     sizes = { kind = "lognormal", median = 0.25e-3, sigma = 0.3, r_min = 0.1e-3, r_max = 0.6e-3 }
 
+One region's outer radius (not the last) may be left out when the model gives its overall
+mixing, ``mixing = { radius_at_least = 0.5e-3, volume_fraction = 0.5 }``: the share of the
+whole particle volume in spheres of radius >= ``radius_at_least``. The missing radius is
+then what gives that share, formula (1) of the paper generalised to any distributions and
+densities (:func:`solve_outer_radius`); with all radii given, ``mixing`` is checked.
+
 Lengths in m. Validated once, here: radii and fractions (``distributions``), outer radii
 increasing and inside the agglomerate, densities in (0, MAX_PACKING_DENSITY], every
 sphere smaller than the agglomerate and the innermost region able to hold its largest
@@ -45,7 +51,7 @@ from wrapper.microstructure.parameters import (
 )
 
 __all__ = ["MicrostructureModel", "Model", "Region", "mixture_median", "model_from_mapping", "region_index",
-           "region_name", "shell_overlap"]
+           "region_name", "shell_overlap", "solve_outer_radius"]
 
 
 def region_name(k: int, n_regions: int) -> str:
@@ -103,7 +109,80 @@ def mixture_median(weights: Sequence[float], sizes: Sequence[Any]) -> float:
         lo, hi = (mid, hi) if cdf(mid) < 0.5 else (lo, mid)
     return hi
 
-_MODEL_KEYS = {"radius", "binder", "bond_radius_ratio", "regions"}
+_MODEL_KEYS = {"radius", "binder", "bond_radius_ratio", "regions", "mixing"}
+_MIXING_KEYS = {"radius_at_least", "volume_fraction"}
+_MIXING_TOL = 1e-9
+
+
+def check_mixing(mixing: Any) -> tuple[float, float]:
+    """(radius_at_least [m] > 0, volume fraction in [0, 1]) as floats."""
+    try:
+        at_least, fraction = mixing
+    except (TypeError, ValueError):
+        raise ParameterError("mixing must be (radius_at_least [m], volume_fraction)") from None
+    at_least = check_number("mixing radius_at_least", at_least)
+    fraction = check_number("mixing volume_fraction", fraction)
+    if at_least <= 0:
+        raise ParameterError(f"mixing radius_at_least must be > 0 m, got {at_least:g}")
+    if not 0.0 <= fraction <= 1.0:
+        raise ParameterError(f"mixing volume_fraction must lie in [0, 1], got {fraction:g}")
+    return at_least, fraction
+
+
+def solve_outer_radius(radius: float, outer: Sequence[float | None], densities: Sequence[float],
+                       sizes: Sequence[SizeDistribution], radius_at_least: float,
+                       volume_fraction: float) -> float:
+    """The one missing outer radius [m] (``None`` in ``outer``, not the last region) that
+    makes the share of the particle volume in spheres of radius >= ``radius_at_least`` equal
+    ``volume_fraction`` (m).
+
+    With ``phi_k`` the share of region k's particle volume in those spheres, ``eta_k`` its
+    density and ``V_k`` its volume, the condition ``sum_k eta_k V_k (phi_k - m) = 0`` is
+    linear in the cube ``u`` of the missing radius, which sits in ``V_j`` (``+u``) and
+    ``V_{j+1}`` (``-u``). For a core and a shell of equal density it is the paper's formula
+    (1), ``u / R^3 = (m - m_S) / (m_C - m_S)``. Raises :class:`ParameterError` when the
+    two regions it separates have the same ``eta (phi - m)`` (any radius fits, or none) or
+    when the solution does not lie between its neighbours.
+    """
+    missing = [k for k, x in enumerate(outer) if x is None]
+    if len(missing) != 1:
+        raise ParameterError(f"mixing computes one outer radius; {len(missing)} are missing")
+    j = missing[0]
+    if j == len(outer) - 1:
+        raise ParameterError("the last region's outer radius is the agglomerate radius; leave out another")
+    phi = [s.volume_fraction_at_least(radius_at_least) for s in sizes]
+
+    def particle_volumes(u: float) -> list[float]:
+        """eta_k V_k / (4 pi / 3) with the missing radius cubed = u."""
+        cubes = [u if k == j else (radius if k == len(outer) - 1 else float(x)) ** 3  # type: ignore[arg-type]
+                 for k, x in enumerate(outer)]
+        return [eta * (c - (cubes[k - 1] if k else 0.0)) for k, (eta, c) in enumerate(zip(densities, cubes))]
+
+    def excess(u: float) -> float:
+        return sum(v * (f - volume_fraction) for v, f in zip(particle_volumes(u), phi))
+
+    def fraction(u: float) -> float:
+        v = particle_volumes(u)
+        return sum(x * f for x, f in zip(v, phi)) / sum(v)
+
+    lo = 0.0 if j == 0 else float(outer[j - 1]) ** 3  # type: ignore[arg-type]
+    hi = (radius if j + 1 == len(outer) - 1 else float(outer[j + 1])) ** 3  # type: ignore[arg-type]
+    e_lo, e_hi = excess(lo), excess(hi)
+    if math.isclose(e_lo, e_hi, rel_tol=1e-12, abs_tol=1e-15 * radius**3):
+        raise ParameterError(
+            f"regions {j} and {j + 1} hold the same share of spheres >= {radius_at_least:g} m "
+            f"at the same density: mixing {volume_fraction:g} gives no outer radius for region {j}; "
+            "give it explicitly"
+        )
+    u = lo + e_lo * (hi - lo) / (e_lo - e_hi)  # the excess is linear in u
+    if not lo < u < hi:
+        f_lo, f_hi = sorted((fraction(lo), fraction(hi)))
+        raise ParameterError(
+            f"no outer radius of region {j} gives mixing {volume_fraction:g} (volume fraction of "
+            f"spheres >= {radius_at_least:g} m): with these regions it lies between {f_lo:.6g} "
+            f"and {f_hi:.6g}"
+        )
+    return u ** (1.0 / 3.0)
 _REGION_KEYS = {"outer_radius", "density", "sizes"}
 
 
@@ -134,6 +213,9 @@ class MicrostructureModel:
     regions: tuple[Region, ...]
     binder: float = 0.1
     bond_radius_ratio: float = 0.4
+    #: (radius_at_least [m], volume fraction): the overall share of the particle volume in
+    #: spheres of at least that radius, checked against the regions (None: not given).
+    mixing: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         check_scalars(self)
@@ -172,6 +254,24 @@ class MicrostructureModel:
                 f"region 0: outer radius {first.outer_radius:g} m is smaller than the radius "
                 f"{first.sizes.r_max:g} m of the spheres it must hold"
             )
+        if self.mixing is not None:
+            self._check_mixing()
+
+    def _check_mixing(self) -> None:
+        at_least, fraction = check_mixing(self.mixing)
+        object.__setattr__(self, "mixing", (at_least, fraction))
+        have = self.volume_fraction_at_least(at_least)
+        if abs(have - fraction) > _MIXING_TOL:
+            raise ParameterError(
+                f"mixing {fraction:g} contradicts the regions, which hold {have:.9g} of the particle "
+                f"volume in spheres >= {at_least:g} m; leave out one region's outer_radius to compute it"
+            )
+
+    def volume_fraction_at_least(self, r: float) -> float:
+        """Target share of the whole particle volume in spheres of radius >= r [m]."""
+        particle = [reg.density * (ball_volume(hi) - ball_volume(lo))
+                    for (lo, hi), reg in zip(self.bounds(), self.regions)]
+        return sum(v * reg.sizes.volume_fraction_at_least(r) for v, reg in zip(particle, self.regions)) / sum(particle)
 
     def bounds(self) -> list[tuple[float, float]]:
         """(inner, outer) radius [m] of every region."""
@@ -182,8 +282,12 @@ class MicrostructureModel:
         return out
 
     def to_dict(self) -> dict[str, Any]:
-        return {"radius": self.radius, "binder": self.binder, "bond_radius_ratio": self.bond_radius_ratio,
-                "regions": [r.to_dict() for r in self.regions]}
+        out: dict[str, Any] = {"radius": self.radius, "binder": self.binder,
+                               "bond_radius_ratio": self.bond_radius_ratio,
+                               "regions": [r.to_dict() for r in self.regions]}
+        if self.mixing is not None:
+            out["mixing"] = {"radius_at_least": self.mixing[0], "volume_fraction": self.mixing[1]}
+        return out
 
     def initial_configuration(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(radii [m], centres [m], region index) of the initial configuration (steps 1 and
@@ -248,7 +352,18 @@ class MicrostructureModel:
         regions_data = data.get("regions")
         if not isinstance(regions_data, list) or not regions_data:
             raise ParameterError("a model needs [[regions]] (at least one, from the centre outwards)")
-        regions = []
+        mixing = None
+        if "mixing" in data:
+            spec = data["mixing"]
+            if not isinstance(spec, Mapping):
+                raise ParameterError("mixing must be a table { radius_at_least = ..., volume_fraction = ... }")
+            reject_unknown_keys("mixing", spec, _MIXING_KEYS)
+            for key in sorted(_MIXING_KEYS):
+                if key not in spec:
+                    raise ParameterError(f"mixing needs {key}")
+            mixing = check_mixing((spec["radius_at_least"], spec["volume_fraction"]))
+        outer: list[float | None] = []
+        densities, sizes = [], []
         for k, item in enumerate(regions_data):
             if not isinstance(item, Mapping):
                 raise ParameterError(f"region {k} must be a table")
@@ -257,13 +372,20 @@ class MicrostructureModel:
                 if key not in item:
                     raise ParameterError(f"region {k} needs {key}")
             last = k == len(regions_data) - 1
-            if "outer_radius" not in item and not last:
-                raise ParameterError(f"region {k} needs outer_radius (only the last region may omit it)")
-            outer = check_number(f"region {k} outer_radius", item.get("outer_radius", radius))
-            regions.append(Region(outer, check_number(f"region {k} density", item["density"]),
-                                  size_distribution(item["sizes"])))
+            if "outer_radius" not in item and not last and mixing is None:
+                raise ParameterError(f"region {k} needs outer_radius (only the last region may omit it, "
+                                     "or one more when the model gives mixing)")
+            outer.append(radius if last else (check_number(f"region {k} outer_radius", item["outer_radius"])
+                                              if "outer_radius" in item else None))
+            densities.append(check_number(f"region {k} density", item["density"]))
+            sizes.append(size_distribution(item["sizes"]))
+        if None in outer:
+            assert mixing is not None
+            j = outer.index(None)
+            outer[j] = solve_outer_radius(radius, outer, densities, sizes, *mixing)
+        regions = tuple(Region(x, eta, s) for x, eta, s in zip(outer, densities, sizes))
         extra = {k: data[k] for k in ("binder", "bond_radius_ratio") if k in data}
-        return cls(radius=radius, regions=tuple(regions), **extra)
+        return cls(radius=radius, regions=regions, mixing=mixing, **extra)
 
     @classmethod
     def from_parameters(cls, p: AgglomerateParameters) -> "MicrostructureModel":
