@@ -141,3 +141,20 @@ def test_deck_geometry_and_steps():
     fixed = render_deck(agg, settings.replace("compression", timestep=1e-9), (0, 0, 1))
     assert fixed.meta["timestep"] == 1e-9
     assert "timestep        1e-09" in fixed.text
+
+
+def test_twisting_and_tangential_damping_reach_every_contact_model(tmp_path):
+    # The three granular models (sphere pairs and both platens) share the contact settings.
+    default = render_deck(four_spheres(), SimulationSettings()).text
+    assert default.count("twisting marshall") == 3 and default.count("tangential mindlin NULL 1.0 ") == 3
+    free = SimulationSettings.from_mapping({"contact": {"twisting_model": "none", "tangential_damping": 0.94}})
+    text = render_deck(four_spheres(), free).text
+    assert "twisting" not in text.replace("# Contacts: Hertz-Mindlin with restitution, sliding, rolling and twisting", "")
+    assert text.count("tangential mindlin NULL 0.94 ") == 3
+    # the defaults leave a run's identity as it was before these settings existed
+    assert "twisting_model" not in SimulationSettings().identity()["contact"]
+    assert free.identity()["contact"]["twisting_model"] == "none"
+    with pytest.raises(ParameterError, match="twisting_model must be one of"):
+        SimulationSettings.from_mapping({"contact": {"twisting_model": "sds"}})
+    with pytest.raises(ParameterError, match="tangential_damping must be >= 0"):
+        SimulationSettings.from_mapping({"contact": {"tangential_damping": -1.0}})

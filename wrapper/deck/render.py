@@ -241,6 +241,8 @@ def render_deck(
         particle_nu=part.poisson_ratio,
         restitution=contact.restitution,
         friction=contact.friction,
+        tangential_damping=contact.tangential_damping,
+        twisting=contact.twisting_model == "marshall",
         rolling_stiffness=contact.rolling_stiffness,
         rolling_damping=rolling_damping,
         # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.

@@ -48,6 +48,8 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
 BREAKAGE_RULES = ("sum", "musen")
 #: Rolling resistance models (``contact.rolling_model``), see :class:`ContactSettings`.
 ROLLING_MODELS = ("sds", "musen")
+#: Twisting resistance at contacts (``contact.twisting_model``), see :class:`ContactSettings`.
+TWISTING_MODELS = ("marshall", "none")
 #: DEM engines that run a compression (``compression.engine``).
 ENGINES = ("lammps", "musen")
 
@@ -159,6 +161,12 @@ class ContactSettings(_FromMapping):
     applied by the driver every ``compression.check_every`` steps as the spin it takes
     away in that time (never more than the sphere has), with LAMMPS's own rolling
     resistance off (``wrapper.run.rolling``).
+
+    ``twisting_model`` (:data:`TWISTING_MODELS`): ``"marshall"`` is LAMMPS's twisting
+    friction at contacts (its stiffness, damping and limit from the tangential model);
+    ``"none"`` leaves twisting free, as MUSEN's Hertz-Mindlin does. ``tangential_damping``
+    is LAMMPS's ``mindlin`` damping scale: the tangential damping coefficient as a multiple
+    of the normal one (LAMMPS's 1.0; MUSEN's ``sqrt(4 G*/E*)`` is 0.94 for glass).
     """
 
     section = "contact"
@@ -169,15 +177,18 @@ class ContactSettings(_FromMapping):
     rolling_damping_ratio: float = 0.5
     spin_drag: float = 0.0
     rolling_model: str = "sds"
+    twisting_model: str = "marshall"
+    tangential_damping: float = 1.0
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("rolling_stiffness",))
+        _choice("twisting_model", self.twisting_model, TWISTING_MODELS)
         if not 0.0 < self.restitution <= 1.0:
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
         _choice("rolling_model", self.rolling_model, ROLLING_MODELS)
         if not 0.0 <= self.spin_drag < 1.0:
             raise ParameterError(f"spin_drag must lie in [0, 1) (a fraction per step), got {self.spin_drag:g}")
-        for name in ("friction", "rolling_friction", "rolling_damping_ratio"):
+        for name in ("friction", "rolling_friction", "rolling_damping_ratio", "tangential_damping"):
             if getattr(self, name) < 0:
                 raise ParameterError(f"{name} must be >= 0, got {getattr(self, name):g}")
 
@@ -356,7 +367,7 @@ class SimulationSettings:
 #: Settings added after study schema 1, with the default they had before they existed.
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum"},
-    "contact": {"spin_drag": 0.0, "rolling_model": "sds"},
+    "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0},
     "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
 }
 
