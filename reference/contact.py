@@ -3,7 +3,7 @@
 One function evaluates any number of contacts at once: sphere-sphere pairs or sphere-wall
 contacts (a wall is a partner of radius 0, at rest or moving, with no spin). The
 equations are those of LAMMPS's ``pair granular`` with ``hertz/material E e nu tangential
-mindlin NULL 1.0 mu rolling sds k_r g_r mu_r twisting marshall damping
+mindlin NULL x_t mu rolling sds k_r g_r mu_r [twisting marshall] damping
 coeff_restitution``, written out in ``docs/model.md``. SI units.
 
 History per contact, 7 numbers: tangential displacement (3, m), rolling displacement
@@ -29,7 +29,10 @@ class ContactModel:
 
     ``kn``: Hertz prefactor (4/3) E* [Pa]; ``kt``: Mindlin prefactor 8 G* [Pa];
     ``damping``: the restitution factor -sqrt(5) ln e / sqrt(pi^2 + ln^2 e) [-];
-    ``mu``: sliding friction; ``k_roll`` [N/m], ``gamma_roll`` [N s/m], ``mu_roll``.
+    ``mu``: sliding friction; ``k_roll`` [N/m], ``gamma_roll`` [N s/m], ``mu_roll``;
+    ``tangential_damping``: the tangential (and twisting) damping as a multiple of the
+    normal one (mindlin's second coefficient); ``twisting``: Marshall's twisting
+    resistance on (off: twisting is free, as in MUSEN's Hertz-Mindlin).
     """
 
     kn: float
@@ -39,16 +42,20 @@ class ContactModel:
     k_roll: float
     gamma_roll: float
     mu_roll: float
+    tangential_damping: float = 1.0
+    twisting: bool = True
 
     @classmethod
     def from_material(cls, youngs_modulus: float, poisson_ratio: float, restitution: float, mu: float,
-                      k_roll: float, gamma_roll: float, mu_roll: float) -> "ContactModel":
+                      k_roll: float, gamma_roll: float, mu_roll: float, tangential_damping: float = 1.0,
+                      twisting: bool = True) -> "ContactModel":
         """Two bodies of one material: E* = E / (2 (1 - nu^2)), G* = E / (4 (2 - nu)(1 + nu))."""
         e_star = youngs_modulus / (2.0 * (1.0 - poisson_ratio**2))
         g_star = youngs_modulus / (4.0 * (2.0 - poisson_ratio) * (1.0 + poisson_ratio))
         log_e = math.log(restitution)
         damping = -math.sqrt(1.5) * 2.0 * math.sqrt(5.0 / 6.0) * log_e / math.sqrt(math.pi**2 + log_e**2)
-        return cls(4.0 / 3.0 * e_star, 8.0 * g_star, damping, mu, k_roll, gamma_roll, mu_roll)
+        return cls(4.0 / 3.0 * e_star, 8.0 * g_star, damping, mu, k_roll, gamma_roll, mu_roll,
+                   tangential_damping, twisting)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -119,7 +126,8 @@ def contact_forces(
     if update_history:
         h = _rotate_rescale(h, n, np.abs(_dot(h, n)) * ks > EPSILON * fs_crit)
         h = h + dt * vtr
-    fdamp = -damp[:, None] * vtr
+    damp_t = model.tangential_damping * damp  # mindlin: x_t times the normal prefactor
+    fdamp = -damp_t[:, None] * vtr
     fs = -ks[:, None] * h + fdamp
     fs_mag = np.sqrt(_dot(fs, fs))
     slip = fs_mag > fs_crit
@@ -165,10 +173,10 @@ def contact_forces(
     if pair:
         torque_j = torque_j - torque_roll
 
-    # Twisting (Marshall): spring 0.5 k_t a^2, damping 0.5 eta a^2, cap (2/3) mu a Fn.
-    twist_rate = _dot(relrot, n)
+    # Twisting (Marshall): spring 0.5 k_t a^2, damping 0.5 eta_t a^2, cap (2/3) mu a Fn.
+    twist_rate = _dot(relrot, n) if model.twisting else np.zeros_like(a)
     k_twist = 0.5 * model.kt * a * a
-    d_twist = 0.5 * damp * a * a
+    d_twist = 0.5 * damp_t * a * a
     mu_twist = 2.0 / 3.0 * model.mu * a
     ht = history[:, 6].copy()
     if update_history:

@@ -19,7 +19,8 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "binder": {"youngs_modulus": 4e8, "poisson_ratio": 0.3, "normal_strength": 5e7,
                "tangential_strength": 5e7, "damping_ratio": 0.1, "breakage_rule": "sum"},
     "contact": {"restitution": 0.9, "friction": 0.45, "rolling_friction": 0.05,
-                "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5, "spin_drag": 0.0},
+                "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5, "spin_drag": 0.0,
+                "twisting_model": "marshall", "tangential_damping": 1.0},
     "wall": {"youngs_modulus": 2.1e11, "poisson_ratio": 0.3},
 }
 
@@ -41,7 +42,8 @@ def contact_models(settings: Mapping[str, Any], smallest_radius: float) -> tuple
     m_small = p["density"] * 4.0 / 3.0 * math.pi * smallest_radius**3
     gamma_roll = 2.0 * c["rolling_damping_ratio"] * math.sqrt(c["rolling_stiffness"] * 1.6 * m_small)
     common = dict(restitution=c["restitution"], mu=c["friction"], k_roll=c["rolling_stiffness"],
-                  gamma_roll=gamma_roll, mu_roll=2.0 * c["rolling_friction"])
+                  gamma_roll=gamma_roll, mu_roll=2.0 * c["rolling_friction"],
+                  tangential_damping=c["tangential_damping"], twisting=c["twisting_model"] == "marshall")
     pair = ContactModel.from_material(p["youngs_modulus"], p["poisson_ratio"], **common)
     e_star = 1.0 / ((1.0 - p["poisson_ratio"] ** 2) / p["youngs_modulus"]
                     + (1.0 - w["poisson_ratio"] ** 2) / w["youngs_modulus"])
