@@ -109,6 +109,7 @@ def mixture_median(weights: Sequence[float], sizes: Sequence[Any]) -> float:
         lo, hi = (mid, hi) if cdf(mid) < 0.5 else (lo, mid)
     return hi
 
+
 _MODEL_KEYS = {"radius", "binder", "bond_radius_ratio", "regions", "mixing"}
 _MIXING_KEYS = {"radius_at_least", "volume_fraction"}
 _MIXING_TOL = 1e-9
