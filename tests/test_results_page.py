@@ -277,3 +277,13 @@ def test_core_shell_and_homogeneous_compared_only_in_one_profile(tmp_path):
     text = out.read_text(encoding="utf-8")
     assert verdict(text, "m_C = 0.5 matches the homogeneous m = 0.5").startswith("not compared: table2 ran in the musen")
     assert "## Core-shell and homogeneous means side by side" not in text
+
+
+def test_setting_changes_read_missing_settings_as_their_default_then():
+    from results_variants import UNRECORDED, setting_changes
+
+    old = {"contact": {"friction": 0.45}, "binder": {"damping_ratio": 0.1}}  # written before the later settings
+    new = {"contact": {"friction": 0.45, "twisting_model": "marshall", "rolling_model": "musen"},
+           "binder": {"damping_ratio": 0.0}}
+    assert setting_changes(old, new) == {"binder.damping_ratio": (0.1, 0.0),
+                                         "contact.rolling_model": (UNRECORDED, "musen")}
