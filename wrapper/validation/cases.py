@@ -293,14 +293,20 @@ def cluster_run(steps: int = 3000, seed: int = 3, **sections):
 def case_cluster(plots: list | None = None) -> list[Row]:
     plots = [] if plots is None else plots
     agg, both = cluster_run()
-    return _cluster_rows("5 cluster", agg, both, plots)
+    rows = _cluster_rows("5 cluster", agg, both, plots)
+    # MUSEN's contact law taken literally: no twisting friction, tangential damping 0.94 of
+    # the normal one (the contact settings the profile leaves at LAMMPS's, docs/musen.md).
+    # (1e-3: with the reference keeping LAMMPS's twisting and damping the curves differ by 7e-3.)
+    agg, both = cluster_run(contact={"twisting_model": "none", "tangential_damping": 0.94})
+    return rows + _cluster_rows("5 cluster, no twisting friction, x_t 0.94", agg, both, plots, rms_tol=1e-3)
 
 
-def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0) -> list[Row]:
+def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0, rms_tol: float = 0.01) -> list[Row]:
     """Platen forces up to the first broken bond and the first broken bonds of both codes.
 
     ``max_step_lag``: how many steps later LAMMPS may break a bond (MUSEN's shear
-    criterion is checked by the driver after the step)."""
+    criterion is checked by the driver after the step); ``rms_tol``: the tolerance of the
+    force curves' RMS difference relative to the peak."""
     lmp, ref = both.lammps_samples, both.reference_samples
     first = [b[0] for b in (both.lammps_broken[:1] + both.reference_broken[:1])]
     upto = min(first) if first else int(lmp[-1, 0])
@@ -313,8 +319,8 @@ def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0) -> l
     rms_bottom = float(np.sqrt(np.mean((lmp[keep, 5] - ref[keep, 4]) ** 2))) / peak
     rows = [
         Row(case, f"{agg.n_particles} spheres, {len(agg.bonds)} bonds, {int(lmp[-1, 0])} steps: "
-            "upper force RMS difference / peak, up to the first break", peak, peak, None, rms_top, 0.01),
-        Row(case, "lower force RMS difference / peak, up to the first break", peak, peak, None, rms_bottom, 0.01),
+            "upper force RMS difference / peak, up to the first break", peak, peak, None, rms_top, rms_tol),
+        Row(case, "lower force RMS difference / peak, up to the first break", peak, peak, None, rms_bottom, rms_tol),
     ]
     n = min(5, len(both.lammps_broken), len(both.reference_broken))
     same = sorted(tuple(b[1:]) for b in both.lammps_broken[:n]) == sorted(tuple(b[1:]) for b in both.reference_broken[:n])

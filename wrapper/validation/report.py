@@ -99,7 +99,9 @@ value where there is one, otherwise between LAMMPS and the reference. SI units.
 4. One sphere pressed between the platens: the platen force against quasi-static Hertz
    (glass against steel, the two contacts in series).
 5. A bonded cluster compressed at 2 m/s for 3,000 steps: platen forces up to the first
-   broken bond, and the first broken bonds.
+   broken bond, and the first broken bonds; again with MUSEN's contact law taken literally
+   (`contact.twisting_model = "none"`, `contact.tangential_damping = 0.94`), to 1e-3 (a
+   reference that kept LAMMPS's twisting and damping would differ by 7e-3).
 6. Energy conservation of the reference without damping and friction (normal bond springs
    and Hertz contacts, random initial velocities).
 7. MUSEN's breakage rule (`binder.breakage_rule = "musen"`, the `musen` profile): LAMMPS
