@@ -14,6 +14,7 @@ from wrapper.cli import main
 from wrapper.errors import ParameterError
 from wrapper.microstructure import AgglomerateParameters, generate_agglomerate
 from wrapper.microstructure.distributions import DiscreteSizes, LognormalSizes, UniformSizes
+from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.microstructure.model import MicrostructureModel
 
 LOGNORMAL = {"kind": "lognormal", "median": 0.25e-3, "sigma": 0.3, "r_min": 0.1e-3, "r_max": 0.6e-3}
@@ -75,10 +76,13 @@ def test_volume_share_above_a_radius_against_sampling(sizes):
     assert sizes.volume_fraction_at_least(2 * sizes.r_max) == pytest.approx(0.0, abs=1e-15)
 
 
-def test_generated_agglomerate_reports_its_mixing():
+def test_generated_agglomerate_reports_its_mixing(tmp_path):
     data = {"radius": 2.5e-3, "mixing": {"radius_at_least": 0.3e-3, "volume_fraction": 0.6},
             "regions": [{"density": 0.56, "sizes": two_sizes(0.9)}, {"density": 0.56, "sizes": two_sizes(0.2)}]}
     agg = generate_agglomerate(MicrostructureModel.from_mapping(data), 3)
+    write_agglomerate(agg, tmp_path / "agg")  # the folder gives back the same model, mixing checked
+    again = read_agglomerate(tmp_path / "agg").model
+    assert again.mixing == (0.3e-3, 0.6) and again.regions == agg.model.regions
     mixing = agg.properties["mixing"]
     v = agg.radii**3
     assert mixing["volume_fraction"] == pytest.approx(v[agg.radii >= 0.3e-3].sum() / v.sum(), rel=1e-12)
