@@ -5,7 +5,8 @@ For each MUSEN reference case and a finished run of ours on it (the folders
 breakage energy by the paper's criterion with the largest fragment's threshold moved
 (0.95, 0.90 = the paper's, 0.85, 0.80, 0.70; fragments of fewer than 4 spheres ignored),
 ours / MUSEN's; and how closely the two runs break their bonds: the broken share of the
-network at fixed deformations, and the RMS difference of that share up to 35 %.
+network at fixed deformations, and the RMS difference of that share up to 35 % (or
+where the shorter run ends).
 
     python research/musen_threshold.py --runs OUT --mode musen [--cases ../shared/musen-reference]
 
@@ -73,12 +74,14 @@ def compare_case(case: Path, ours: Path) -> dict[str, Any]:
     f_o, _ = run_history(ours, bonds, volumes, 0.90)
     largest_m = np.asarray(h_m.largest_fraction)
     share_m, share_o = broken_share(f_m, len(bonds)), broken_share(f_o, len(bonds))
-    grid = np.linspace(0.0, 0.35, 141)
+    # Up to where both runs go (ours may stop early after breakage, compression.early_stop).
+    grid = np.linspace(0.0, min(0.35, f_m.deformation.max(), f_o.deformation.max()), 141)
     s_m = np.interp(grid, f_m.deformation.to_numpy(), share_m)
     s_o = np.interp(grid, f_o.deformation.to_numpy(), share_o)
-    out["broken_share_musen"] = {f"{d:.2f}": float(np.interp(d, grid, s_m)) for d in DEFORMATIONS}
-    out["broken_share_ours"] = {f"{d:.2f}": float(np.interp(d, grid, s_o)) for d in DEFORMATIONS}
+    out["broken_share_musen"] = {f"{d:.2f}": float(np.interp(d, grid, s_m)) for d in DEFORMATIONS if d <= grid[-1]}
+    out["broken_share_ours"] = {f"{d:.2f}": float(np.interp(d, grid, s_o)) for d in DEFORMATIONS if d <= grid[-1]}
     out["broken_share_rms"] = float(np.sqrt(np.mean((s_o - s_m) ** 2)))
+    out["broken_share_compared_to"] = float(grid[-1])
     d_m = f_m.deformation.to_numpy()
     band = (largest_m > 0.88) & (largest_m < 0.95)
     out["musen_deformation_with_largest_in_0.88_0.95"] = float(np.sum(np.diff(d_m, prepend=0.0)[band]))
