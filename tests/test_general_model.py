@@ -188,6 +188,10 @@ def test_bad_models(tmp_path, capsys):
             {"density": 0.5, "sizes": ok}]})
     with pytest.raises(ParameterError, match="random close packing"):
         MicrostructureModel.from_mapping({"radius": 2e-3, "regions": [{"density": 0.7, "sizes": ok}]})
+    with pytest.raises(ParameterError, match="must be the agglomerate radius"):
+        MicrostructureModel.from_mapping({"radius": 2e-3, "regions": [
+            {"outer_radius": 1.0e-3, "density": 0.5, "sizes": ok},
+            {"outer_radius": 1.5e-3, "density": 0.5, "sizes": ok}]})
     with pytest.raises(ParameterError, match="only the last region"):
         MicrostructureModel.from_mapping({"radius": 2e-3, "regions": [
             {"density": 0.5, "sizes": ok}, {"density": 0.5, "sizes": ok}]})

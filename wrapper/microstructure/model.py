@@ -184,6 +184,8 @@ def solve_outer_radius(radius: float, outer: Sequence[float | None], densities: 
             f"and {f_hi:.6g}"
         )
     return u ** (1.0 / 3.0)
+
+
 _REGION_KEYS = {"outer_radius", "density", "sizes"}
 
 
@@ -376,8 +378,10 @@ class MicrostructureModel:
             if "outer_radius" not in item and not last and mixing is None:
                 raise ParameterError(f"region {k} needs outer_radius (only the last region may omit it, "
                                      "or one more when the model gives mixing)")
-            outer.append(radius if last else (check_number(f"region {k} outer_radius", item["outer_radius"])
-                                              if "outer_radius" in item else None))
+            # The last region ends at the agglomerate radius (a different one given is refused
+            # by the model); any other may be left out only for the mixing to compute it.
+            given = item.get("outer_radius", radius if last else None)
+            outer.append(None if given is None else check_number(f"region {k} outer_radius", given))
             densities.append(check_number(f"region {k} density", item["density"]))
             sizes.append(size_distribution(item["sizes"]))
         if None in outer:
