@@ -24,67 +24,59 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from wrapper.analysis.breakage import MIN_FRAGMENT_PARTICLES, breakage_energy, fragment_history, sphere_volumes
+from wrapper.analysis.breakage import analyze_breakage, sphere_volumes
+from wrapper.run.outputs import BrokenBonds, ForceCurve
 
 THRESHOLDS = (0.95, 0.90, 0.85, 0.80, 0.70)
 DEFORMATIONS = (0.10, 0.15, 0.20, 0.25, 0.30, 0.35)
 
 
-def run_history(run: Path, bonds: np.ndarray, volumes: np.ndarray, threshold: float) -> tuple[pd.DataFrame, Any]:
-    """The force curve of a run folder and its fragment history at ``threshold``."""
-    force = pd.read_csv(run / "force.csv")
-    broken = pd.read_csv(run / "broken_bonds.csv")
-    index = {tuple(sorted(pair)): k for k, pair in enumerate(bonds.tolist())}
-    times = force.time.to_numpy()
-    sample = np.full(len(bonds), len(times))
-    for t, i, j in broken[["time", "i", "j"]].itertuples(index=False):
-        k = index.get(tuple(sorted((int(i), int(j)))))
-        if k is not None:
-            sample[k] = min(sample[k], int(np.searchsorted(times, t)))
-    history = fragment_history(len(volumes), bonds, volumes, sample, len(times),
-                               min_particles=MIN_FRAGMENT_PARTICLES, max_largest_fraction=threshold)
-    return force, history
+def read_run_csvs(run: Path, timestep: float) -> tuple[ForceCurve, BrokenBonds]:
+    """force.csv and broken_bonds.csv of a run folder (MUSEN's reference run folders hold
+    only these), with steps from the times [s] and the case's time step [s]."""
+    f = pd.read_csv(run / "force.csv")
+    b = pd.read_csv(run / "broken_bonds.csv")
+    curve = ForceCurve(step=np.rint(f.time.to_numpy() / timestep).astype(np.int64), time=f.time.to_numpy(),
+                       displacement=f.displacement.to_numpy(), deformation=f.deformation.to_numpy(),
+                       force_top=f.force_top.to_numpy(), force_bottom=f.force_bottom.to_numpy(),
+                       bonds_intact=f.bonds_intact.to_numpy().astype(np.int64))
+    i, j = b.i.to_numpy().astype(np.int64), b.j.to_numpy().astype(np.int64)
+    broken = BrokenBonds(step=np.rint(b.time.to_numpy() / timestep).astype(np.int64), time=b.time.to_numpy(),
+                         i=np.minimum(i, j), j=np.maximum(i, j))
+    return curve, broken
 
 
-def energy_at(force: pd.DataFrame, history: Any) -> float | None:
-    """Energy [J] up to the first sample that meets the criterion (None: never)."""
-    hits = np.flatnonzero(np.asarray(history.broken))
-    if not len(hits):
-        return None
-    return breakage_energy(force.displacement.to_numpy(), force.force_top.to_numpy(), int(hits[0]))
-
-
-def broken_share(force: pd.DataFrame, n_bonds: int) -> np.ndarray:
-    return 1.0 - force.bonds_intact.to_numpy() / n_bonds
+def broken_share(curve: ForceCurve, n_bonds: int) -> np.ndarray:
+    return 1.0 - curve.bonds_intact / n_bonds
 
 
 def compare_case(case: Path, ours: Path) -> dict[str, Any]:
     particles = pd.read_csv(case / "agglomerate" / "particles.csv")
     bonds = pd.read_csv(case / "agglomerate" / "bonds.csv")[["i", "j"]].to_numpy()
     volumes = sphere_volumes(particles.radius.to_numpy())
+    timestep = json.loads((case / "case.json").read_text())["timestep"]
+    runs = {"musen": read_run_csvs(case / "run", timestep), "ours": read_run_csvs(ours, timestep)}
     out: dict[str, Any] = {"case": case.name, "energy_ratio": {}, "energy_ours": {}, "energy_musen": {}}
     for threshold in THRESHOLDS:
-        f_m, h_m = run_history(case / "run", bonds, volumes, threshold)
-        f_o, h_o = run_history(ours, bonds, volumes, threshold)
-        e_m, e_o = energy_at(f_m, h_m), energy_at(f_o, h_o)
         key = f"{threshold:.2f}"
-        out["energy_musen"][key], out["energy_ours"][key] = e_m, e_o
+        for name, (curve, broken) in runs.items():
+            result, _ = analyze_breakage(curve, broken, bonds, volumes, max_largest_fraction=threshold)
+            out[f"energy_{name}"][key] = result.breakage_energy
+        e_m, e_o = out["energy_musen"][key], out["energy_ours"][key]
         out["energy_ratio"][key] = None if e_m is None or e_o is None else e_o / e_m
-    f_m, h_m = run_history(case / "run", bonds, volumes, 0.90)
-    f_o, _ = run_history(ours, bonds, volumes, 0.90)
-    largest_m = np.asarray(h_m.largest_fraction)
+    (f_m, b_m), (f_o, _) = runs["musen"], runs["ours"]
+    largest_m = analyze_breakage(f_m, b_m, bonds, volumes)[1].largest_fraction
     share_m, share_o = broken_share(f_m, len(bonds)), broken_share(f_o, len(bonds))
     # Up to where both runs go (ours may stop early after breakage, compression.early_stop).
     grid = np.linspace(0.0, min(0.35, f_m.deformation.max(), f_o.deformation.max()), 141)
-    s_m = np.interp(grid, f_m.deformation.to_numpy(), share_m)
-    s_o = np.interp(grid, f_o.deformation.to_numpy(), share_o)
+    s_m = np.interp(grid, f_m.deformation, share_m)
+    s_o = np.interp(grid, f_o.deformation, share_o)
     out["broken_share_musen"] = {f"{d:.2f}": float(np.interp(d, grid, s_m)) for d in DEFORMATIONS if d <= grid[-1]}
     out["broken_share_ours"] = {f"{d:.2f}": float(np.interp(d, grid, s_o)) for d in DEFORMATIONS if d <= grid[-1]}
     out["broken_share_rms"] = float(np.sqrt(np.mean((s_o - s_m) ** 2)))
     out["broken_share_compared_to"] = float(grid[-1])
-    d_m = f_m.deformation.to_numpy()
     band = (largest_m > 0.88) & (largest_m < 0.95)
-    out["musen_deformation_with_largest_in_0.88_0.95"] = float(np.sum(np.diff(d_m, prepend=0.0)[band]))
+    out["musen_deformation_with_largest_in_0.88_0.95"] = float(np.sum(np.diff(f_m.deformation, prepend=0.0)[band]))
     return out
 
 

@@ -177,8 +177,10 @@ def analyze_breakage(
     volumes: np.ndarray,
     *,
     platen: str = "top",
+    max_largest_fraction: float = MAX_LARGEST_FRACTION,
 ) -> tuple[Breakage, FragmentHistory]:
-    """Breakage characteristics from a force curve, broken bonds and the initial network."""
+    """Breakage characteristics from a force curve, broken bonds and the initial network
+    (``max_largest_fraction``: the paper's 0.9 unless a study of the criterion moves it)."""
     force = platen_force(curve, platen)
     n = len(volumes)
     index = {(int(a), int(b)): k for k, (a, b) in enumerate(np.sort(bonds, axis=1))}
@@ -190,7 +192,7 @@ def analyze_breakage(
         if key is None:
             raise ParameterError(f"broken bond ({a}, {b}) is not a bond of the agglomerate")
         broken_sample[key] = min(broken_sample[key], k)
-    history = fragment_history(n, bonds, volumes, broken_sample, len(curve))
+    history = fragment_history(n, bonds, volumes, broken_sample, len(curve), max_largest_fraction=max_largest_fraction)
     hits = np.flatnonzero(history.broken)
     k = int(hits[0]) if len(hits) else None
     at = k if k is not None else len(curve) - 1
@@ -211,6 +213,7 @@ def analyze_breakage(
         peak_force=float(np.max(force)),
         final_deformation=float(curve.deformation[-1]),
         platen=platen,
+        max_largest_fraction=max_largest_fraction,
     )
     return result, history
 
