@@ -182,10 +182,10 @@ class ContactSettings(_FromMapping):
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("rolling_stiffness",))
-        _choice("twisting_model", self.twisting_model, TWISTING_MODELS)
         if not 0.0 < self.restitution <= 1.0:
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
         _choice("rolling_model", self.rolling_model, ROLLING_MODELS)
+        _choice("twisting_model", self.twisting_model, TWISTING_MODELS)
         if not 0.0 <= self.spin_drag < 1.0:
             raise ParameterError(f"spin_drag must lie in [0, 1) (a fraction per step), got {self.spin_drag:g}")
         for name in ("friction", "rolling_friction", "rolling_damping_ratio", "tangential_damping"):
