@@ -41,7 +41,7 @@ from results_core_shell import mixing_sections
 from results_gradient import gradient_section
 from results_damage import damage_section, moment_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
-from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, set_variant_base  # noqa: F401 (API)
+from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, set_variant_base  # noqa: F401 (API)
 from results_variants import relative_slopes, variants_section  # noqa: F401 (API)
 from wrapper.campaign.study import Study
 from wrapper.fileio import write_text_atomic
@@ -83,8 +83,9 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     detail: list[str] = []
     profiles = {name: info["study"]["simulation"]["compression"].get("profile", "default")
                 for name, info in infos.items()}
-    for part in (mixing_sections(data, images, profiles), anisotropy_section(data, images, permutations),
-                 radius_section(data, resamples)):
+    variants = load_variants(tables)
+    for part in (mixing_sections(data, images, profiles), anisotropy_section(data, images, permutations, variants),
+                 radius_section(data, resamples, variants)):
         findings += part[0]
         detail += part[1]
     detail += moment_section(data)

@@ -16,8 +16,11 @@ from wrapper.statistics import figures, mark_permutation_test
 from wrapper.statistics.summary import table_markdown
 
 
-def anisotropy_section(data: dict[str, pd.DataFrame], images: Path, permutations: int) -> tuple[list[dict], list[str]]:
-    """(findings, Markdown lines) of the anisotropy study, if ``data`` has it."""
+def anisotropy_section(data: dict[str, pd.DataFrame], images: Path, permutations: int,
+                       variants: dict[str, tuple[pd.DataFrame, dict]] | None = None) -> tuple[list[dict], list[str]]:
+    """(findings, Markdown lines) of the anisotropy study, if ``data`` has it; ``variants``
+    (name -> (runs, info), as ``load_variants`` gives them) adds the marks table of every
+    variant of the study (e.g. the same directions in another compression profile)."""
     findings: list[dict] = []
     detail: list[str] = []
     if "anisotropy" in data:
@@ -46,7 +49,30 @@ def anisotropy_section(data: dict[str, pd.DataFrame], images: Path, permutations
                            "![Figure 7](images/results_figure7.png)", "", "![Figure 8](images/results_figure8.png)", ""]
                 detail += other_marks_section(g, d, r, permutations, test)
             break
+        for name, (vruns, info) in sorted((variants or {}).items()):
+            if info["study"]["name"] == "anisotropy":
+                detail += variant_marks_section(name, vruns, info, permutations)
     return findings, detail
+
+
+def variant_marks_section(name: str, runs: pd.DataFrame, info: dict, permutations: int) -> list[str]:
+    """The marks table of a variant of the anisotropy study (its first agglomerate), so that
+    the mark correlation can be read in both compression models side by side."""
+    ok = runs[(runs.status == "ok") & runs.broken.astype(bool)]
+    profile = info["study"]["simulation"]["compression"].get("profile", "default")
+    for _, g in ok.groupby("agglomerate"):
+        if len(g) < 10:
+            continue
+        d = g[["direction_x", "direction_y", "direction_z"]].to_numpy()
+        r = np.linspace(0.0, math.pi / 2, 60)
+        test = mark_permutation_test(d, g.breakage_energy.to_numpy(), r, np.random.default_rng(SEED),
+                                     n_permutations=permutations)
+        e = g.breakage_energy.to_numpy()
+        return ([f"The same {len(g)} directions in the variant `{name}` (profile `{profile}`): breakage energy "
+                 f"{np.mean(e) * 1e3:.1f} mJ mean, coefficient of variation {np.std(e, ddof=1) / np.mean(e):.2f}; "
+                 f"energy mark correlation at small angles {test['statistic']:.3f} (p = {test['p_value']:.3g}).", ""]
+                + other_marks_section(g, d, r, permutations, test))
+    return []
 
 
 MARKS = ("breakage_energy", "energy_at_peak", "breakage_force", "deformation_at_breakage", "deformation_at_peak")

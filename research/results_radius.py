@@ -11,8 +11,11 @@ from results_tests import bootstrap_table3
 from wrapper.statistics.summary import table_markdown
 
 
-def radius_section(data: dict[str, pd.DataFrame], resamples: int) -> tuple[list[dict], list[str]]:
-    """(findings, Markdown lines) of the radius study, if ``data`` has it."""
+def radius_section(data: dict[str, pd.DataFrame], resamples: int,
+                   variants: dict[str, tuple[pd.DataFrame, dict]] | None = None) -> tuple[list[dict], list[str]]:
+    """(findings, Markdown lines) of the radius study, if ``data`` has it; ``variants``
+    (name -> (runs, info)) adds Table 3 of every variant of the study (e.g. the same runs
+    in another compression profile)."""
     findings: list[dict] = []
     detail: list[str] = []
     if "radius" in data:
@@ -34,6 +37,16 @@ def radius_section(data: dict[str, pd.DataFrame], resamples: int) -> tuple[list[
             peak = table3_beside_paper(runs.assign(breakage_energy=runs.energy_at_peak), resamples)
             detail += ["The same statistics of the energy at the force peak before breakage (`energy_at_peak`), "
                        f"verdict: {table3_verdict(peak)}:", "", table_markdown(peak[cols], ".3f", formats), ""]
+        for name, (vruns, info) in sorted((variants or {}).items()):
+            if info["study"]["name"] != "radius":
+                continue
+            ok = vruns[(vruns.status == "ok") & vruns.broken.astype(bool)]
+            if ok.empty:
+                continue
+            vt3 = table3_beside_paper(vruns, resamples)
+            profile = info["study"]["simulation"]["compression"].get("profile", "default")
+            detail += [f"The breakage energy in the variant `{name}` (profile `{profile}`), verdict: "
+                       f"{table3_verdict(vt3)}:", "", table_markdown(vt3[cols], ".3f", formats), ""]
     return findings, detail
 
 

@@ -71,6 +71,16 @@ def page(tmp_path):
         info["study"]["simulation"]["binder"]["tangential_strength"] = 1e12
         (variants / f"{name}.json").write_text(json.dumps(info))
         (variants / "table2.json").unlink()
+    # the anisotropy and radius studies again in the other profile, with no directional field
+    # in the energy (only its 5 % scatter from run to run)
+    write_study(variants, "anisotropy", [0.3], 1, 60, rng, lambda x: 0.13, field=0.0)
+    write_study(variants, "radius", [0.3], 1, 20, rng, lambda x: 0.13, radii=(3e-3, 4e-3, 5e-3), field=0.0)
+    for study in ("anisotropy", "radius"):
+        info = json.loads((variants / f"{study}.json").read_text())
+        info["study"]["simulation"]["compression"]["profile"] = "default"
+        (variants / f"{study}.json").write_text(json.dumps(info))
+        for suffix in (".csv", ".json"):
+            (variants / f"{study}{suffix}").rename(variants / f"{study}_other{suffix}")
     # a damage table where the energy grows with the number of broken bonds, which falls with x
     damage = [{"study": "table2", "mixing_ratio": x, "agglomerate": f"a{x}", "direction_index": k,
                "n_bonds": 1000, "broken_to_peak": 50, "broken_share_to_peak": 0.05, "radial_to_peak": 0.5,
@@ -189,6 +199,25 @@ def test_every_mark_is_tested_on_the_anisotropy_runs(page):
     assert float(rows["breakage_energy"][3]) < 0.05  # the energy was drawn with a directional field
     assert "energy_at_peak" not in rows  # drawn constant per agglomerate: no mark correlation to test
     assert float(rows["breakage_force"][3]) > 0.01  # drawn without one
+
+
+def test_mark_correlation_and_table3_of_a_variant_in_another_profile(page):
+    text, _ = page
+    section = text.split("## Anisotropy of one agglomerate")[1].split("\n## ")[0]
+    main, other = section.split("in the variant `anisotropy_other` (profile `default`)")
+    assert main.rstrip().endswith("The same 60 directions")
+
+    def energy_p(part: str) -> float:
+        row = next(line for line in part.splitlines() if line.startswith("| breakage_energy |"))
+        return float(row.strip("| ").split("|")[3])
+
+    assert energy_p(main) < 0.05 < energy_p(other)  # only the base was drawn with a directional field
+    table3 = text.split("## Relative breakage energy against the radius")[1].split("\n## ")[0]
+    other = table3.split("in the variant `radius_other` (profile `default`)")[1]
+    rows = [line for line in other.splitlines() if line.startswith("| ") and line[2].isdigit()]
+    assert [row.split("|")[1].strip() for row in rows] == ["3", "4", "5"]
+    variance = [float(row.split("|")[8]) for row in rows]  # relative variance of a 5 % lognormal: 0.0025
+    assert all(0.0008 < v < 0.006 for v in variance)
 
 
 def test_damage_table_is_summarised(page):
