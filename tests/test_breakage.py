@@ -105,6 +105,26 @@ def test_largest_fragment_above_90_percent_is_not_broken():
     assert result.broken and result.largest_fragment_fraction == pytest.approx(41 / 49)
 
 
+@pytest.mark.parametrize("volume", [0.1, 0.3, 4 / 3 * np.pi * (0.2e-3) ** 3])
+def test_largest_fragment_of_exactly_90_percent_is_broken(volume):
+    # 36 of 40 equal spheres: exactly 0.9, which the float sums put a few ulps above 0.9
+    # for these volumes; the paper's "at most 90 %" holds it, in both code paths.
+    n = 40
+    chain = np.array([(k, k + 1) for k in range(n - 1)])
+    volumes = np.full(n, volume)
+    history = fragment_history(n, chain, volumes, np.where(np.arange(n - 1) == 35, 2, 5), 5)
+    assert history.largest_fraction[2] == pytest.approx(0.9, rel=1e-14)
+    assert history.broken[2] and not history.broken[1]
+    cut = np.delete(chain, 35, axis=0)
+    state = fragment_state(fragment_labels(n, cut), volumes)
+    assert state.broken and state.n_fragments == 2
+    # a share 1e-6 above the limit is beyond it
+    heavier = volumes.copy()
+    heavier[0] *= 1.0 + 1e-5
+    assert not fragment_state(fragment_labels(n, cut), heavier).broken
+    assert not fragment_history(n, chain, heavier, np.where(np.arange(n - 1) == 35, 2, 5), 5).broken[2]
+
+
 def test_first_time_is_reported_even_if_second_fragment_later_crumbles():
     events = [(52, 4, 7), (53, 5, 6), (72, 6, 7), (72, 8, 9), (72, 10, 11), (72, 11, 6), (72, 7, 10),
               (72, 9, 10), (72, 7, 8), (72, 11, 12)]

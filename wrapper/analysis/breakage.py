@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from wrapper.analysis.fragments import MAX_LARGEST_FRACTION, MIN_FRAGMENT_PARTICLES, fragment_labels
+from wrapper.analysis.fragments import MAX_LARGEST_FRACTION, MIN_FRAGMENT_PARTICLES, fragment_labels, largest_within
 from wrapper.errors import ParameterError
 from wrapper.run.outputs import BrokenBonds, ForceCurve
 
@@ -114,7 +114,7 @@ def fragment_history(
             if size[ra] >= min_particles:
                 count += 1
                 largest = max(largest, vol[ra])
-    broken = (n_frag >= 2) & (frac <= max_largest_fraction)
+    broken = (n_frag >= 2) & largest_within(frac, max_largest_fraction)
     return FragmentHistory(n_fragments=n_frag, largest_fraction=frac, broken=broken, n_broken_bonds=n_broken)
 
 

@@ -19,6 +19,18 @@ from scipy.sparse.csgraph import connected_components
 MIN_FRAGMENT_PARTICLES = 4
 MAX_LARGEST_FRACTION = 0.9
 
+# The volume share of the largest fragment is a ratio of float sums, whose rounding
+# (summed in a different order by each code path) can put a share of exactly 90 % a few
+# ulps above 0.9. The paper's "at most 90 %" must hold it; no real share lies this close
+# to the limit without being on it (one small sphere is ~1e-4 of an agglomerate).
+FRACTION_TOLERANCE = 1e-9
+
+
+def largest_within(fraction, max_largest_fraction: float = MAX_LARGEST_FRACTION):
+    """Whether the largest fragment's volume share is at most ``max_largest_fraction``
+    (float or array), up to the rounding of the volume sums."""
+    return fraction <= max_largest_fraction + FRACTION_TOLERANCE
+
 
 @dataclass(frozen=True)
 class FragmentState:
@@ -53,5 +65,5 @@ def fragment_state(
     return FragmentState(
         n_fragments=n_fragments,
         largest_fraction=fraction,
-        broken=n_fragments >= 2 and fraction <= max_largest_fraction,
+        broken=n_fragments >= 2 and bool(largest_within(fraction, max_largest_fraction)),
     )
