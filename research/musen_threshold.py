@@ -57,15 +57,17 @@ def compare_case(case: Path, ours: Path) -> dict[str, Any]:
     timestep = json.loads((case / "case.json").read_text())["timestep"]
     runs = {"musen": read_run_csvs(case / "run", timestep), "ours": read_run_csvs(ours, timestep)}
     out: dict[str, Any] = {"case": case.name, "energy_ratio": {}, "energy_ours": {}, "energy_musen": {}}
+    largest_m = None  # MUSEN's largest fragment share at every sample (no threshold in it)
     for threshold in THRESHOLDS:
         key = f"{threshold:.2f}"
         for name, (curve, broken) in runs.items():
-            result, _ = analyze_breakage(curve, broken, bonds, volumes, max_largest_fraction=threshold)
+            result, history = analyze_breakage(curve, broken, bonds, volumes, max_largest_fraction=threshold)
             out[f"energy_{name}"][key] = result.breakage_energy
+            if name == "musen":
+                largest_m = history.largest_fraction
         e_m, e_o = out["energy_musen"][key], out["energy_ours"][key]
         out["energy_ratio"][key] = None if e_m is None or e_o is None else e_o / e_m
-    (f_m, b_m), (f_o, _) = runs["musen"], runs["ours"]
-    largest_m = analyze_breakage(f_m, b_m, bonds, volumes)[1].largest_fraction
+    (f_m, _), (f_o, _) = runs["musen"], runs["ours"]
     share_m, share_o = broken_share(f_m, len(bonds)), broken_share(f_o, len(bonds))
     # Up to where both runs go (ours may stop early after breakage, compression.early_stop).
     grid = np.linspace(0.0, min(0.35, f_m.deformation.max(), f_o.deformation.max()), 141)

@@ -41,7 +41,7 @@ from results_core_shell import mixing_sections
 from results_gradient import gradient_section
 from results_damage import damage_section, moment_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
-from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, set_variant_base  # noqa: F401 (API)
+from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_of, set_variant_base  # noqa: F401 (API)
 from results_variants import relative_slopes, variants_section  # noqa: F401 (API)
 from wrapper.campaign.study import Study
 from wrapper.fileio import write_text_atomic
@@ -59,7 +59,7 @@ def sample_section(data: dict[str, pd.DataFrame], infos: dict[str, dict]) -> lis
         sample.append({"study": name, "planned (full study)": _full_size(name), "in this table": info["planned_runs"],
                        "finished": len(ok), "failed": int((runs.status == "failed").sum()),
                        "broken": int(ok.broken.sum()), "agglomerates": ok.agglomerate.nunique(),
-                       "profile": comp.get("profile", "default"),
+                       "profile": profile_of(info),
                        "speed_m_per_s": comp["speed"], "timestep_factor": comp["timestep_factor"]})
     if not sample:
         return []
@@ -81,8 +81,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
 
     findings: list[dict] = []
     detail: list[str] = []
-    profiles = {name: info["study"]["simulation"]["compression"].get("profile", "default")
-                for name, info in infos.items()}
+    profiles = {name: profile_of(info) for name, info in infos.items()}
     variants = load_variants(tables)
     for part in (mixing_sections(data, images, profiles), anisotropy_section(data, images, permutations, variants),
                  radius_section(data, resamples, variants)):

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from results_tables import ALPHA, SEED, fmt
+from results_tables import ALPHA, SEED, fmt, profile_of
 from wrapper.plotting import pyplot, save_png
 from wrapper.statistics import figures, mark_permutation_test
 from wrapper.statistics.summary import table_markdown
@@ -27,12 +27,11 @@ def anisotropy_section(data: dict[str, pd.DataFrame], images: Path, permutations
         runs = data["anisotropy"]
         ok = runs[(runs.status == "ok") & runs.broken]
         for agg, g in ok.groupby("agglomerate"):
-            d = g[["direction_x", "direction_y", "direction_z"]].to_numpy()
-            e = g.breakage_energy.to_numpy()
+            d, e = directions_and_energies(g)
             figures.figure7(d, e, images / "results_figure7.png")
             if len(g) >= 10:
-                r = np.linspace(0.0, math.pi / 2, 60)
-                test = mark_permutation_test(d, e, r, np.random.default_rng(SEED), n_permutations=permutations)
+                r = ANGLES
+                test = energy_mark_test(d, e, permutations)
                 figure_mark(r, test, images / "results_figure8.png")
                 findings.append({"finding": "mark correlation positive at small angles, falling to 0",
                                  "our result": f"mean theta over r <= {test['small_angle']:.2f} rad = "
@@ -56,23 +55,34 @@ def anisotropy_section(data: dict[str, pd.DataFrame], images: Path, permutations
 
 
 def variant_marks_section(name: str, runs: pd.DataFrame, info: dict, permutations: int) -> list[str]:
-    """The marks table of a variant of the anisotropy study (its first agglomerate), so that
-    the mark correlation can be read in both compression models side by side."""
-    ok = runs[(runs.status == "ok") & runs.broken.astype(bool)]
-    profile = info["study"]["simulation"]["compression"].get("profile", "default")
+    """The marks table of a variant of the anisotropy study (its first agglomerate, as for
+    the study's own), so that the mark correlation can be read in both compression models
+    side by side."""
+    ok = runs[(runs.status == "ok") & runs.broken]
     for _, g in ok.groupby("agglomerate"):
         if len(g) < 10:
-            continue
-        d = g[["direction_x", "direction_y", "direction_z"]].to_numpy()
-        r = np.linspace(0.0, math.pi / 2, 60)
-        test = mark_permutation_test(d, g.breakage_energy.to_numpy(), r, np.random.default_rng(SEED),
-                                     n_permutations=permutations)
-        e = g.breakage_energy.to_numpy()
-        return ([f"The same {len(g)} directions in the variant `{name}` (profile `{profile}`): breakage energy "
-                 f"{np.mean(e) * 1e3:.1f} mJ mean, coefficient of variation {np.std(e, ddof=1) / np.mean(e):.2f}; "
-                 f"energy mark correlation at small angles {test['statistic']:.3f} (p = {test['p_value']:.3g}).", ""]
-                + other_marks_section(g, d, r, permutations, test))
+            return []
+        d, e = directions_and_energies(g)
+        test = energy_mark_test(d, e, permutations)
+        return ([f"The same {len(g)} directions in the variant `{name}` (profile `{profile_of(info)}`): breakage "
+                 f"energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of variation "
+                 f"{np.std(e, ddof=1) / np.mean(e):.2f}; energy mark correlation at small angles "
+                 f"{test['statistic']:.3f} (p = {test['p_value']:.3g}).", ""]
+                + other_marks_section(g, d, ANGLES, permutations, test))
     return []
+
+
+ANGLES = np.linspace(0.0, math.pi / 2, 60)  # where the mark correlation is evaluated [rad]
+
+
+def directions_and_energies(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """(n, 3) compression directions and (n,) breakage energies [J] of one agglomerate's runs."""
+    return g[["direction_x", "direction_y", "direction_z"]].to_numpy(), g.breakage_energy.to_numpy()
+
+
+def energy_mark_test(d: np.ndarray, e: np.ndarray, permutations: int) -> dict:
+    """The permutation test of the breakage energy's mark correlation (the page's seed)."""
+    return mark_permutation_test(d, e, ANGLES, np.random.default_rng(SEED), n_permutations=permutations)
 
 
 MARKS = ("breakage_energy", "energy_at_peak", "breakage_force", "deformation_at_breakage", "deformation_at_peak")

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from results_tables import PAPER_TABLE3, SEED
+from results_tables import PAPER_TABLE3, SEED, profile_of
 from results_tests import bootstrap_table3
 from wrapper.statistics.summary import table_markdown
 
@@ -40,12 +40,10 @@ def radius_section(data: dict[str, pd.DataFrame], resamples: int,
         for name, (vruns, info) in sorted((variants or {}).items()):
             if info["study"]["name"] != "radius":
                 continue
-            ok = vruns[(vruns.status == "ok") & vruns.broken.astype(bool)]
-            if ok.empty:
+            if not ((vruns.status == "ok") & vruns.broken).any():
                 continue
             vt3 = table3_beside_paper(vruns, resamples)
-            profile = info["study"]["simulation"]["compression"].get("profile", "default")
-            detail += [f"The breakage energy in the variant `{name}` (profile `{profile}`), verdict: "
+            detail += [f"The breakage energy in the variant `{name}` (profile `{profile_of(info)}`), verdict: "
                        f"{table3_verdict(vt3)}:", "", table_markdown(vt3[cols], ".3f", formats), ""]
     return findings, detail
 

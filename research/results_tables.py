@@ -97,6 +97,12 @@ def set_variant_base(name: str, base: str, tables: Path) -> None:
     write_text_atomic(path, json.dumps(info, indent=1, sort_keys=True) + "\n")
 
 
+def profile_of(info: dict) -> str:
+    """The compression profile a run table's settings (``<name>.json``) were run in; tables
+    from before profiles existed ran in the default."""
+    return info["study"]["simulation"]["compression"].get("profile", "default")
+
+
 def load_variants(tables: Path) -> dict[str, tuple[pd.DataFrame, dict]]:
     out = {}
     for path in sorted((tables / VARIANTS).glob("*.csv")):
