@@ -13,6 +13,11 @@ profile's values in turn. ``profile = "musen"`` in a config file or a study's
              ``ModelSBElastic``, and MUSEN's rolling resistance (a torque against each
              sphere's own spin, applied by the driver: ``contact.rolling_model``).
              Measured against MUSEN itself in ``docs/musen.md``.
+``musen-plugin``  MUSEN's elastic bond and rolling resistance compiled into LAMMPS
+             (``wrapper/run/plugin``): ``bond_style musen/elastic`` with MUSEN's
+             incremental forces and moments and both breakage criteria in every
+             step, and ``fix musen/rolling`` in every step; no driver-side checks, so
+             the deck alone is the whole simulation.
 """
 
 from __future__ import annotations
@@ -26,6 +31,10 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "musen": {
         "binder": {"breakage_rule": "musen", "damping_ratio": 0.0},
         "contact": {"rolling_model": "musen"},
+    },
+    "musen-plugin": {
+        "binder": {"bond_model": "musen/elastic", "breakage_rule": "musen", "damping_ratio": 0.0},
+        "contact": {"rolling_model": "musen/rolling"},
     },
 }
 

@@ -88,22 +88,34 @@ class Deck:
     data: str
     meta: dict[str, Any]
     shear_rule: ShearRule | None = None
+    plugin: bool = False
+
+    def write(self, folder: Path) -> None:
+        """The deck, the data file and what they need beside them (the driver's shear
+        rule; the compiled MUSEN models, built now if the cache lacks them)."""
+        if self.plugin:
+            from wrapper.run.plugin_build import install_plugin
+
+            install_plugin(Path(folder))
+        (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
+        (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
+        if self.shear_rule is not None:
+            self.shear_rule.write(folder)
 
     @property
     def setup_text(self) -> str:
         """Everything before the run section (the driver issues its chunks itself)."""
         return setup_part(self.text)
 
-    def write(self, folder: Path) -> None:
-        (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
-        (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
-        if self.shear_rule is not None:
-            self.shear_rule.write(folder)
-
 
 RUN_MARKER = "# --- run ---"
 #: Steps of one chunk, in samples: progress and early-stop checks happen between chunks.
 SAMPLES_PER_CHUNK = 10
+
+
+def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:
+    """Effective modulus E* = ((1 - nu1^2)/E1 + (1 - nu2^2)/E2)^-1 [Pa] of a Hertz contact."""
+    return 1.0 / ((1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2)
 
 
 def setup_part(deck_text: str) -> str:
@@ -214,8 +226,9 @@ def render_deck(
 
     # MUSEN's rule: LAMMPS checks the normal criterion (the shear terms of its sum out of
     # reach), the driver the shear one from the true limits kept in the rule.
+    musen_bond = binder.bond_model == "musen/elastic"
     rows = np.array(coeffs.rows(), dtype=float).reshape(-1, len(COEFF_COLUMNS))
-    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0
+    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0 and not musen_bond
     rule = shear_rule(agg.bonds, positions, rows) if musen_rule else None
     if musen_rule:
         rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
@@ -230,7 +243,18 @@ def render_deck(
     spin_gamma = contact.spin_drag * inertia[1] / timestep
 
     musen_rolling = contact.rolling_model == "musen"
+    plugin_rolling = contact.rolling_model == "musen/rolling"
     check_every = comp.check_every if (musen_rule or musen_rolling) else 0
+    if musen_bond:
+        # MUSEN's bond: E G D L0 sigma tau per bond (the compiled bond_style musen/elastic).
+        rows = np.column_stack([
+            np.full(len(agg.bonds), binder.youngs_modulus), np.full(len(agg.bonds), binder.shear_modulus),
+            2.0 * np.asarray(agg.bond_radii, dtype=float), np.asarray(agg.bond_lengths, dtype=float),
+            np.full(len(agg.bonds), binder.normal_strength), np.full(len(agg.bonds), binder.tangential_strength),
+        ]).reshape(-1, 6)
+    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
+                             settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
 
     values = dict(
         n_atoms=len(radii),
@@ -246,8 +270,14 @@ def render_deck(
         rolling_stiffness=contact.rolling_stiffness,
         rolling_damping=rolling_damping,
         # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.
-        rolling_friction=0.0 if musen_rolling else 2.0 * contact.rolling_friction,
+        rolling_friction=0.0 if (musen_rolling or plugin_rolling) else 2.0 * contact.rolling_friction,
         musen_rolling=musen_rolling,
+        plugin_rolling=plugin_rolling,
+        rolling_mu=contact.rolling_friction,
+        pair_estar=pair_estar,
+        wall_estar=wall_estar,
+        musen_bond=musen_bond,
+        plugin=musen_bond or plugin_rolling,
         wall_E=effective_wall_modulus(part, settings.wall),
         spin_gamma=spin_gamma,
         spin_scale_large=inertia[0] / inertia[1],
@@ -295,10 +325,11 @@ def render_deck(
         "n_atoms": len(radii),
         "n_bonds": len(agg.bonds),
         "breakage_rule": binder.breakage_rule,
+        "bond_model": binder.bond_model,
         "spin_drag_gamma_small": spin_gamma,  # N m s, type 2
         "check_every": check_every,
         "rolling_model": contact.rolling_model,
         # MUSEN's rolling torque limit mu_r |F_n| r, applied by the driver (0: none).
         "musen_rolling_friction": contact.rolling_friction if musen_rolling else 0.0,
     }
-    return Deck(text=text, data=data, meta=meta, shear_rule=rule)
+    return Deck(text=text, data=data, meta=meta, shear_rule=rule, plugin=musen_bond or plugin_rolling)

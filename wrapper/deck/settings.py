@@ -46,8 +46,10 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
 
 #: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`.
 BREAKAGE_RULES = ("sum", "musen")
+#: Bond models (``binder.bond_model``), see :class:`BinderMaterial`.
+BOND_MODELS = ("bpm/rotational", "musen/elastic")
 #: Rolling resistance models (``contact.rolling_model``), see :class:`ContactSettings`.
-ROLLING_MODELS = ("sds", "musen")
+ROLLING_MODELS = ("sds", "musen", "musen/rolling")
 #: Twisting resistance at contacts (``contact.twisting_model``), see :class:`ContactSettings`.
 TWISTING_MODELS = ("marshall", "none")
 #: DEM engines that run a compression (``compression.engine``).
@@ -112,6 +114,13 @@ class BinderMaterial(_FromMapping):
     with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets bending). LAMMPS
     checks the normal criterion on every step, the driver the shear one every
     ``compression.check_every`` steps (``wrapper.deck.bond_rule``).
+
+    ``bond_model`` (see :data:`BOND_MODELS`): ``"bpm/rotational"`` is LAMMPS's stock
+    bonded-particle bond (Wang's total rotation, damped by ``damping_ratio``, broken by
+    ``breakage_rule``); ``"musen/elastic"`` is MUSEN's ``ModelSBElastic`` compiled into
+    LAMMPS (``wrapper/run/plugin``): incremental forces and moments, no damping, MUSEN's
+    two criteria checked in every step inside LAMMPS. It needs ``breakage_rule = "musen"``
+    and ``damping_ratio = 0``.
     """
 
     section = "binder"
@@ -121,6 +130,7 @@ class BinderMaterial(_FromMapping):
     tangential_strength: float = 5e7  # Pa
     damping_ratio: float = 0.1
     breakage_rule: str = "sum"
+    bond_model: str = "bpm/rotational"
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("youngs_modulus", "normal_strength", "tangential_strength"))
@@ -128,6 +138,14 @@ class BinderMaterial(_FromMapping):
         if self.damping_ratio < 0:
             raise ParameterError(f"damping_ratio must be >= 0, got {self.damping_ratio:g}")
         _choice("breakage_rule", self.breakage_rule, BREAKAGE_RULES)
+        _choice("bond_model", self.bond_model, BOND_MODELS)
+        if self.bond_model == "musen/elastic":
+            if self.breakage_rule != "musen":
+                raise ParameterError("bond_model = \"musen/elastic\" breaks by MUSEN's rule: set breakage_rule = "
+                                     f"\"musen\" (got {self.breakage_rule!r}, a rule of bpm/rotational)")
+            if self.damping_ratio != 0:
+                raise ParameterError("bond_model = \"musen/elastic\" has no bond damping (MUSEN's elastic bond): "
+                                     f"set damping_ratio = 0 (got {self.damping_ratio:g})")
 
     @property
     def shear_modulus(self) -> float:
@@ -160,7 +178,9 @@ class ContactSettings(_FromMapping):
     MUSEN's torque ``mu_r |F_n| r`` against each sphere's own spin at every contact,
     applied by the driver every ``compression.check_every`` steps as the spin it takes
     away in that time (never more than the sphere has), with LAMMPS's own rolling
-    resistance off (``wrapper.run.rolling``).
+    resistance off (``wrapper.run.rolling``); ``"musen/rolling"`` is the same torque
+    computed inside LAMMPS in every step from each contact's Hertz normal force (the
+    compiled ``fix musen/rolling``, ``wrapper/run/plugin``).
 
     ``twisting_model`` (:data:`TWISTING_MODELS`): ``"marshall"`` is LAMMPS's twisting
     friction at contacts (its stiffness, damping and limit from the tangential model);
@@ -366,7 +386,7 @@ class SimulationSettings:
 
 #: Settings added after study schema 1, with the default they had before they existed.
 LATER_SETTINGS = {
-    "binder": {"breakage_rule": "sum"},
+    "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
     "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0},
     "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
 }

@@ -29,6 +29,7 @@ from wrapper.microstructure.io import read_agglomerate
 from wrapper.microstructure.parameters import check_integer
 from wrapper.run.driver import LOG_NAME, LammpsError, RunOutcome, RunPlan, execute, log_tail
 from wrapper.run.lammps_loader import mpiexec_executable
+from wrapper.run.plugin_build import PLUGIN_NAME, plugin_library
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW, write_csvs
 
 RUN_JSON = "run.json"
@@ -37,7 +38,7 @@ OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
     FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    RULE_CSV,
+    RULE_CSV, PLUGIN_NAME,
 }
 
 
@@ -106,6 +107,8 @@ def compress(
                              early_stop_margin=comp.early_stop_margin)
     if ranks > 1:
         mpiexec_executable()  # fail before writing anything if it is missing
+    if deck.plugin:
+        plugin_library()  # build (or find) the compiled MUSEN models before writing anything
 
     stage = new_stage(out_dir)
     record: dict[str, Any] = {

@@ -1,0 +1,40 @@
+/* bond_style musen/elastic: MUSEN's elastic solid bond (ModelSBElastic), as MUSEN
+   computes it. See README.md for the equations, the syntax and the conventions. */
+#ifndef CORESHELL_BOND_MUSEN_ELASTIC_H
+#define CORESHELL_BOND_MUSEN_ELASTIC_H
+
+#include "bond.h"
+
+namespace LAMMPS_NS {
+
+class BondMusenElastic : public Bond {
+ public:
+  BondMusenElastic(class LAMMPS *);
+  ~BondMusenElastic() override;
+  void compute(int, int) override;
+  void settings(int, char **) override;
+  void coeff(int, char **) override;
+  void init_style() override;
+  double equilibrium_distance(int) override;
+  void write_restart(FILE *) override;
+  void read_restart(FILE *) override;
+  double single(int, double, int, int, double &) override;
+
+ private:
+  // per bond type: binder Young's and shear modulus [Pa], bond diameter [m], initial
+  // length [m], normal and tangential strength [Pa]; cross-section area [m^2] and
+  // second moment of area [m^4] derived from the diameter
+  double *youngs, *shear, *diameter, *length0, *sigma, *tau, *area, *inertia;
+  int breakage;    // MUSEN's CONSIDER_BREAKAGE: 0 none, 1 standard, 2 alternative
+  char *id_state, *id_broken;
+  int broken_every;
+  class FixMusenBondState *state;
+  class FixMusenBroken *broken;
+
+  void allocate();
+  void break_bond(int n, int left, int right);
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,128 @@
+/* See fix_musen_bond_state.h. */
+#include "fix_musen_bond_state.h"
+
+#include "atom.h"
+#include "error.h"
+#include "memory.h"
+#include "neighbor.h"
+
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), bondstore(nullptr), nmax_atom(0), nmax_list(0), list_valid(0),
+    atomstate(nullptr)
+{
+  if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/BOND/STATE command (internal fix)");
+  if (!atom->molecular) error->all(FLERR, "Fix MUSEN/BOND/STATE needs an atom style with bonds");
+  maxbond = atom->bond_per_atom;
+  if (maxbond < 1) maxbond = 1;
+  maxexchange = maxbond * NDATA;
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+}
+
+FixMusenBondState::~FixMusenBondState()
+{
+  atom->delete_callback(id, Atom::GROW);
+  memory->destroy(atomstate);
+  memory->destroy(bondstore);
+}
+
+int FixMusenBondState::setmask()
+{
+  return PRE_EXCHANGE | POST_NEIGHBOR | POST_RUN;
+}
+
+// The slot m of atom i's bond with the atom of tag `partner`, or -1.
+int FixMusenBondState::slot(int i, tagint partner) const
+{
+  for (int m = 0; m < atom->num_bond[i]; m++)
+    if (atom->bond_atom[i][m] == partner) return m;
+  return -1;
+}
+
+void FixMusenBondState::store_to_atoms()
+{
+  if (!list_valid) return;
+  int nlocal = atom->nlocal;
+  tagint *tag = atom->tag;
+  int **bondlist = neighbor->bondlist;
+  for (int n = 0; n < neighbor->nbondlist; n++) {
+    int ends[2] = {bondlist[n][0], bondlist[n][1]};
+    for (int e = 0; e < 2; e++) {
+      int i = ends[e];
+      if (i >= nlocal) continue;
+      int m = slot(i, tag[ends[1 - e]]);
+      if (m < 0) continue;
+      memcpy(&atomstate[i][m * NDATA], bondstore[n], NDATA * sizeof(double));
+    }
+  }
+}
+
+void FixMusenBondState::load_from_atoms()
+{
+  int nbondlist = neighbor->nbondlist;
+  if (nbondlist > nmax_list) {
+    nmax_list = nbondlist + 1024;
+    memory->destroy(bondstore);
+    memory->create(bondstore, nmax_list, NDATA, "musen/bond/state:bondstore");
+  }
+  int nlocal = atom->nlocal;
+  tagint *tag = atom->tag;
+  int **bondlist = neighbor->bondlist;
+  for (int n = 0; n < nbondlist; n++) {
+    int i1 = bondlist[n][0], i2 = bondlist[n][1];
+    int m = -1, i = -1;
+    if (i1 < nlocal) {
+      i = i1;
+      m = slot(i1, tag[i2]);
+    }
+    if (m < 0 && i2 < nlocal) {
+      i = i2;
+      m = slot(i2, tag[i1]);
+    }
+    if (m < 0) error->one(FLERR, "musen/elastic: bond {}-{} has no stored state", tag[i1], tag[i2]);
+    memcpy(bondstore[n], &atomstate[i][m * NDATA], NDATA * sizeof(double));
+  }
+  list_valid = 1;
+}
+
+void FixMusenBondState::setup_pre_exchange() { store_to_atoms(); }
+void FixMusenBondState::pre_exchange() { store_to_atoms(); }
+void FixMusenBondState::setup_post_neighbor() { load_from_atoms(); }
+void FixMusenBondState::post_neighbor() { load_from_atoms(); }
+void FixMusenBondState::post_run() { store_to_atoms(); }
+
+void FixMusenBondState::grow_arrays(int nmax)
+{
+  memory->grow(atomstate, nmax, maxbond * NDATA, "musen/bond/state:atomstate");
+  for (int i = nmax_atom; i < nmax; i++)
+    for (int k = 0; k < maxbond * NDATA; k++) atomstate[i][k] = 0.0;
+  if (nmax > nmax_atom) nmax_atom = nmax;
+}
+
+void FixMusenBondState::copy_arrays(int i, int j, int /*delflag*/)
+{
+  memcpy(atomstate[j], atomstate[i], maxbond * NDATA * sizeof(double));
+}
+
+int FixMusenBondState::pack_exchange(int i, double *buf)
+{
+  for (int k = 0; k < maxbond * NDATA; k++) buf[k] = atomstate[i][k];
+  return maxbond * NDATA;
+}
+
+int FixMusenBondState::unpack_exchange(int nlocal, double *buf)
+{
+  for (int k = 0; k < maxbond * NDATA; k++) atomstate[nlocal][k] = buf[k];
+  return maxbond * NDATA;
+}
+
+double FixMusenBondState::memory_usage()
+{
+  return (double) nmax_atom * maxbond * NDATA * sizeof(double) +
+      (double) nmax_list * NDATA * sizeof(double);
+}

@@ -1,0 +1,56 @@
+/* Per-bond state of the musen/elastic bond style, kept with the atoms.
+
+   MUSEN's elastic bond is incremental: each bond carries its tangential overlap, its
+   torsion and bending moments and the bond vector of the previous step (12 numbers).
+   This internal fix (style MUSEN/BOND/STATE, created by the bond style) holds them twice:
+   per atom and bond slot, so they migrate with the atoms between MPI ranks (grow, copy,
+   pack/unpack exchange), and aligned with LAMMPS's bond list (`bondstore`), where the
+   bond style reads and updates them every step. Before atoms move between ranks
+   (pre_exchange) the list copy is written back to the atoms; after the bond list is
+   rebuilt (post_neighbor) it is read again. Restart files do not carry the state. */
+#ifndef CORESHELL_FIX_MUSEN_BOND_STATE_H
+#define CORESHELL_FIX_MUSEN_BOND_STATE_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixMusenBondState : public Fix {
+ public:
+  // Layout of one bond's state: tangential overlap [m], torsion moment [N m],
+  // bending moment [N m], previous bond vector x_left - x_right [m].
+  static constexpr int OVERLAP = 0, NORMAL_MOMENT = 3, TANGENTIAL_MOMENT = 6, PREV_BOND = 9;
+  static constexpr int NDATA = 12;
+
+  FixMusenBondState(class LAMMPS *, int, char **);
+  ~FixMusenBondState() override;
+  int setmask() override;
+  void setup_pre_exchange() override;
+  void pre_exchange() override;
+  void setup_post_neighbor() override;
+  void post_neighbor() override;
+  void post_run() override;
+  double memory_usage() override;
+
+  void grow_arrays(int) override;
+  void copy_arrays(int, int, int) override;
+  int pack_exchange(int, double *) override;
+  int unpack_exchange(int, double *) override;
+
+  double **bondstore;    // [neighbor->nbondlist][NDATA]
+
+ private:
+  int maxbond;           // bond slots per atom (atom->bond_per_atom)
+  int nmax_atom;         // rows of atomstate
+  int nmax_list;         // rows of bondstore
+  int list_valid;        // 1 if bondstore holds the current state
+  double **atomstate;    // [atom->nmax][maxbond * NDATA]
+
+  int slot(int i, tagint partner) const;
+  void store_to_atoms();
+  void load_from_atoms();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

@@ -1,0 +1,59 @@
+/* See fix_musen_broken.h. */
+#include "fix_musen_broken.h"
+
+#include "error.h"
+#include "memory.h"
+#include "update.h"
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+FixMusenBroken::FixMusenBroken(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), nrows(0), nalloc(0), rows(nullptr)
+{
+  if (narg != 4) error->all(FLERR, "Illegal fix MUSEN/BROKEN command: fix ID group MUSEN/BROKEN N");
+  every = utils::inumeric(FLERR, arg[3], false, lmp);
+  if (every <= 0) error->all(FLERR, "Illegal fix MUSEN/BROKEN command: N must be > 0");
+  local_flag = 1;
+  local_freq = every;
+  size_local_cols = 3;
+  size_local_rows = 0;
+}
+
+FixMusenBroken::~FixMusenBroken()
+{
+  memory->destroy(rows);
+}
+
+int FixMusenBroken::setmask()
+{
+  return POST_FORCE;
+}
+
+void FixMusenBroken::add(bigint step, tagint id1, tagint id2)
+{
+  if (nrows >= nalloc) {
+    nalloc += 1024;
+    memory->grow(rows, nalloc, 3, "musen/broken:rows");
+    array_local = rows;
+  }
+  rows[nrows][0] = (double) step;
+  rows[nrows][1] = (double) id1;
+  rows[nrows][2] = (double) id2;
+  nrows++;
+}
+
+// Bonds break in the force computation; at every N-th step the rows gathered since the
+// last publication become the local array that a dump of this step writes.
+void FixMusenBroken::post_force(int /*vflag*/)
+{
+  if (update->ntimestep % every == 0) {
+    size_local_rows = nrows;
+    nrows = 0;
+  }
+}
+
+double FixMusenBroken::memory_usage()
+{
+  return (double) nalloc * 3 * sizeof(double);
+}
