@@ -1,0 +1,174 @@
+"""The compiled MUSEN models (wrapper/run/plugin): build, deck, one run, ranks, errors."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from lammps_cases import SMALL
+from wrapper import generate_agglomerate
+from wrapper.cli import main
+from wrapper.deck.render import render_deck
+from wrapper.deck.settings import SimulationSettings
+from wrapper.errors import ParameterError
+from wrapper.microstructure.io import read_agglomerate, write_agglomerate
+from wrapper.run import compress
+from wrapper.run import plugin_build
+from wrapper.run.lammps_loader import lmp_executable
+
+PLUGIN = SimulationSettings.from_mapping({"profile": "musen-plugin"})
+FAST = PLUGIN.replace("compression", speed=1.0, max_deformation=0.2)
+
+
+@pytest.fixture(scope="module")
+def agg_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("plugin") / "agg"
+    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def run_dir(agg_dir):
+    out = agg_dir.parent / "run"
+    compress(agg_dir, out, FAST, progress=False)
+    return out
+
+
+def test_profile_selects_the_compiled_models():
+    assert PLUGIN.binder.bond_model == "musen/elastic"
+    assert PLUGIN.binder.breakage_rule == "musen" and PLUGIN.binder.damping_ratio == 0.0
+    assert PLUGIN.contact.rolling_model == "musen/rolling"
+    # The existing profiles keep their models (and their runs' ids).
+    assert SimulationSettings().binder.bond_model == "bpm/rotational"
+    assert "bond_model" not in SimulationSettings().identity()["binder"]
+
+
+@pytest.mark.parametrize("binder, message", [
+    ({"bond_model": "musen/elastic", "breakage_rule": "sum", "damping_ratio": 0.0}, "breaks by MUSEN's rule"),
+    ({"bond_model": "musen/elastic", "breakage_rule": "musen", "damping_ratio": 0.1}, "no bond damping"),
+    ({"bond_model": "elastic"}, "bond_model must be one of"),
+])
+def test_bad_bond_model_settings(binder, message):
+    with pytest.raises(ParameterError, match=message):
+        SimulationSettings.from_mapping({"binder": binder})
+
+
+def test_deck_loads_the_plugin_and_has_musen_coefficients(agg_dir):
+    agg = read_agglomerate(agg_dir)
+    deck = render_deck(agg, PLUGIN)
+    assert deck.plugin and deck.meta["check_every"] == 0 and deck.shear_rule is None
+    lines = deck.text.splitlines()
+    assert "plugin          load ./musen_plugin.so" in lines
+    assert any(line.startswith("bond_style      musen/elastic breakage standard store/local broken") for line in lines)
+    coeffs = [line.split()[1:] for line in lines if line.startswith("bond_coeff")]
+    assert len(coeffs) == len(agg.bonds)
+    values = np.array([[float(v) for v in c[1:]] for c in coeffs])
+    binder = PLUGIN.binder
+    np.testing.assert_array_equal(values[:, 0], binder.youngs_modulus)
+    np.testing.assert_array_equal(values[:, 1], binder.shear_modulus)
+    np.testing.assert_array_equal(values[:, 2], 2 * agg.bond_radii)
+    np.testing.assert_array_equal(values[:, 3], agg.bond_lengths)
+    np.testing.assert_array_equal(values[:, 4:], [[binder.normal_strength, binder.tangential_strength]] * len(agg.bonds))
+    rolling = next(line for line in lines if line.startswith("fix             rolling"))
+    mu, e_pp = (float(v) for v in rolling.split()[4:6])
+    p = PLUGIN.particles
+    assert mu == PLUGIN.contact.rolling_friction
+    assert e_pp == pytest.approx(p.youngs_modulus / (2 * (1 - p.poisson_ratio**2)), rel=1e-14)
+    # LAMMPS's own rolling resistance is off (its limit 0) at the sphere pairs and both platens.
+    gran = [line.split() for line in lines if "rolling sds" in line]
+    assert len(gran) == 3 and all(float(words[words.index("sds") + 3]) == 0.0 for words in gran)
+
+
+def test_library_is_cached_and_installed_as_a_link_or_copy(tmp_path):
+    first = plugin_build.plugin_library()
+    assert first.is_file() and first.name == plugin_build.PLUGIN_NAME
+    assert plugin_build.build_key(plugin_build.compiler()) in str(first)
+    dest = plugin_build.install_plugin(tmp_path)
+    assert dest.read_bytes() == first.read_bytes()
+
+
+def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(plugin_build, "plugin_library", plugin_build.plugin_library.__wrapped__)
+    monkeypatch.setenv("CORESHELL_PLUGIN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("CXX", "no-such-compiler")
+    monkeypatch.setattr(plugin_build.shutil, "which", lambda name: None)
+    with pytest.raises(plugin_build.PluginBuildError, match="need a C\\+\\+17 compiler"):
+        plugin_build.plugin_library()
+    compress_module = sys.modules["wrapper.run.compress"]  # (wrapper.run.compress is the function)
+    monkeypatch.setattr(compress_module, "plugin_library", plugin_build.plugin_library)
+    code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "musen-plugin"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "install g++" in err[0]
+    assert not (tmp_path / "run").exists()
+
+
+def test_run_records_bonds_as_lammps_counts_them(run_dir, agg_dir):
+    record = json.loads((run_dir / "run.json").read_text())
+    assert record["status"] == "ok" and record["shear_breaks"] == 0 and record["rolling_time"] == 0.0
+    force = pd.read_csv(run_dir / "force.csv")
+    broken = pd.read_csv(run_dir / "broken_bonds.csv")
+    agg = read_agglomerate(agg_dir)
+    # Every broken bond once, each a bond of the agglomerate (lower id first), and the
+    # count LAMMPS reports agrees with the records at every sample.
+    pairs = list(zip(broken.i, broken.j))
+    assert len(pairs) == len(set(pairs)) and len(pairs) > 0
+    assert set(pairs) <= {tuple(b) for b in agg.bonds}
+    assert (broken.i < broken.j).all()
+    for _, row in force.iloc[::50].iterrows():
+        assert row.bonds_intact == len(agg.bonds) - int((broken.time <= row.time + 1e-15).sum())
+
+
+def test_kept_deck_rerun_by_lmp_is_identical(run_dir, tmp_path):
+    for name in ("in.compress", "agglomerate.data", plugin_build.PLUGIN_NAME):
+        shutil.copy(run_dir / name, tmp_path / name)
+    subprocess.run([lmp_executable(), "-in", "in.compress", "-log", "log.lammps", "-screen", "none"],
+                   cwd=tmp_path, check=True)
+    assert (tmp_path / "force.txt").read_bytes() == (run_dir / "force.txt").read_bytes()
+    assert (tmp_path / "broken_bonds.txt").read_bytes() == (run_dir / "broken_bonds.txt").read_bytes()
+
+
+def test_two_ranks_give_one_ranks_curve(agg_dir, run_dir, tmp_path):
+    record = compress(agg_dir, tmp_path / "two", FAST, ranks=2, progress=False)
+    assert record["status"] == "ok" and record["ranks"] == 2
+    one = pd.read_csv(run_dir / "force.csv")
+    two = pd.read_csv(tmp_path / "two" / "force.csv")
+    assert len(one) == len(two)
+    peak = one.force_top.max()
+    intact = one.bonds_intact == one.bonds_intact.iloc[0]
+    # Up to the first broken bond the two differ by round-off only (sums in another order).
+    assert np.abs(two.force_top[intact] - one.force_top[intact]).max() <= 2e-3 * peak
+    assert two.force_top.max() == pytest.approx(peak, rel=0.05)
+    # Each broken bond is recorded once, by one of the ranks.
+    broken = pd.read_csv(tmp_path / "two" / "broken_bonds.csv")
+    assert len(broken) == len(set(zip(broken.i, broken.j)))
+    assert two.bonds_intact.iloc[-1] == two.bonds_intact.iloc[0] - len(broken)
+
+
+def _lmp_error(tmp_path, bond_coeff: str) -> str:
+    (tmp_path / "two.data").write_text(
+        "pair\n\n2 atoms\n1 bonds\n1 atom types\n1 bond types\n\n-0.01 0.01 xlo xhi\n-0.01 0.01 ylo yhi\n"
+        "-0.01 0.01 zlo zhi\n\nAtoms # bpm/sphere\n\n1 1 1 0.0005 2500 0 0 0\n2 1 1 0.0005 2500 0.0005 0 0\n\n"
+        "Bonds\n\n1 1 1 2\n")
+    shutil.copy(plugin_build.plugin_library(), tmp_path / plugin_build.PLUGIN_NAME)
+    (tmp_path / "in.test").write_text(
+        "plugin load ./musen_plugin.so\nunits si\natom_style bpm/sphere\nnewton on off\ncomm_modify vel yes\n"
+        f"read_data two.data\nbond_style musen/elastic\n{bond_coeff}\nrun 0\n")
+    out = subprocess.run([lmp_executable(), "-in", "in.test", "-log", "none"], cwd=tmp_path,
+                         capture_output=True, text=True)
+    assert out.returncode != 0
+    return out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("line, message", [
+    ("bond_coeff 1 4e8 1.5e8 1e-4 5e-4 5e7", "bond_coeff T E G D L0 sigma tau"),
+    ("bond_coeff 1 4e8 1.5e8 -1e-4 5e-4 5e7 5e7", "D must be > 0"),
+    ("bond_coeff 1 4e8 1.5e8 1e-4 5e-4 abc 5e7", "Expected floating point"),
+])
+def test_bad_coefficients_are_lammps_input_errors(tmp_path, line, message):
+    assert message in _lmp_error(tmp_path, line)
