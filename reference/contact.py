@@ -202,3 +202,24 @@ def contact_forces(
 def hertz_energy(model: ContactModel, delta: np.ndarray, reff: np.ndarray) -> np.ndarray:
     """Elastic energy of Hertz contacts [J]: the integral of kn sqrt(R* d) d, (2/5) kn sqrt(R*) d^(5/2)."""
     return 0.4 * model.kn * np.sqrt(reff) * np.clip(delta, 0.0, None) ** 2.5
+
+
+def hertz_elastic_force(model: ContactModel, delta: np.ndarray, reff: np.ndarray) -> np.ndarray:
+    """Elastic Hertz normal force [N], ``kn sqrt(R* delta) delta`` with ``kn = (4/3) E*``:
+    MUSEN's ``(2/3) delta Kn``, ``Kn = 2 E* sqrt(R* delta)``, without damping."""
+    return model.kn * np.sqrt(delta * reff) * delta
+
+
+def musen_rolling_torque(omega: np.ndarray, radius: np.ndarray, normal_load: np.ndarray,
+                         rolling_friction: float) -> np.ndarray:
+    """MUSEN's rolling resistance (its Hertz-Mindlin models) summed over each sphere's contacts.
+
+    Every contact of sphere i gives ``-mu_r |Fn_el| r_i omega_i/|omega_i|``, with the sphere's
+    own angular velocity [rad/s], where omega_i is significant (a component above 1e-100);
+    ``normal_load`` [N] is the sum of the elastic normal forces of its contacts and
+    ``rolling_friction`` mu_r [-]. Returns (n, 3) torques [N m].
+    """
+    significant = np.any(np.abs(omega) > 1e-100, axis=1)
+    w_len = np.sqrt(np.einsum("ij,ij->i", omega, omega))
+    scale = np.divide(-rolling_friction * normal_load * radius, w_len, out=np.zeros_like(w_len), where=significant)
+    return omega * scale[:, None]

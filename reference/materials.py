@@ -13,6 +13,7 @@ import numpy as np
 
 from reference.bond import BondCoefficients
 from reference.contact import ContactModel
+from reference.musen_bond import MusenBondCoefficients
 
 DEFAULTS: dict[str, dict[str, Any]] = {
     "particles": {"density": 2500.0, "youngs_modulus": 6e10, "poisson_ratio": 0.21},
@@ -20,7 +21,7 @@ DEFAULTS: dict[str, dict[str, Any]] = {
                "tangential_strength": 5e7, "damping_ratio": 0.1, "breakage_rule": "sum"},
     "contact": {"restitution": 0.9, "friction": 0.45, "rolling_friction": 0.05,
                 "rolling_stiffness": 1e5, "rolling_damping_ratio": 0.5, "spin_drag": 0.0,
-                "twisting_model": "marshall", "tangential_damping": 1.0},
+                "twisting_model": "marshall", "tangential_damping": 1.0, "rolling_model": "sds"},
     "wall": {"youngs_modulus": 2.1e11, "poisson_ratio": 0.3},
 }
 
@@ -90,3 +91,31 @@ def breakage_rule(settings: Mapping[str, Any]) -> str:
 def spin_drag(settings: Mapping[str, Any]) -> float:
     """The spin drag fraction c of the settings (torque -c I / dt omega on every sphere)."""
     return float(section(settings, "contact")["spin_drag"])
+
+
+def musen_bond_coefficients(bond_radius: np.ndarray, length: np.ndarray, settings: Mapping[str, Any],
+                            consider_breakage: int = 1) -> MusenBondCoefficients:
+    """MUSEN's elastic bond from the binder settings: E, G = E/(2 (1 + nu)), sigma, tau.
+
+    ``bond_radius`` [m] per bond (the diameter is twice it), ``length`` [m] per bond: the
+    initial length L0 (the generator's centre distance); ``consider_breakage``: MUSEN's
+    ``CONSIDER_BREAKAGE`` (1 standard, 2 alternative, 0 none).
+    """
+    b = section(settings, "binder")
+    radius = np.asarray(bond_radius, dtype=float)
+    ones = np.ones_like(radius)
+    e, nu = float(b["youngs_modulus"]), float(b["poisson_ratio"])
+    return MusenBondCoefficients(
+        youngs_modulus=e * ones, shear_modulus=e / (2.0 * (1.0 + nu)) * ones, diameter=2.0 * radius,
+        initial_length=np.asarray(length, dtype=float).copy(), normal_strength=float(b["normal_strength"]) * ones,
+        tangential_strength=float(b["tangential_strength"]) * ones, consider_breakage=consider_breakage)
+
+
+def rolling_model(settings: Mapping[str, Any]) -> str:
+    """The rolling model of the settings (``contact.rolling_model``): ``"sds"`` or ``"musen"``."""
+    return str(section(settings, "contact")["rolling_model"])
+
+
+def rolling_friction(settings: Mapping[str, Any]) -> float:
+    """MUSEN's rolling friction mu_r of the settings (``contact.rolling_friction``) [-]."""
+    return float(section(settings, "contact")["rolling_friction"])

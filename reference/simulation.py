@@ -13,6 +13,20 @@ Before the first step the forces are computed once without touching the contact
 histories (LAMMPS's setup). ``resetup_every`` mimics a deck of several ``run`` commands
 with setup (``pre yes``), which recomputes the forces from the full-step velocities; the
 decks' chunks (``run N pre no``) do not. SI units.
+
+Two options follow MUSEN instead of LAMMPS's granular models:
+
+- ``bond_model="musen"``: MUSEN's elastic solid bond (:mod:`reference.musen_bond`) with
+  :class:`~reference.musen_bond.MusenBondCoefficients`. Its history (tangential overlap,
+  normal and tangential moments, previous bond vector) advances at every step's force
+  evaluation; the setup evaluations (the first one, which sets the previous bond vector
+  to x_L - x_R, and those of ``resetup_every``) use it unchanged. The breakage rule is
+  checked at every evaluation; a bond that breaks applies no force from then on.
+- ``rolling="musen"``: MUSEN's rolling resistance: in every force evaluation each sphere
+  with a significant omega gets ``-mu_r r_i (sum of the elastic Hertz normal forces of its
+  contacts) omega_i/|omega_i|`` (contacts: spheres it overlaps, bonded or not, and the
+  platens; the E* of each from the contact model's ``kn = (4/3) E*``). The contact
+  models' own rolling resistance must then be off (``mu_roll = 0``).
 """
 
 from __future__ import annotations
@@ -23,7 +37,12 @@ import numpy as np
 
 from reference import quaternion as quat
 from reference.bond import BondCoefficients, bond_forces, breaks
-from reference.contact import HISTORY, ContactModel, contact_forces, hertz_energy
+from reference.contact import HISTORY, ContactModel, contact_forces, hertz_elastic_force, hertz_energy, \
+    musen_rolling_torque
+from reference.musen_bond import MusenBondCoefficients, MusenBondState, musen_bond_energy, musen_bond_forces
+
+BOND_MODELS = ("bpm/rotational", "musen")
+ROLLING_MODELS = ("sds", "musen")
 
 
 @dataclass
@@ -62,23 +81,43 @@ class Simulation:
     Parameters
     ----------
     positions, radii : (n, 3) and (n,) [m]; masses from ``density`` [kg/m^3].
-    bonds : (m, 2) sphere indices; ``bond_coefficients`` per bond.
+    bonds : (m, 2) sphere indices; ``bond_coefficients`` per bond (in the order of ``bonds``):
+        :class:`~reference.bond.BondCoefficients` for ``bond_model="bpm/rotational"``
+        (LAMMPS's ``bpm/rotational``, the default), or
+        :class:`~reference.musen_bond.MusenBondCoefficients` for ``bond_model="musen"``
+        (MUSEN's elastic bond, which carries its own breakage rule and initial lengths).
     pair_model, wall_model : contact coefficients between spheres and with the platens.
     dt : time step [s].
     z_bottom, z_top : initial platen heights [m]; the upper one moves at ``-speed`` [m/s].
         ``platens=False`` leaves them out.
     velocities, angular_velocities : initial values (default zero).
     breakage_rule : ``"sum"`` (LAMMPS's ``bpm/rotational``) or ``"musen"`` (MUSEN's two
-        criteria), see :mod:`reference.bond`.
+        criteria), see :mod:`reference.bond`; only for ``bond_model="bpm/rotational"``.
     spin_drag : c of a viscous torque ``-c I / dt omega`` on every sphere (LAMMPS's
         ``fix viscous/sphere``), applied with the other forces; 0 by default.
+    rolling : ``"sds"`` (the contact models' own rolling resistance, the default) or
+        ``"musen"`` (MUSEN's rolling torque with ``rolling_friction`` mu_r [-]; the contact
+        models must have ``mu_roll = 0``, e.g. ``dataclasses.replace(model, mu_roll=0.0)``,
+        or a ValueError is raised).
     """
 
-    def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients,
+    def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients | MusenBondCoefficients,
                  pair_model: ContactModel, wall_model: ContactModel, density: float, dt: float,
                  z_bottom: float = 0.0, z_top: float = 0.0, speed: float = 0.0, *, platens: bool = True,
                  velocities=None, angular_velocities=None, skin: float | None = None,
-                 breakage_rule: str = "sum", spin_drag: float = 0.0) -> None:
+                 breakage_rule: str = "sum", spin_drag: float = 0.0, bond_model: str = "bpm/rotational",
+                 rolling: str = "sds", rolling_friction: float = 0.0) -> None:
+        if bond_model not in BOND_MODELS:
+            raise ValueError(f"unknown bond model {bond_model!r} (one of {', '.join(BOND_MODELS)})")
+        wanted = MusenBondCoefficients if bond_model == "musen" else BondCoefficients
+        if not isinstance(bond_coefficients, wanted):
+            raise TypeError(f"bond_model={bond_model!r} needs {wanted.__name__}, "
+                            f"not {type(bond_coefficients).__name__}")
+        if rolling not in ROLLING_MODELS:
+            raise ValueError(f"unknown rolling model {rolling!r} (one of {', '.join(ROLLING_MODELS)})")
+        if rolling == "musen" and (pair_model.mu_roll != 0.0 or wall_model.mu_roll != 0.0):
+            raise ValueError("rolling='musen' needs the contact models' own rolling resistance off (mu_roll = 0)")
+        self.bond_model, self.rolling, self.rolling_friction = bond_model, rolling, float(rolling_friction)
         self.x = np.array(positions, dtype=float)
         n = len(self.x)
         self.radius = np.asarray(radii, dtype=float)
@@ -95,6 +134,7 @@ class Simulation:
         self.alive = np.ones(len(bonds), dtype=bool)
         self.r0_length = np.zeros(len(bonds))
         self.r0_unit = np.zeros((len(bonds), 3))
+        self.musen_state = MusenBondState.zeros(len(bonds)) if bond_model == "musen" else None
         self.pair_model, self.wall_model = pair_model, wall_model
         self.dt = float(dt)
         self.z_bottom, self.z_top, self.speed = float(z_bottom), float(z_top), float(speed)
@@ -111,6 +151,7 @@ class Simulation:
         self._wall_velocity = 0.0
         self.f = np.zeros((n, 3))
         self.torque = np.zeros((n, 3))
+        self.rolling_load = np.zeros(n)  # sum of the elastic normal contact forces per sphere [N] (rolling="musen")
         self.force_top = self.force_bottom = 0.0
         self._bonds_stored = False
         self._compute_forces(update_history=False)
@@ -151,6 +192,11 @@ class Simulation:
         if not touch.any():
             return
         ti, tj = i[touch], j[touch]
+        if self.rolling == "musen":
+            ri, rj = self.radius[ti], self.radius[tj]
+            load = hertz_elastic_force(self.pair_model, radsum[touch] - np.sqrt(rsq[touch]), ri * rj / (ri + rj))
+            n = len(self.x)
+            self.rolling_load += np.bincount(ti, weights=load, minlength=n) + np.bincount(tj, weights=load, minlength=n)
         mi, mj = self.mass[ti], self.mass[tj]
         res = contact_forces(dx[touch], np.sqrt(rsq[touch]), self.radius[ti], self.radius[tj], self.v[ti], self.v[tj],
                              self.omega[ti], self.omega[tj], mi * mj / (mi + mj), self._pair_history[touch],
@@ -184,6 +230,30 @@ class Simulation:
         _scatter_add(self.torque, a1, res.torque_on_1[act])
         _scatter_add(self.torque, a2, res.torque_on_2[act])
 
+    def _musen_bond_forces(self, update_history: bool) -> None:
+        state = self.musen_state
+        if not self._bonds_stored:
+            # MUSEN's PrevBond at the start: the bond vector x_L - x_R (L the lower index).
+            state.prev_bond[:] = self.x[self.b1] - self.x[self.b2]
+            self._bonds_stored = True
+        idx = np.flatnonzero(self.alive)
+        if len(idx) == 0:
+            return
+        res = musen_bond_forces(self.b1[idx], self.b2[idx], self.x, self.v, self.omega, state.subset(idx),
+                                self.bond_coefficients.subset(idx), self.dt, increment=update_history)
+        if update_history:
+            state.assign(idx, res.state)
+        broken = res.broken
+        for k in idx[broken]:
+            self.record.broken.append((self.step, int(self.b1[k]), int(self.b2[k])))
+        self.alive[idx[broken]] = False
+        act = ~broken
+        a1, a2 = self.b1[idx][act], self.b2[idx][act]
+        _scatter_add(self.f, a1, res.force_on_left[act])
+        _scatter_add(self.f, a2, -res.force_on_left[act])
+        _scatter_add(self.torque, a1, res.torque_on_left[act])
+        _scatter_add(self.torque, a2, res.torque_on_right[act])
+
     def _wall(self, dz: np.ndarray, touch: np.ndarray, history: np.ndarray, wall_velocity: float,
               update_history: bool) -> float:
         """Contacts with a plane; ``dz`` from the plane to the centres along z. Returns sum fz."""
@@ -201,6 +271,9 @@ class Simulation:
         history[idx] = res.history
         _scatter_add(self.f, idx, res.force)
         _scatter_add(self.torque, idx, res.torque_i)
+        if self.rolling == "musen":
+            rad = self.radius[idx]
+            self.rolling_load[idx] += hertz_elastic_force(self.wall_model, rad - np.abs(dz[idx]), rad)
         return float(res.force[:, 2].sum())
 
     def _platen_forces(self, update_history: bool, setup: bool) -> None:
@@ -225,10 +298,17 @@ class Simulation:
     def _compute_forces(self, update_history: bool, setup: bool = True) -> None:
         self.f[:] = 0.0
         self.torque[:] = 0.0
+        if self.rolling == "musen":
+            self.rolling_load[:] = 0.0
         self._pair_forces(update_history)
-        self._bond_forces()
+        if self.bond_model == "musen":
+            self._musen_bond_forces(update_history)
+        else:
+            self._bond_forces()
         if self.platens:
             self._platen_forces(update_history, setup)
+        if self.rolling == "musen":
+            self.torque += musen_rolling_torque(self.omega, self.radius, self.rolling_load, self.rolling_friction)
         self.torque -= self.spin_gamma[:, None] * self.omega
 
     # ------------------------------------------------------------------ time stepping
@@ -279,7 +359,20 @@ class Simulation:
         return float(hertz_energy(self.pair_model, ri + rj - r, ri * rj / (ri + rj)).sum())
 
     def bond_normal_energy(self) -> float:
-        """Elastic energy of the bonds' normal springs, 0.5 Kr (r - r0)^2 [J]."""
+        """Elastic energy of the bonds' normal springs, 0.5 Kr (r - r0)^2 [J]
+        (MUSEN's bond: Kr = E A/L0, r0 = L0)."""
         d = self.x[self.b1] - self.x[self.b2]
+        if self.bond_model == "musen":
+            c = self.bond_coefficients
+            stretch = np.sqrt(np.sum(d * d, axis=1)) - c.initial_length
+            return float(0.5 * np.sum((c.youngs_modulus * c.area / c.initial_length * stretch**2)[self.alive]))
         stretch = np.sqrt(np.sum(d * d, axis=1)) - self.r0_length
         return float(0.5 * np.sum((self.bond_coefficients.kr * stretch**2)[self.alive]))
+
+    def bond_energy(self) -> float:
+        """Elastic energy of the intact MUSEN bonds [J], normal, shear, twisting and bending
+        (:func:`reference.musen_bond.musen_bond_energy`); ``bond_model="musen"`` only."""
+        if self.bond_model != "musen":
+            raise ValueError("bond_energy() is for bond_model='musen'; see bond_normal_energy()")
+        e = musen_bond_energy(self.b1, self.b2, self.x, self.musen_state, self.bond_coefficients)
+        return float(e[self.alive].sum())
