@@ -6,8 +6,12 @@ measured alternately in one run (medians of --repeats each).
 
 With ``--profiles``, the cost per step of settings profiles instead, measured alternately
 in one run: ``default``, ``musen`` (MUSEN's breakage rule: LAMMPS checks the normal
-criterion, the driver the shear one every 10 steps) and ``musen-exact`` (the shear check
-after every step), each relative to ``default``.
+criterion, the driver the shear one every 10 steps), ``musen-exact`` (the shear check
+after every step) and ``musen-plugin`` (MUSEN's bond and rolling compiled into LAMMPS),
+each relative to ``default`` and to ``musen``; and LAMMPS's own timing breakdown (Pair,
+Bond, Neigh, Comm, Modify, ... as % of the loop) of each profile's deck run once by plain
+``lmp`` for the same steps (without the driver's checks), with the bond style's cost per
+bond and step.
 
     .venv/bin/python benchmarks/bench_compress.py [--repeats 3] [--deformation 0.004]
     .venv/bin/python benchmarks/bench_compress.py --profiles [--repeats 5] [--deformation 0.01]
@@ -92,7 +96,35 @@ PROFILES = {
     "default": {},
     "musen": {"profile": "musen"},
     "musen-exact": {"profile": "musen", "compression": {"check_every": 1}},
+    "musen-plugin": {"profile": "musen-plugin"},
 }
+
+
+def lammps_breakdown(run_dir: Path, steps: int, bonds: int) -> dict:
+    """Run the deck of ``run_dir`` with plain lmp as one ``run`` and read LAMMPS's
+    timing table: seconds and % of the loop per section, and ns per bond and step."""
+    from wrapper.deck.render import setup_part
+
+    work = run_dir.with_name(run_dir.name + "_lmp")
+    work.mkdir()
+    for item in run_dir.iterdir():
+        if item.name in ("agglomerate.data", "musen_plugin.so", "shear_rule.csv"):
+            shutil.copy(item, work / item.name)
+    deck = setup_part((run_dir / "in.compress").read_text()) + f"timer full\nrun {steps}\n"
+    (work / "in.bench").write_text(deck)
+    subprocess.run([lmp_executable(), "-in", "in.bench", "-log", "log.bench", "-screen", "none"], cwd=work,
+                   check=True)
+    table: dict[str, dict[str, float]] = {}
+    loop = None
+    for line in (work / "log.bench").read_text().splitlines():
+        if line.startswith("Loop time of"):
+            loop = float(line.split()[3])
+        parts = [p.strip() for p in line.split("|")]
+        if len(parts) == 6 and parts[0] in ("Pair", "Bond", "Neigh", "Comm", "Output", "Modify", "Other"):
+            table[parts[0]] = {"seconds": float(parts[2]), "percent": float(parts[5])}
+    shutil.rmtree(work, ignore_errors=True)
+    bond_s = table.get("Bond", {}).get("seconds", 0.0)
+    return {"loop_seconds": loop, "sections": table, "ns_per_bond_step": 1e9 * bond_s / (steps * bonds)}
 
 
 def profiles(repeats: int, deformation: float) -> None:
@@ -103,6 +135,7 @@ def profiles(repeats: int, deformation: float) -> None:
         per_step: dict[str, list[float]] = {name: [] for name in PROFILES}
         checks: dict[str, list[float]] = {name: [] for name in PROFILES}
         steps = 0
+        breakdown = {}
         for k in range(repeats):
             for name, tables in PROFILES.items():
                 tables = {**tables, "compression": {**tables.get("compression", {}), "max_deformation": deformation}}
@@ -111,6 +144,8 @@ def profiles(repeats: int, deformation: float) -> None:
                 steps = record["steps_done"]
                 per_step[name].append(record["wall_time"] / steps)
                 checks[name].append(record.get("shear_check_time", 0.0) / record["wall_time"])
+                if k == 0:
+                    breakdown[name] = lammps_breakdown(work / f"{name}{k}", steps, len(agg.bonds))
                 shutil.rmtree(work / f"{name}{k}")
         median = {name: statistics.median(v) for name, v in per_step.items()}
         result = {
@@ -123,7 +158,11 @@ def profiles(repeats: int, deformation: float) -> None:
             "ms_per_step_median": {name: 1e3 * v for name, v in median.items()},
             "shear_check_share_median": {name: statistics.median(v) for name, v in checks.items()},
             "cost_vs_default": {name: v / median["default"] for name, v in median.items()},
-            "target_musen_vs_default": 1.3,
+            "speedup_of_musen_plugin": {"vs_musen": median["musen"] / median["musen-plugin"],
+                                        "vs_default": median["default"] / median["musen-plugin"]},
+            "targets": {"musen_vs_default_at_most": 1.3, "plugin_vs_musen_at_least": 2.5,
+                        "plugin_vs_default_at_least": 2.0},
+            "lammps_timing_one_run": breakdown,
         }
         print(json.dumps(result, indent=2))
     finally:

@@ -384,6 +384,107 @@ def case_musen_rule(plots: list | None = None) -> list[Row]:
     return rows
 
 
+# --------------------------------------------------------------------- 8. MUSEN's bond, compiled
+PLUGIN = SimulationSettings.from_mapping({"profile": "musen-plugin"})
+
+
+def _plugin_settings(**sections) -> SimulationSettings:
+    s = PLUGIN
+    for name, values in sections.items():
+        s = s.replace(name, **values)
+    return s
+
+
+def _plugin_bond(v=None, w=None, steps=600, dt=1e-8):
+    """One bond of the compiled musen/elastic style and of the reference's MUSEN bond."""
+    agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
+    settings = _plugin_settings(binder={"normal_strength": 5e6, "tangential_strength": 5e6},
+                                contact={"friction": 0.0}, compression={**AWAY, "timestep": dt})
+    return settings, run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
+
+
+def _same_forces(case: str, both, tol: float = 1e-6) -> list[Row]:
+    """Force and torque on both spheres in every step up to the first break, LAMMPS against
+    the reference (max difference / max value), and the breakage step."""
+    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
+    upto = min(b for b in (bl, br, len(both.lammps_frames.step)) if b is not None)
+    rows = []
+    for name in ("f", "torque"):
+        lmp = getattr(both.lammps_frames, name)[:upto]
+        ref = getattr(both.reference_frames, name)[:upto]
+        scale = float(np.max(np.abs(lmp)))
+        diff = float(np.max(np.abs(lmp - ref)))
+        err = diff / scale if scale > 0 else diff  # (a mode that loads no torque: both exactly 0)
+        unit = "N" if name == "f" else "N m"
+        rows.append(Row(case, f"{'force' if name == 'f' else 'torque'} on both spheres, every step up to the "
+                        f"first break: max difference / max [{unit}]", scale, scale, None, err, tol))
+    if bl is None and br is None:
+        rows.append(Row(case, f"no bond breaks in {len(both.lammps_frames.step) - 1} steps, in either", None, None,
+                        None, 0.0, 0.0))
+    else:
+        rows.append(Row(case, "breakage step (the same in both)", bl, br, None,
+                        math.inf if bl is None or br is None else float(abs(bl - br)), 0.0))
+    return rows
+
+
+def case_plugin_bond(plots: list | None = None) -> list[Row]:
+    """MUSEN's elastic bond compiled into LAMMPS (bond_style musen/elastic) against the
+    reference's MUSEN bond and against the beam stiffnesses, in each mode and combined."""
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    k = _coefficients(_plugin_settings(binder={"normal_strength": 5e6, "tangential_strength": 5e6}))
+    dt = 1e-8
+
+    settings, both = _plugin_bond(v=np.array([[-3.0, 0, 0], [3.0, 0, 0]]), steps=400)
+    frames = both.lammps_frames
+    strain = (frames.x[:, 1, 0] - frames.x[:, 0, 0] - L0) / L0
+    bl = _break_step(both.lammps_broken)
+    keep = slice(1, int(0.8 * bl))
+    plots.append(Plot("8 MUSEN bond (compiled) pulled apart", "strain [%]", "bond force [N]", [
+        ("LAMMPS musen/elastic", strain * 100, -frames.f[:, 1, 0], "-"),
+        ("reference", (both.reference_frames.x[:, 1, 0] - both.reference_frames.x[:, 0, 0] - L0) / L0 * 100,
+         -both.reference_frames.f[:, 1, 0], "--")]))
+    rows += _row("8 MUSEN bond, tension", "force / strain = E A [N]", _slope(strain[keep], -frames.f[keep, 1, 0]),
+                 None, k["EA"], tol=1e-6)
+    rows += _row("8 MUSEN bond, tension", "strain at breakage (sigma / E)", strain[bl - 1], None,
+                 settings.binder.normal_strength / settings.binder.youngs_modulus, tol=0.02)
+    rows += _same_forces("8 MUSEN bond, tension", both)
+
+    _, both = _plugin_bond(w=np.array([[2e4, 0, 0], [-2e4, 0, 0]]), steps=800)
+    psi = _angle(both.lammps_frames, 0) * dt
+    bl = _break_step(both.lammps_broken)
+    keep = slice(1, int(0.8 * bl))
+    rows += _row("8 MUSEN bond, twist", "torque / angle = G J / L0 [N m/rad]",
+                 _slope(psi[keep], -both.lammps_frames.torque[keep, 0, 0]), None, k["kt"], tol=1e-3)
+    rows += _same_forces("8 MUSEN bond, twist", both)
+
+    _, both = _plugin_bond(w=np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]]), steps=900)
+    theta = _angle(both.lammps_frames, 1) * dt
+    bl = _break_step(both.lammps_broken)
+    keep = slice(1, int(0.5 * bl))
+    rows += _row("8 MUSEN bond, bending", "torque / angle = E I / L0 [N m/rad]",
+                 _slope(theta[keep], -both.lammps_frames.torque[keep, 0, 1]), None, k["kb"], tol=1e-3)
+    rows += _same_forces("8 MUSEN bond, bending", both)
+
+    _, both = _plugin_bond(v=np.array([[0, 1.0, 0], [0, -1.0, 0]]), steps=300)
+    disp = both.lammps_frames.x[:, 1, 1] - both.lammps_frames.x[:, 0, 1]
+    rows += _row("8 MUSEN bond, shear", "initial force / displacement = G A / L0 [N/m]",
+                 abs(_slope(disp[1:20], both.lammps_frames.f[1:20, 1, 1])), None, k["ks"], tol=0.01)
+    rows += _same_forces("8 MUSEN bond, shear", both)
+
+    _, both = _plugin_bond(v=np.array([[-3.0, 0.5, 0], [3.0, -0.5, 0]]), w=np.array([[1e4, 3e3, 0], [-1e4, 0, 2e3]]),
+                           steps=900)
+    rows += _same_forces("8 MUSEN bond, tension + shear + twist + bending", both)
+
+    # The cluster in the musen-plugin profile, with MUSEN's contact law (no twisting
+    # friction, tangential damping 0.94), where the reference's contacts follow LAMMPS's
+    # to 1e-3 (case 5): the compiled bond and rolling against the reference's.
+    agg, both = cluster_run(**{name: getattr(_plugin_settings(), name).to_dict() for name in ("binder",)},
+                            contact={**PLUGIN.contact.to_dict(), "twisting_model": "none", "tangential_damping": 0.94})
+    rows += _cluster_rows("8 MUSEN bond and rolling (compiled), cluster", agg, both, plots, rms_tol=1e-3)
+    return rows
+
+
 # --------------------------------------------------------------------- 6. energy
 def case_energy(plots: list | None = None, steps: int = 3000) -> list[Row]:
     plots = [] if plots is None else plots
@@ -425,4 +526,5 @@ CASES = {
     "cluster": case_cluster,
     "energy": case_energy,
     "musen": case_musen_rule,
+    "plugin": case_plugin_bond,
 }

@@ -4,6 +4,7 @@ and the same settings."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import shutil
 import tempfile
@@ -122,8 +123,17 @@ def run_both(
         ref_agg = reference.read_agglomerate(work / "agg")
         sim_settings = settings.to_dict()
         pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
-        coeffs = reference_bonds or reference.bond_coefficients(
-            ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+        # The compiled MUSEN models (profile musen-plugin) against the reference's own.
+        musen_bond = settings.binder.bond_model == "musen/elastic"
+        musen_rolling = settings.contact.rolling_model == "musen/rolling"
+        if musen_rolling:
+            pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
+        if musen_bond:
+            coeffs = reference_bonds or reference.musen_bond_coefficients(
+                ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+        else:
+            coeffs = reference_bonds or reference.bond_coefficients(
+                ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
         comp = sim_settings["compression"]
         z = ref_agg.positions[:, 2]
         gap = comp["platen_gap"]
@@ -131,7 +141,9 @@ def run_both(
             ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
             m["timestep"], float(np.min(z - ref_agg.radii)) - gap, float(np.max(z + ref_agg.radii)) + gap,
             comp["speed"], velocities=velocities, angular_velocities=angular_velocities,
-            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings))
+            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
+            bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
+            rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
         captured = []
 
         def capture(s: reference.Simulation) -> None:
