@@ -119,9 +119,10 @@ def lammps_breakdown(run_dir: Path, steps: int, bonds: int) -> dict:
     for line in (work / "log.bench").read_text().splitlines():
         if line.startswith("Loop time of"):
             loop = float(line.split()[3])
+        # Section | min time | avg time | max time | %varavg | [%CPU |] %total
         parts = [p.strip() for p in line.split("|")]
-        if len(parts) == 6 and parts[0] in ("Pair", "Bond", "Neigh", "Comm", "Output", "Modify", "Other"):
-            table[parts[0]] = {"seconds": float(parts[2]), "percent": float(parts[5])}
+        if len(parts) >= 6 and parts[0] in ("Pair", "Bond", "Neigh", "Comm", "Output", "Modify", "Other"):
+            table[parts[0]] = {"seconds": float(parts[2]), "percent": float(parts[-1])}
     shutil.rmtree(work, ignore_errors=True)
     bond_s = table.get("Bond", {}).get("seconds", 0.0)
     return {"loop_seconds": loop, "sections": table, "ns_per_bond_step": 1e9 * bond_s / (steps * bonds)}
