@@ -5,10 +5,10 @@ its overhead against the plain ``lmp`` executable on the same deck for the same 
 measured alternately in one run (medians of --repeats each).
 
 With ``--profiles``, the cost per step of settings profiles instead, measured alternately
-in one run: ``default``, ``musen`` (MUSEN's breakage rule: LAMMPS checks the normal
-criterion, the driver the shear one every 10 steps), ``musen-exact`` (the shear check
-after every step) and ``musen-plugin`` (MUSEN's bond and rolling compiled into LAMMPS),
-each relative to ``default`` and to ``musen``; and LAMMPS's own timing breakdown (Pair,
+in one run: ``lammps`` (the LAMMPS-native model), ``musen`` (MUSEN's breakage rule:
+LAMMPS checks the normal criterion, the driver the shear one every 10 steps),
+``musen-exact`` (the shear check after every step) and ``default`` (MUSEN's bond and
+rolling compiled into LAMMPS), each relative to ``lammps``, and the default's speed-up; and LAMMPS's own timing breakdown (Pair,
 Bond, Neigh, Comm, Modify, ... as % of the loop) of each profile's deck run once by plain
 ``lmp`` for the same steps (without the driver's checks), with the bond style's cost per
 bond and step.
@@ -93,10 +93,10 @@ def main() -> None:
 
 #: Settings compared by --profiles: name -> tables for SimulationSettings.from_mapping.
 PROFILES = {
-    "default": {},
+    "lammps": {"profile": "lammps"},
     "musen": {"profile": "musen"},
     "musen-exact": {"profile": "musen", "compression": {"check_every": 1}},
-    "musen-plugin": {"profile": "musen-plugin"},
+    "default": {},
 }
 
 
@@ -158,11 +158,11 @@ def profiles(repeats: int, deformation: float) -> None:
             "repeats": repeats,
             "ms_per_step_median": {name: 1e3 * v for name, v in median.items()},
             "shear_check_share_median": {name: statistics.median(v) for name, v in checks.items()},
-            "cost_vs_default": {name: v / median["default"] for name, v in median.items()},
-            "speedup_of_musen_plugin": {"vs_musen": median["musen"] / median["musen-plugin"],
-                                        "vs_default": median["default"] / median["musen-plugin"]},
-            "targets": {"musen_vs_default_at_most": 1.3, "plugin_vs_musen_at_least": 2.5,
-                        "plugin_vs_default_at_least": 2.0},
+            "cost_vs_lammps": {name: v / median["lammps"] for name, v in median.items()},
+            "speedup_of_default": {"vs_musen": median["musen"] / median["default"],
+                                   "vs_lammps": median["lammps"] / median["default"]},
+            "targets": {"musen_vs_lammps_at_most": 1.3, "default_vs_musen_at_least": 2.5,
+                        "default_vs_lammps_at_least": 2.0},
             "lammps_timing_one_run": breakdown,
         }
         print(json.dumps(result, indent=2))

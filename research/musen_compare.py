@@ -83,7 +83,7 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict
     done = (run_dir / "run.json").is_file() and (run_dir / "breakage.json").is_file()
     record = read_run_record(run_dir) if done else None
     # A finished run counts if its settings read back as these (keys added since take their defaults).
-    same = record is not None and SimulationSettings.from_mapping(record["settings"]) == settings
+    same = record is not None and SimulationSettings.from_record(record["settings"]) == settings
     if record is None or record.get("status") != "ok" or not same:
         record = compress(case_dir / "agglomerate", run_dir, settings, case["direction"], progress=False)
         analyze_run(run_dir)

@@ -99,8 +99,14 @@ def set_variant_base(name: str, base: str, tables: Path) -> None:
 
 def profile_of(info: dict) -> str:
     """The compression profile a run table's settings (``<name>.json``) were run in; tables
-    from before profiles existed ran in the default."""
-    return info["study"]["simulation"]["compression"].get("profile", "default")
+    from before profiles existed ran in the LAMMPS-native model, which was called
+    ``default`` until the compiled MUSEN models became the default (those tables name no
+    ``bond_model``): ``lammps`` now."""
+    simulation = info["study"]["simulation"]
+    profile = simulation["compression"].get("profile", "default")
+    if profile == "default" and "bond_model" not in simulation.get("binder", {}):
+        return "lammps"
+    return profile
 
 
 def load_variants(tables: Path) -> dict[str, tuple[pd.DataFrame, dict]]:

@@ -115,7 +115,7 @@ def test_dumps_are_readable_frames(run_dir, agg_dir):
 
 
 def test_kept_deck_rerun_by_lmp_is_identical(run_dir, tmp_path):
-    for name in ("in.compress", "agglomerate.data"):
+    for name in ("in.compress", "agglomerate.data", "musen_plugin.so"):
         shutil.copy(run_dir / name, tmp_path / name)
     subprocess.run([lmp_executable(), "-in", "in.compress", "-log", "log.lammps", "-screen", "none"],
                    cwd=tmp_path, check=True)
@@ -141,7 +141,10 @@ def test_other_direction_rotates_the_agglomerate(agg_dir, tmp_path):
 
 
 def test_early_stop(agg_dir, tmp_path):
-    settings = FAST.replace("compression", max_deformation=0.35, early_stop=True, early_stop_margin=0.01)
+    # (The LAMMPS-native model: this small agglomerate breaks by 35 % in it; in the default
+    # compiled model its largest fragment keeps 92 % of the volume.)
+    native = SimulationSettings.from_mapping({"profile": "lammps"})
+    settings = native.replace("compression", speed=1.0, max_deformation=0.35, early_stop=True, early_stop_margin=0.01)
     record = compress(agg_dir, tmp_path / "early", settings, progress=False)
     assert record["stopped_early"]
     assert record["steps_done"] < record["deck"]["steps"]

@@ -25,9 +25,10 @@ from wrapper.errors import ParameterError
 SNAPSHOTS = Path(__file__).parent / "snapshots"
 
 
-def test_deck_matches_reviewed_snapshot():
-    deck = render_deck(four_spheres(), SimulationSettings(), (0.3, -0.2, 0.9))
-    for name, text in (("in.compress", deck.text), ("agglomerate.data", deck.data)):
+@pytest.mark.parametrize("profile, suffix", [("default", ""), ("lammps", ".lammps")])
+def test_deck_matches_reviewed_snapshot(profile, suffix):
+    deck = render_deck(four_spheres(), SimulationSettings.from_mapping({"profile": profile}), (0.3, -0.2, 0.9))
+    for name, text in (("in.compress" + suffix, deck.text), ("agglomerate.data", deck.data)):
         path = SNAPSHOTS / name
         if os.environ.get("COREHELL_UPDATE_SNAPSHOTS"):
             path.write_text(text)
@@ -94,7 +95,8 @@ def test_identity_rotation_is_exact():
 
 
 def test_beam_mapping_and_limits():
-    binder, particles = BinderMaterial(), ParticleMaterial()
+    # bpm/rotational's coefficients (the lammps profile's bond, damped at 0.1 of critical)
+    binder, particles = BinderMaterial(bond_model="bpm/rotational", breakage_rule="sum", damping_ratio=0.1), ParticleMaterial()
     rb, length, r = np.array([1e-4]), np.array([6e-4]), np.array([2.5e-4])
     c = bond_coefficients(rb, length, r, r, binder, particles)
     area, inertia = math.pi * 1e-8, math.pi * 1e-16 / 4
@@ -149,7 +151,7 @@ def test_twisting_and_tangential_damping_reach_every_contact_model(tmp_path):
     assert default.count("twisting marshall") == 3 and default.count("tangential mindlin NULL 1.0 ") == 3
     free = SimulationSettings.from_mapping({"contact": {"twisting_model": "none", "tangential_damping": 0.94}})
     text = render_deck(four_spheres(), free).text
-    assert "twisting" not in text.replace("# Contacts: Hertz-Mindlin with restitution, sliding, rolling and twisting", "")
+    assert "twisting" not in text.replace("# Contacts: Hertz-Mindlin with restitution, sliding and twisting", "")
     assert text.count("tangential mindlin NULL 0.94 ") == 3
     # the defaults leave a run's identity as it was before these settings existed
     assert "twisting_model" not in SimulationSettings().identity()["contact"]

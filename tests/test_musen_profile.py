@@ -66,28 +66,33 @@ def test_profile_is_not_changed_after_reading():
 
 def test_run_ids_of_existing_studies_are_unchanged():
     # Pinned from the code before the later settings existed (commit 8e88444), when table2
-    # ran in the default profile: back on it, its runs are the same runs.
-    plan = Study.from_toml("table2").scaled(overrides={"compression.profile": "default"}).run_plan()
+    # ran in the LAMMPS-native model (then the profile "default", now "lammps"): back on
+    # it, its runs are the same runs.
+    plan = Study.from_toml("table2").scaled(overrides={"compression.profile": "lammps"}).run_plan()
     assert (plan[0].run_id, plan[-1].run_id, len(plan)) == ("b10bd3a1d909ead4", "7899ab9bbe12b312", 2200)
-    assert Study.from_toml("table2").run_plan()[0].run_id != plan[0].run_id  # shipped: musen profile
-    identity = SimulationSettings().identity()
+    assert Study.from_toml("table2").run_plan()[0].run_id != plan[0].run_id  # shipped: the compiled model
+    identity = SimulationSettings.from_mapping({"profile": "lammps"}).identity()
     for section, keys in LATER_SETTINGS.items():
         assert not set(keys) & set(identity[section])
     musen = SimulationSettings.from_mapping({"profile": "musen"}).identity()
     assert musen["binder"]["breakage_rule"] == "musen" and musen["compression"]["profile"] == "musen"
+    assert SimulationSettings().identity()["binder"]["bond_model"] == "musen/elastic"
 
 
 def test_with_profile_moves_only_the_profiles_values():
     musen = SimulationSettings.from_mapping({"compression": {"profile": "musen", "speed": 0.2},
                                              "binder": {"breakage_rule": "musen", "damping_ratio": 0.05}})
-    back = musen.with_profile("default")
+    back = musen.with_profile("lammps")
     # damping 0.05 and the speed were set explicitly: they stay; the rolling model was the
-    # profile's: it returns to the default.
-    assert back.compression.profile == "default" and back.compression.speed == 0.2
+    # profile's: it becomes the lammps profile's.
+    assert back.compression.profile == "lammps" and back.compression.speed == 0.2
     assert back.binder.damping_ratio == 0.05 and back.contact.rolling_model == "sds"
     assert back.binder.breakage_rule == "sum"  # musen is the profile's value too
-    assert SimulationSettings.from_mapping({"profile": "musen"}).with_profile("default") == SimulationSettings()
-    assert SimulationSettings().with_profile("musen") == SimulationSettings.from_mapping({"profile": "musen"})
+    assert back.binder.bond_model == "bpm/rotational"
+    native = SimulationSettings.from_mapping({"profile": "lammps"})
+    assert SimulationSettings.from_mapping({"profile": "musen"}).with_profile("lammps") == native
+    assert native.with_profile("musen") == SimulationSettings.from_mapping({"profile": "musen"})
+    assert native.with_profile("default") == SimulationSettings()
     with pytest.raises(ParameterError, match="profile must be one of"):
         SimulationSettings().with_profile("mucen")
     with pytest.raises(ParameterError, match="profile must be one of"):
@@ -268,9 +273,9 @@ def test_cli_profile_and_engine(small, tmp_path, capsys, monkeypatch):
     assert record["settings"]["binder"]["breakage_rule"] == "musen" and record["settings"]["compression"]["profile"] == "musen"
     config.write_text('profile = "musen"\n[binder]\nbreakage_rule = "sum"\n[compression]\nmax_deformation = 0.002\n')
     assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r2"), "--config", str(config),
-                 "--profile", "default"]) == 0
+                 "--profile", "lammps"]) == 0
     record = json.loads((tmp_path / "r2" / "run.json").read_text())
-    assert record["settings"]["compression"]["profile"] == "default"
+    assert record["settings"]["compression"]["profile"] == "lammps"
     assert record["settings"]["binder"]["damping_ratio"] == 0.1 and record["deck"]["check_every"] == 0
 
 

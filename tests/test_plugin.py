@@ -22,7 +22,7 @@ from wrapper.run import compress
 from wrapper.run import plugin_build
 from wrapper.run.lammps_loader import lmp_executable
 
-PLUGIN = SimulationSettings.from_mapping({"profile": "musen-plugin"})
+PLUGIN = SimulationSettings()  # the default: the compiled MUSEN models
 FAST = PLUGIN.replace("compression", speed=1.0, max_deformation=0.2)
 
 
@@ -40,13 +40,27 @@ def run_dir(agg_dir):
     return out
 
 
-def test_profile_selects_the_compiled_models():
+def test_default_is_the_compiled_models_and_lammps_the_native_profile():
     assert PLUGIN.binder.bond_model == "musen/elastic"
     assert PLUGIN.binder.breakage_rule == "musen" and PLUGIN.binder.damping_ratio == 0.0
     assert PLUGIN.contact.rolling_model == "musen/rolling"
-    # The existing profiles keep their models (and their runs' ids).
-    assert SimulationSettings().binder.bond_model == "bpm/rotational"
-    assert "bond_model" not in SimulationSettings().identity()["binder"]
+    native = SimulationSettings.from_mapping({"profile": "lammps"})
+    assert native.binder.bond_model == "bpm/rotational" and native.binder.breakage_rule == "sum"
+    assert native.binder.damping_ratio == 0.1 and native.contact.rolling_model == "sds"
+    # The LAMMPS-native and the musen profile keep their runs' ids (no bond_model in them).
+    for name in ("lammps", "musen"):
+        assert "bond_model" not in SimulationSettings.from_mapping({"profile": name}).identity()["binder"]
+    assert PLUGIN.identity()["binder"]["bond_model"] == "musen/elastic"
+
+
+def test_records_from_before_the_compiled_model_read_as_they_ran():
+    old = SimulationSettings.from_mapping({"profile": "lammps"}).to_dict()
+    for section, key in (("binder", "bond_model"), ("binder", "breakage_rule"), ("contact", "rolling_model")):
+        del old[section][key]
+    old["compression"]["profile"] = "default"  # the native model's name then
+    settings = SimulationSettings.from_record(old)
+    assert settings.binder.bond_model == "bpm/rotational" and settings.binder.breakage_rule == "sum"
+    assert settings.contact.rolling_model == "sds"
 
 
 @pytest.mark.parametrize("binder, message", [
@@ -80,9 +94,9 @@ def test_deck_loads_the_plugin_and_has_musen_coefficients(agg_dir):
     p = PLUGIN.particles
     assert mu == PLUGIN.contact.rolling_friction
     assert e_pp == pytest.approx(p.youngs_modulus / (2 * (1 - p.poisson_ratio**2)), rel=1e-14)
-    # LAMMPS's own rolling resistance is off (its limit 0) at the sphere pairs and both platens.
-    gran = [line.split() for line in lines if "rolling sds" in line]
-    assert len(gran) == 3 and all(float(words[words.index("sds") + 3]) == 0.0 for words in gran)
+    # LAMMPS's own rolling resistance is not in the deck (the sphere pairs, both platens).
+    gran = [line for line in lines if "hertz/material" in line]
+    assert len(gran) == 3 and not any("rolling" in line for line in gran)
 
 
 def test_library_is_cached_and_installed_as_a_link_or_copy(tmp_path):
@@ -102,7 +116,7 @@ def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):
         plugin_build.plugin_library()
     compress_module = sys.modules["wrapper.run.compress"]  # (wrapper.run.compress is the function)
     monkeypatch.setattr(compress_module, "plugin_library", plugin_build.plugin_library)
-    code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "musen-plugin"])
+    code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "default"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "install g++" in err[0]
     assert not (tmp_path / "run").exists()

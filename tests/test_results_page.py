@@ -298,13 +298,17 @@ def test_core_shell_and_homogeneous_compared_only_in_one_profile(tmp_path):
     rng = np.random.default_rng(9)
     write_study(tables, "table2", GRID, 2, 4, rng, lambda x: 0.10 + 0.10 * x)
     write_study(tables, "homogeneous", GRID, 2, 4, rng, lambda x: 0.10 + 0.10 * x)
-    info = json.loads((tables / "homogeneous.json").read_text())
-    info["study"]["simulation"]["compression"]["profile"] = "default"
-    (tables / "homogeneous.json").write_text(json.dumps(info))
+    for name, profile in (("table2", "musen"), ("homogeneous", "default")):
+        info = json.loads((tables / f"{name}.json").read_text())
+        info["study"]["simulation"]["compression"]["profile"] = profile
+        if name == "homogeneous":  # a table from before the compiled model: the native one
+            info["study"]["simulation"]["binder"].pop("bond_model", None)
+        (tables / f"{name}.json").write_text(json.dumps(info))
     out = tmp_path / "results.md"
     paper_results.build(tables, out, None, permutations=99, resamples=100)
     text = out.read_text(encoding="utf-8")
-    assert verdict(text, "m_C = 0.5 matches the homogeneous m = 0.5").startswith("not compared: table2 ran in the musen")
+    assert verdict(text, "m_C = 0.5 matches the homogeneous m = 0.5") == (
+        "not compared: table2 ran in the musen profile, homogeneous in the lammps one (to be rerun)")
     assert "## Core-shell and homogeneous means side by side" not in text
 
 

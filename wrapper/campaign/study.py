@@ -347,7 +347,7 @@ class Study:
             directions=data["directions"], sweep={k: list(v) for k, v in data["sweep"].items()},
             homogeneous=data["homogeneous"], packing=PackingSettings.from_mapping(data["packing"]),
             network=NetworkSettings.from_mapping(data.get("network", {})),
-            simulation=SimulationSettings.from_mapping(data["simulation"]),
+            simulation=SimulationSettings.from_record(data["simulation"]),
             selected={k: list(v) for k, v in data.get("selected", {}).items()},
             direction_subset=None if data.get("direction_subset") is None else tuple(data["direction_subset"]),
             model=data.get("model"),

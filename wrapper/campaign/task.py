@@ -69,7 +69,7 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     from wrapper.run.driver import LammpsError
     from wrapper.run.musen import MusenError
 
-    settings = SimulationSettings.from_mapping(job["simulation"])
+    settings = SimulationSettings.from_record(job["simulation"])
     t0 = time.time()
     result: dict[str, Any] = {"run_id": job["run_id"], "direction": job["direction"]}
     try:

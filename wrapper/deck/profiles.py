@@ -2,22 +2,26 @@
 
 A profile replaces some defaults of :class:`~wrapper.deck.settings.SimulationSettings`;
 explicit settings (a config file, a study's tables, command-line options) replace the
-profile's values in turn. ``profile = "musen"`` in a config file or a study's
-``[compression]`` table, or ``coreshell compress --profile musen``, picks one.
+profile's values in turn. ``profile = "lammps"`` in a config file or a study's
+``[compression]`` table, or ``coreshell compress --profile lammps``, picks one.
 
-``default``  the LAMMPS-native model of ``docs/compression.md``: ``bpm/rotational``'s own
-             breakage rule (one sum of four ratios) and bonds damped at 0.1 of critical.
-``musen``    as close to MUSEN's models (the paper's engine) as the installed LAMMPS
-             allows: MUSEN's breakage rule (normal with bending *or* shear with
-             twisting, ``wrapper.deck.bond_rule``), undamped bonds, as MUSEN's
-             ``ModelSBElastic``, and MUSEN's rolling resistance (a torque against each
-             sphere's own spin, applied by the driver: ``contact.rolling_model``).
-             Measured against MUSEN itself in ``docs/musen.md``.
-``musen-plugin``  MUSEN's elastic bond and rolling resistance compiled into LAMMPS
-             (``wrapper/run/plugin``): ``bond_style musen/elastic`` with MUSEN's
-             incremental forces and moments and both breakage criteria in every
-             step, and ``fix musen/rolling`` in every step; no driver-side checks, so
-             the deck alone is the whole simulation.
+``default``  MUSEN's models as the paper's engine computes them, compiled into LAMMPS
+             (``wrapper/run/plugin``): ``bond_style musen/elastic`` (incremental
+             forces and moments, MUSEN's two breakage criteria in every step, no
+             damping) and ``fix musen/rolling`` (MUSEN's rolling torque in every
+             step); the deck alone is the whole simulation. Measured against MUSEN
+             itself in ``docs/musen.md``.
+``lammps``   the LAMMPS-native model of ``docs/compression.md``: the stock
+             ``bpm/rotational`` bond with its own breakage rule (one sum of four
+             ratios), bonds damped at 0.1 of critical, LAMMPS's rolling spring-slider.
+             Needs no compiler. (The default before the compiled model; tables and
+             run records from then name it ``default``.)
+``musen``    MUSEN's rules around the stock bond, applied by the Python driver:
+             ``bpm/rotational`` undamped with MUSEN's breakage rule (LAMMPS checks the
+             normal criterion, the driver the shear one every ``check_every`` steps,
+             ``wrapper.deck.bond_rule``) and MUSEN's rolling torque as spin taken by the
+             driver (``contact.rolling_model = "musen"``). The paper's studies ran in
+             it before the compiled model; kept for those runs.
 """
 
 from __future__ import annotations
@@ -28,13 +32,13 @@ from wrapper.errors import ParameterError
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "default": {},
-    "musen": {
-        "binder": {"breakage_rule": "musen", "damping_ratio": 0.0},
-        "contact": {"rolling_model": "musen"},
+    "lammps": {
+        "binder": {"bond_model": "bpm/rotational", "breakage_rule": "sum", "damping_ratio": 0.1},
+        "contact": {"rolling_model": "sds"},
     },
-    "musen-plugin": {
-        "binder": {"bond_model": "musen/elastic", "breakage_rule": "musen", "damping_ratio": 0.0},
-        "contact": {"rolling_model": "musen/rolling"},
+    "musen": {
+        "binder": {"bond_model": "bpm/rotational", "breakage_rule": "musen", "damping_ratio": 0.0},
+        "contact": {"rolling_model": "musen"},
     },
 }
 

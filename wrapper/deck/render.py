@@ -273,6 +273,8 @@ def render_deck(
         rolling_friction=0.0 if (musen_rolling or plugin_rolling) else 2.0 * contact.rolling_friction,
         musen_rolling=musen_rolling,
         plugin_rolling=plugin_rolling,
+        # LAMMPS's rolling spring only where it acts (the compiled rolling replaces it).
+        rolling_spring=not plugin_rolling,
         rolling_mu=contact.rolling_friction,
         pair_estar=pair_estar,
         wall_estar=wall_estar,

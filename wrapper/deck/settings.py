@@ -105,7 +105,13 @@ class BinderMaterial(_FromMapping):
 
     ``poisson_ratio`` and ``damping_ratio`` are not in the paper. ``damping_ratio`` is the
     fraction of the critical damping of each bond's own spring-mass system applied to its
-    four modes (LAMMPS gn, gs, gr, gt); MUSEN's elastic bond has none.
+    four modes (LAMMPS gn, gs, gr, gt) of ``bpm/rotational``; MUSEN's elastic bond (the
+    default) has none.
+
+    The defaults are MUSEN's elastic bond as the paper's engine computes it
+    (``bond_model = "musen/elastic"``, ``breakage_rule = "musen"``, no damping); the
+    profile ``lammps`` gives LAMMPS's stock bond instead (``bpm/rotational``, its own
+    breakage sum, damping 0.1).
 
     ``breakage_rule`` (see :data:`BREAKAGE_RULES`): ``"sum"`` is LAMMPS's own rule for
     ``bpm/rotational``, one linear sum of four ratios
@@ -128,9 +134,9 @@ class BinderMaterial(_FromMapping):
     poisson_ratio: float = 0.3
     normal_strength: float = 5e7  # Pa
     tangential_strength: float = 5e7  # Pa
-    damping_ratio: float = 0.1
-    breakage_rule: str = "sum"
-    bond_model: str = "bpm/rotational"
+    damping_ratio: float = 0.0
+    breakage_rule: str = "musen"
+    bond_model: str = "musen/elastic"
 
     def __post_init__(self) -> None:
         _check_fields(self, positive=("youngs_modulus", "normal_strength", "tangential_strength"))
@@ -173,7 +179,8 @@ class ContactSettings(_FromMapping):
     turning, where MUSEN's do (docs/compression.md); the ``musen`` profile uses
     ``rolling_model = "musen"`` instead.
 
-    ``rolling_model`` (see :data:`ROLLING_MODELS`): ``"sds"`` is LAMMPS's spring-slider on
+    ``rolling_model`` (see :data:`ROLLING_MODELS`; the default ``"musen/rolling"``):
+    ``"sds"`` is LAMMPS's spring-slider on
     the relative rolling of two spheres (capped at ``2 mu_r R* |F_n|``); ``"musen"`` is
     MUSEN's torque ``mu_r |F_n| r`` against each sphere's own spin at every contact,
     applied by the driver every ``compression.check_every`` steps as the spin it takes
@@ -196,7 +203,7 @@ class ContactSettings(_FromMapping):
     rolling_stiffness: float = 1e5  # N/m
     rolling_damping_ratio: float = 0.5
     spin_drag: float = 0.0
-    rolling_model: str = "sds"
+    rolling_model: str = "musen/rolling"
     twisting_model: str = "marshall"
     tangential_damping: float = 1.0
 
@@ -316,6 +323,22 @@ class SimulationSettings:
     }
 
     @classmethod
+    def from_record(cls, data: Mapping[str, Any]) -> "SimulationSettings":
+        """Settings as a run or study recorded them (:meth:`to_dict` of their time).
+
+        A record holds every setting that existed when it was written; one that lacks a
+        setting added since (:data:`LATER_SETTINGS`) ran with that setting's value from
+        before it existed, not with today's default (records from before the compiled
+        MUSEN bond became the default ran ``bpm/rotational``)."""
+        data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+        for section, values in LATER_SETTINGS.items():
+            table = data.setdefault(section, {})
+            if isinstance(table, dict):
+                for key, value in values.items():
+                    table.setdefault(key, value)
+        return cls.from_mapping(data)
+
+    @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> "SimulationSettings":
         """Settings from TOML-like tables, on top of a profile.
 
@@ -381,10 +404,15 @@ class SimulationSettings:
             for key, default in defaults.items():
                 if data[section][key] == default:
                     del data[section][key]
+        # The LAMMPS-native model was the profile "default" when its study folders were
+        # written (the label is left out there): under its new name its runs are the same runs.
+        if data["compression"].get("profile") == "lammps":
+            del data["compression"]["profile"]
         return data
 
 
-#: Settings added after study schema 1, with the default they had before they existed.
+#: Settings added after study schema 1, with the value runs had before they existed (what
+#: identity() leaves out at that value, and from_record() assumes where a record lacks them).
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
     "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0},

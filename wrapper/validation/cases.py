@@ -60,7 +60,9 @@ def _row(case, quantity, lmp, ref, analytic=None, tol=1e-3, ref_tol=None) -> lis
 
 
 def _settings(**sections) -> SimulationSettings:
-    s = SimulationSettings()
+    """The LAMMPS-native model (profile ``lammps``: bpm/rotational) with some values changed;
+    cases 1-7 check it, case 8 the compiled MUSEN models of the default."""
+    s = SimulationSettings.from_mapping({"profile": "lammps"})
     for name, values in sections.items():
         s = s.replace(name, **values)
     return s
@@ -385,7 +387,7 @@ def case_musen_rule(plots: list | None = None) -> list[Row]:
 
 
 # --------------------------------------------------------------------- 8. MUSEN's bond, compiled
-PLUGIN = SimulationSettings.from_mapping({"profile": "musen-plugin"})
+PLUGIN = SimulationSettings()  # the default: MUSEN's bond and rolling, compiled
 
 
 def _plugin_settings(**sections) -> SimulationSettings:
@@ -476,7 +478,7 @@ def case_plugin_bond(plots: list | None = None) -> list[Row]:
                            steps=900)
     rows += _same_forces("8 MUSEN bond, tension + shear + twist + bending", both)
 
-    # The cluster in the musen-plugin profile, with MUSEN's contact law (no twisting
+    # The cluster in the default profile (the compiled models), with MUSEN's contact law (no twisting
     # friction, tangential damping 0.94), where the reference's contacts follow LAMMPS's
     # to 1e-3 (case 5): the compiled bond and rolling against the reference's.
     agg, both = cluster_run(**{name: getattr(_plugin_settings(), name).to_dict() for name in ("binder",)},

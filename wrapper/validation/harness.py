@@ -123,7 +123,7 @@ def run_both(
         ref_agg = reference.read_agglomerate(work / "agg")
         sim_settings = settings.to_dict()
         pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
-        # The compiled MUSEN models (profile musen-plugin) against the reference's own.
+        # The compiled MUSEN models (the default profile) against the reference's own.
         musen_bond = settings.binder.bond_model == "musen/elastic"
         musen_rolling = settings.contact.rolling_model == "musen/rolling"
         if musen_rolling:
