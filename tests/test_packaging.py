@@ -34,3 +34,24 @@ def test_templates_are_found():
     from wrapper.deck.render import TEMPLATE, _template_dir
 
     assert (_template_dir() / TEMPLATE).is_file()
+
+
+def test_installed_copy_finds_templates_and_plugin_sources(tmp_path):
+    # A plain (non-editable) install: the templates and the plugin sources must be found
+    # inside the installed package, not beside a checkout (a bug once: every deck failed).
+    import subprocess
+    import sys
+
+    target = tmp_path / "site"
+    out = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--disable-pip-version-check",
+                          "--target", str(target), str(ROOT)], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-2000:]
+    code = ("import sys; sys.path.insert(0, sys.argv[1]); import wrapper; "
+            "from wrapper.deck.render import _template_dir; from wrapper.run.plugin_build import sources; "
+            "assert wrapper.__file__.startswith(sys.argv[1]), wrapper.__file__; "
+            "assert str(_template_dir()).startswith(sys.argv[1]) and (_template_dir() / 'compress.lmp.j2').is_file(); "
+            "names = {p.name for p in sources()}; assert 'bond_musen_elastic.cpp' in names, names; "
+            "assert all(str(p).startswith(sys.argv[1]) for p in sources())")
+    check = subprocess.run([sys.executable, "-c", code, str(target)], capture_output=True, text=True, cwd=tmp_path)
+    assert check.returncode == 0, check.stderr[-2000:]
+    assert (target / "wrapper" / "run" / "plugin" / "README.md").is_file()

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -36,14 +35,14 @@ TEMPLATE = "compress.lmp.j2"
 
 
 def _template_dir() -> Path:
-    """The templates shipped with the package (``wrapper.templates``) or the checkout's."""
-    try:
-        path = Path(str(resources.files("wrapper.templates")))
-        if (path / TEMPLATE).is_file():
-            return path
-    except ModuleNotFoundError:
-        pass
-    return Path(__file__).resolve().parents[2] / "templates"
+    """The templates shipped with the package (``wrapper/templates`` once installed) or,
+    in a checkout (an editable install), the top-level ``templates/`` folder."""
+    package = Path(__file__).resolve().parents[1]
+    for folder in (package / "templates", package.parent / "templates"):
+        if (folder / TEMPLATE).is_file():
+            return folder
+    raise FileNotFoundError(f"the deck templates are missing: neither {package / 'templates'} nor "
+                            f"{package.parent / 'templates'} holds {TEMPLATE}")
 
 
 def _num(value: Any) -> str:
