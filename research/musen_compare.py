@@ -12,11 +12,20 @@ side by side).
 
 Prints JSON; ``--markdown FILE`` also writes the table (docs/musen.md). Runs land in
 ``--out`` and are reused when the script is run again (delete a run folder to redo it).
+``--earlier FILE`` (this script's JSON output of an earlier session, e.g. docs/musen.json)
+adds the rows of its modes that this run does not run, marked as earlier (their cost per
+step is from another run of the machine).
 
     .venv/bin/python research/musen_compare.py --out /tmp/musen_cmp --workers 2 \\
-        [--mode default=default --mode rule=musen,contact.spin_drag=0 --mode musen=musen \\
-         --mode exact=musen,compression.check_every=1] \\
+        [--mode default=default --mode lammps=lammps --mode musen=musen \\
+         --mode exact=musen,compression.check_every=1] [--earlier docs/musen.json] \\
         [--markdown docs/musen.md]
+
+The page of 2026-12-18 (the compiled MUSEN models, the default):
+
+    .venv/bin/python research/musen_compare.py --out /work/cmp --workers 2 --mode default=default \\
+        --mode musen_contact=default,contact.twisting_model=none,contact.tangential_damping=0.94 \\
+        --earlier docs/musen.json --markdown docs/musen.md --notes docs/musen_notes.md > docs/musen.json
 """
 
 from __future__ import annotations
@@ -40,12 +49,14 @@ from wrapper.errors import ParameterError  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CASES = REPO.parent / "shared" / "musen-reference"
-DEFAULT_MODES = ("default=default", "rule=musen,contact.spin_drag=0", "musen=musen")
+DEFAULT_MODES = ("default=default", "lammps=lammps", "musen=musen")
 RATIOS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy", "broken_at_breakage",
           "deformation_at_peak", "energy_at_peak")
 BREAKAGE_KEYS = tuple(k for k in RATIOS if k != "broken_at_breakage")
-#: Targets of the musen profile (issue 14).
-RMS_TARGET, MEAN_TARGET, CASE_TARGET = 0.05, 0.10, 0.25
+#: Targets of the compiled MUSEN models (issue 23): the force curve's RMS up to the peak in
+#: every case; the mean peak force; the mean energy up to the peak; the mean breakage energy
+#: and deformation at breakage; every case's breakage energy.
+RMS_TARGET, PEAK_TARGET, PEAK_ENERGY_TARGET, MEAN_TARGET, CASE_TARGET = 0.03, 0.03, 0.05, 0.05, 0.25
 
 
 def parse_mode(text: str) -> tuple[str, dict[str, Any]]:
@@ -123,14 +134,18 @@ def summarise(rows: list[dict[str, Any]], modes: list[str]) -> dict[str, Any]:
             summary[f"{key}_ratio_of_means"] = statistics.fmean(ours) / statistics.fmean(musen) if ours else None
         summary["ms_per_step_median"] = statistics.median(r["ms_per_step"] for r in mine)
         summary["shear_check_share_median"] = statistics.median(r["shear_check_share"] for r in mine)
+        def within(value, target):
+            return value is not None and abs(value - 1) <= target
+
         summary["targets"] = {
-            "rms_at_most_5pc_every_case": all(r["comparison"]["rms_to_peak"] <= RMS_TARGET for r in mine),
-            "mean_peak_force_within_10pc": abs(summary["peak_force_ratio_of_means"] - 1) <= MEAN_TARGET,
-            "mean_breakage_energy_within_10pc": summary["breakage_energy_ratio_of_means"] is not None
-            and abs(summary["breakage_energy_ratio_of_means"] - 1) <= MEAN_TARGET,
-            "no_case_beyond_25pc": all(abs(r["comparison"][k] - 1) <= CASE_TARGET
-                                       for r in mine for k in ("peak_force", "breakage_energy")
-                                       if r["comparison"][k] is not None),
+            "rms_at_most_3pc_every_case": all(r["comparison"]["rms_to_peak"] <= RMS_TARGET for r in mine),
+            "mean_peak_force_within_3pc": within(summary["peak_force_ratio_of_means"], PEAK_TARGET),
+            "mean_energy_at_peak_within_5pc": within(summary["energy_at_peak_ratio_of_means"], PEAK_ENERGY_TARGET),
+            "mean_breakage_energy_within_5pc": within(summary["breakage_energy_ratio_of_means"], MEAN_TARGET),
+            "mean_deformation_at_breakage_within_5pc": within(summary["deformation_at_breakage_mean"], MEAN_TARGET),
+            "no_case_breakage_energy_beyond_25pc": all(
+                r["comparison"]["breakage_energy"] is not None and abs(r["comparison"]["breakage_energy"] - 1)
+                <= CASE_TARGET for r in mine),
         }
         out[mode] = summary
     base = out.get(modes[0])
@@ -165,7 +180,7 @@ def markdown(rows: list[dict[str, Any]], summary: dict[str, Any], modes: dict[st
     ]
     for r in sorted(rows, key=lambda r: (r["case"], list(modes).index(r["mode"]))):
         c = r["comparison"]
-        lines.append(f"| {r['case']} | {r['mode']} | {_f(c['rms_to_peak'])} | {_f(c['peak_force'])} | "
+        lines.append(f"| {r['case']} | {r['mode']}{' (earlier)' if r.get('earlier') else ''} | {_f(c['rms_to_peak'])} | {_f(c['peak_force'])} | "
                      f"{_f(c['deformation_at_breakage'])} | {_f(c['breakage_force'])} | "
                      f"{_f(c['breakage_energy'])} | {_f(c['broken_at_breakage'])} | "
                      f"{_f(c.get('deformation_at_peak'))} | {_f(c.get('energy_at_peak'))} | {_f(r['ms_per_step'], 2)} | "
@@ -208,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", help="comma-separated case names")
     parser.add_argument("--markdown", help="write the Markdown table here (e.g. docs/musen.md)")
     parser.add_argument("--notes", help="a Markdown file of findings to put under the tables")
+    parser.add_argument("--earlier", help="JSON output of an earlier run: rows of modes not run now are added")
     args = parser.parse_args(argv)
     specs = args.mode or list(DEFAULT_MODES)
     modes = dict(parse_mode(m) for m in specs)
@@ -226,7 +242,15 @@ def main(argv: list[str] | None = None) -> int:
             row = future.result()
             rows.append(row)
             print(f"{row['case']} {row['mode']}: energy {row['comparison']['breakage_energy']}", file=sys.stderr)
-    summary = summarise(rows, list(modes))
+    if args.earlier:
+        earlier = json.loads(Path(args.earlier).read_text(encoding="utf-8"))
+        names = [c.name for c in cases]
+        for mode, spec in earlier["modes"].items():
+            if mode in modes:
+                continue
+            spec_text[mode] = spec
+            rows += [{**r, "earlier": True} for r in earlier["rows"] if r["mode"] == mode and r["case"] in names]
+    summary = summarise(rows, list(spec_text))
     result = {"benchmark": "musen_compare", "cases": [c.name for c in cases], "modes": spec_text,
               "rows": sorted(rows, key=lambda r: (r["case"], r["mode"])), "summary": summary}
     print(json.dumps(result, indent=2))

@@ -326,12 +326,17 @@ def test_musen_compare_modes_and_summary():
                           "deformation_at_peak": 0.1}}
 
     rows = [row("a", "default", 0.2, 200, 2.0), row("b", "default", 0.16, 190, 2.2),
-            row("a", "musen", 0.42, 310, 2.3), row("b", "musen", 0.34, 290, 2.5)]
+            row("a", "musen", 0.42, 310, 2.3), row("b", "musen", 0.35, 290, 2.5)]
     summary = musen_compare.summarise(rows, ["default", "musen"])
-    assert summary["musen"]["breakage_energy_ratio_of_means"] == pytest.approx(0.95)
-    assert summary["musen"]["breakage_energy_worst"] == pytest.approx(0.85)
-    assert summary["musen"]["targets"]["mean_breakage_energy_within_10pc"]
-    assert not summary["default"]["targets"]["mean_breakage_energy_within_10pc"]
+    assert summary["musen"]["breakage_energy_ratio_of_means"] == pytest.approx(0.9625)
+    assert summary["musen"]["breakage_energy_worst"] == pytest.approx(0.875)
+    assert summary["musen"]["targets"]["mean_breakage_energy_within_5pc"]
+    assert not summary["default"]["targets"]["mean_breakage_energy_within_5pc"]
+    # RMS 3 %: just within; the case energies 0.875 and 1.05 within 25 %; the peak force 1.0 of MUSEN's
+    assert summary["musen"]["targets"]["rms_at_most_3pc_every_case"]
+    assert summary["musen"]["targets"]["no_case_breakage_energy_beyond_25pc"]
+    assert summary["musen"]["targets"]["mean_peak_force_within_3pc"]
+    assert not summary["default"]["targets"]["mean_peak_force_within_3pc"]
     assert summary["musen"]["cost_per_step_vs_default"] == pytest.approx(2.4 / 2.1)
     text = musen_compare.markdown(rows, summary, {"default": "default", "musen": "musen"})
     assert "| a | musen |" in text and "ratio" in text
