@@ -22,7 +22,7 @@ import numpy as np
 
 from wrapper import AgglomerateParameters, generate_agglomerate
 from wrapper.analysis.run_analysis import analyze_run
-from wrapper.deck.render import render_deck
+from wrapper.run.lammps.deck import render_deck
 from wrapper.statistics import directions, mark_correlation
 
 

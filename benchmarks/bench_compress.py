@@ -35,7 +35,7 @@ from wrapper import AgglomerateParameters, generate_agglomerate  # noqa: E402
 from wrapper.deck.settings import SimulationSettings  # noqa: E402
 from wrapper.microstructure.io import write_agglomerate  # noqa: E402
 from wrapper.run import compress  # noqa: E402
-from wrapper.run.lammps_loader import lmp_executable  # noqa: E402
+from wrapper.run.lammps.loader import lmp_executable  # noqa: E402
 
 
 def main() -> None:
@@ -103,7 +103,7 @@ PROFILES = {
 def lammps_breakdown(run_dir: Path, steps: int, bonds: int) -> dict:
     """Run the deck of ``run_dir`` with plain lmp as one ``run`` and read LAMMPS's
     timing table: seconds and % of the loop per section, and ns per bond and step."""
-    from wrapper.deck.render import setup_part
+    from wrapper.run.lammps.deck import setup_part
 
     work = run_dir.with_name(run_dir.name + "_lmp")
     work.mkdir()

@@ -14,7 +14,7 @@ import time
 
 import reference
 from wrapper import AgglomerateParameters, generate_agglomerate
-from wrapper.deck.render import render_deck
+from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 
 CASES = {

@@ -86,7 +86,8 @@ def case_settings(case: dict[str, Any], tables: dict[str, Any]) -> SimulationSet
 
 def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict[str, Any]:
     """Compress one case in one mode (or reuse its finished run) and compare it with MUSEN."""
-    from wrapper.run.compress import compress, read_run_record
+    from wrapper.run.compress import compress
+    from wrapper.run.folder import read_run_record
 
     case_dir, run_dir = Path(case_dir), Path(out)
     case = json.loads((case_dir / "case.json").read_text())

@@ -17,7 +17,7 @@ from wrapper.analysis.fragments import fragment_labels, fragment_state
 from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.run import LammpsError, compress
-from wrapper.run.lammps_loader import lmp_executable
+from wrapper.run.lammps.loader import lmp_executable
 
 FAST = SimulationSettings().replace("compression", speed=1.0, max_deformation=0.2)
 

@@ -12,7 +12,7 @@ import pytest
 
 from lammps_cases import four_spheres
 from wrapper.deck.physics import bond_coefficients, rayleigh_timestep, rotation_to_z
-from wrapper.deck.render import TEMPLATE, _template_dir, environment, render_deck
+from wrapper.run.lammps.deck import TEMPLATE, _template_dir, environment, render_deck
 from wrapper.deck.settings import (
     BinderMaterial,
     ParticleMaterial,

@@ -25,13 +25,13 @@ from lammps_cases import SMALL
 from wrapper import generate_agglomerate
 from wrapper.analysis.run_analysis import analyze_run
 from wrapper.cli import main
-from wrapper.deck.musen import DEFAULT_SAVING_STEP, render_musen, script_path, script_text
-from wrapper.deck.render import render_deck
+from wrapper.run.musen.scene import DEFAULT_SAVING_STEP, render_musen, script_path, script_text
+from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import DataError, ParameterError
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
-from wrapper.run.musen import MusenError, cmusen_command, run_musen
-from wrapper.run.musen_outputs import import_musen
+from wrapper.run.musen.cmusen import MusenError, cmusen_command, run_musen
+from wrapper.run.musen.outputs import import_musen
 
 REFERENCE = Path(os.environ.get(
     "CORESHELL_MUSEN_REFERENCE", Path(__file__).resolve().parents[2] / "shared" / "musen-reference"
@@ -251,7 +251,7 @@ def test_script_paths_are_validated(path):
 
 def test_script_with_absolute_folder(agg_dir):
     musen = render_musen(read_agglomerate(agg_dir), FAST)
-    from wrapper.deck.musen import MusenTiming
+    from wrapper.run.musen.scene import MusenTiming
 
     timing = MusenTiming(**musen.meta["musen"])
     text = script_text(timing, 1.0, "/data/run_1")
@@ -462,7 +462,7 @@ def test_cli_has_the_compress_option_names():
 
 def test_sample_steps_follow_the_saving_schedule():
     """Where 6 printed digits no longer resolve a step (t > 0.01 s), the schedule does."""
-    from wrapper.run.musen_outputs import sample_steps
+    from wrapper.run.musen.outputs import sample_steps
 
     dt = 1.0952281441518095e-07
     true = np.append(np.arange(1, 40001) * 37, 40000 * 37 + 7)

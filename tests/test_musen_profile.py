@@ -16,8 +16,8 @@ from wrapper import generate_agglomerate
 from wrapper.analysis.compare import RunCurves, compare_runs
 from wrapper.campaign.study import Study
 from wrapper.cli import main
-from wrapper.deck.bond_rule import AT_ONCE, COEFF_COLUMNS, NEVER, RULE_CSV, ShearRule, shear_ratio, shear_rule
-from wrapper.deck.render import render_deck
+from wrapper.run.lammps.bond_rule import AT_ONCE, COEFF_COLUMNS, NEVER, RULE_CSV, ShearRule, shear_ratio, shear_rule
+from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import LATER_SETTINGS, SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.microstructure.io import write_agglomerate
@@ -237,7 +237,7 @@ class FakeLammps:
 
 
 def test_musen_rolling_takes_spin_without_reversing_it():
-    from wrapper.run.rolling import MusenRolling
+    from wrapper.run.lammps.rolling import MusenRolling
 
     lmp = FakeLammps()
     before = lmp.omega.copy()

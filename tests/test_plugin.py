@@ -1,4 +1,4 @@
-"""The compiled MUSEN models (wrapper/run/plugin): build, deck, one run, ranks, errors."""
+"""The compiled MUSEN models (wrapper/run/lammps/plugin): build, deck, one run, ranks, errors."""
 
 from __future__ import annotations
 
@@ -14,13 +14,13 @@ import pytest
 from lammps_cases import SMALL
 from wrapper import generate_agglomerate
 from wrapper.cli import main
-from wrapper.deck.render import render_deck
+from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.run import compress
-from wrapper.run import plugin_build
-from wrapper.run.lammps_loader import lmp_executable
+from wrapper.run.lammps import plugin_build
+from wrapper.run.lammps.loader import lmp_executable
 
 PLUGIN = SimulationSettings()  # the default: the compiled MUSEN models
 FAST = PLUGIN.replace("compression", speed=1.0, max_deformation=0.2)
@@ -114,7 +114,7 @@ def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(plugin_build.shutil, "which", lambda name: None)
     with pytest.raises(plugin_build.PluginBuildError, match="need a C\\+\\+17 compiler"):
         plugin_build.plugin_library()
-    compress_module = sys.modules["wrapper.run.compress"]  # (wrapper.run.compress is the function)
+    compress_module = sys.modules["wrapper.run.lammps.compress"]
     monkeypatch.setattr(compress_module, "plugin_library", plugin_build.plugin_library)
     code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "default"])
     err = capsys.readouterr().err.strip().splitlines()

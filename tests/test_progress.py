@@ -15,7 +15,8 @@ from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.microstructure.io import write_agglomerate
 from wrapper.progress import LineProgress, format_seconds, progress_mode
-from wrapper.run import compress, driver
+from wrapper.run import compress
+from wrapper.run.lammps import driver
 
 
 class FakeClock:

@@ -3,8 +3,9 @@
 The package follows the pipeline, one sub-package per stage:
 
 ``microstructure``  core-shell sphere packings (force-biased algorithm) and bond networks
-``deck``            LAMMPS decks from Jinja templates (bonded-particle model, platens)
-``run``             running decks through the ``lammps`` module, recording what they write
+``deck``            the compression as a model: settings, profiles, physics (any engine)
+``run``             the engines (LAMMPS: Jinja decks, the driver, the compiled MUSEN models;
+                    MUSEN), and the run folder they all leave
 ``analysis``        fragments, breakage criterion, breakage deformation, force, energy
 ``statistics``      directions, mark correlation, means per agglomerate, the paper's figures
 ``campaign``        studies of thousands of runs: local pool or Dask, resumable
@@ -18,8 +19,8 @@ The whole pipeline from Python (docs/python.md)::
     params = cs.AgglomerateParameters(radius=2.5e-3, core_mixing=0.7)
     agg = cs.generate_agglomerate(params, seed=1)
     cs.write_agglomerate(agg, "agg")
-    cs.compress("agg", "run", cs.SimulationSettings.from_mapping({"profile": "musen"}),
-                direction=(0, 0, 1))
+    cs.compress("agg", "run", cs.SimulationSettings(), direction=(0, 0, 1))  # MUSEN's models
+    native = cs.SimulationSettings.from_mapping({"profile": "lammps"})       # LAMMPS's own
     result = cs.analyze_run("run")            # breakage.json, force.png
     study = cs.Study.from_toml("table2").scaled(agglomerates=1, directions=2)
     cs.run_study(study, "study", workers=2)
@@ -52,11 +53,11 @@ _API = {
     # deck
     "SimulationSettings": "wrapper.deck.settings",
     "PROFILES": "wrapper.deck.profiles",
-    "render_deck": "wrapper.deck.render",
+    "render_deck": "wrapper.run.lammps.deck",
     # run
     "compress": "wrapper.run.compress",
-    "read_run_record": "wrapper.run.compress",
-    "LammpsError": "wrapper.run.driver",
+    "read_run_record": "wrapper.run.folder",
+    "LammpsError": "wrapper.run.lammps.driver",
     # analysis
     "Breakage": "wrapper.analysis.breakage",
     "analyze_run": "wrapper.analysis.run_analysis",
@@ -99,14 +100,15 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from wrapper.campaign.runner import load_study, run_study, study_counts, study_results
     from wrapper.campaign.study import Study
     from wrapper.deck.profiles import PROFILES
-    from wrapper.deck.render import render_deck
+    from wrapper.run.lammps.deck import render_deck
     from wrapper.deck.settings import SimulationSettings
     from wrapper.microstructure.agglomerate import Agglomerate, generate_agglomerate
     from wrapper.microstructure.io import read_agglomerate, write_agglomerate
     from wrapper.microstructure.parameters import AgglomerateParameters, NetworkSettings, PackingSettings
     from wrapper.microstructure.plot import plot_cut
-    from wrapper.run.compress import compress, read_run_record
-    from wrapper.run.driver import LammpsError
+    from wrapper.run.compress import compress
+    from wrapper.run.folder import read_run_record
+    from wrapper.run.lammps.driver import LammpsError
     from wrapper.statistics.directions import directions
     from wrapper.statistics.mark_correlation import mark_correlation
     from wrapper.statistics.summary import agglomerate_means

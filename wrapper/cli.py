@@ -20,7 +20,8 @@ import numpy as np
 from wrapper.deck.profiles import PROFILES
 from wrapper.deck.settings import ENGINES
 from wrapper.errors import CoreShellError, ParameterError
-from wrapper.microstructure.model import MicrostructureModel, model_from_mapping
+from wrapper.microstructure.model import MicrostructureModel
+from wrapper.microstructure.models import model_from_mapping
 from wrapper.microstructure.parameters import (
     BINDER_VOLUMES,
     CONNECTIVITY_METRICS,
@@ -232,8 +233,8 @@ def compression_inputs(args: argparse.Namespace):
 
 def cmd_compress(args: argparse.Namespace) -> int:
     from wrapper.run.compress import compress
-    from wrapper.run.driver import LammpsError
-    from wrapper.run.musen import MusenError
+    from wrapper.run.lammps.driver import LammpsError
+    from wrapper.run.musen.cmusen import MusenError
 
     settings, direction = compression_inputs(args)
     try:
@@ -270,7 +271,7 @@ def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
 
 
 def cmd_export_musen(args: argparse.Namespace) -> int:
-    from wrapper.deck.musen import DEFAULT_SAVING_STEP, export_musen
+    from wrapper.run.musen.scene import DEFAULT_SAVING_STEP, export_musen
 
     settings, direction = compression_inputs(args)
     saving_step = DEFAULT_SAVING_STEP if args.saving_step is None else args.saving_step
@@ -284,7 +285,7 @@ def cmd_export_musen(args: argparse.Namespace) -> int:
 
 
 def cmd_import_musen(args: argparse.Namespace) -> int:
-    from wrapper.run.musen_outputs import import_musen
+    from wrapper.run.musen.outputs import import_musen
 
     settings, direction = compression_inputs(args)
     record = import_musen(args.musen_dir, args.agglomerate, args.out, settings, direction)

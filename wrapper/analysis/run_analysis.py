@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from wrapper.analysis.breakage import Breakage, FragmentHistory, analyze_breakage, platen_force, sphere_volumes
-from wrapper.deck.render import DATA_NAME
+from wrapper.run.lammps.deck import DATA_NAME
 from wrapper.errors import DataError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png

@@ -18,7 +18,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import wrapper.analysis.run_analysis  # noqa: E402,F401  (preload)
 import wrapper.campaign.task as task  # noqa: E402
-import wrapper.run.compress  # noqa: E402,F401  (preload)
+import wrapper.run.lammps.compress  # noqa: E402,F401  (preload)
 
 
 def serve(stdin=sys.stdin, stdout=sys.stdout) -> None:

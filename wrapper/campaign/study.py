@@ -66,7 +66,8 @@ import numpy as np
 
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
-from wrapper.microstructure.model import MicrostructureModel, Model, model_from_mapping
+from wrapper.microstructure.model import MicrostructureModel
+from wrapper.microstructure.models import Model, model_from_mapping
 from wrapper.microstructure.parameters import (
     AgglomerateParameters,
     NetworkSettings,

@@ -32,7 +32,7 @@ __all__ = ["RESULT_JSON", "execute", "main", "run_agglomerate", "run_compression
 
 def run_agglomerate(job: dict[str, Any]) -> dict[str, Any]:
     from wrapper.microstructure import AgglomerateParameters, NetworkSettings, PackingSettings, generate_agglomerate
-    from wrapper.microstructure.model import model_from_mapping
+    from wrapper.microstructure.models import model_from_mapping
     from wrapper.microstructure.io import write_agglomerate
 
     folder = Path(job["folder"])
@@ -66,8 +66,8 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     from wrapper.analysis.run_analysis import analyze_run
     from wrapper.deck.settings import SimulationSettings
     from wrapper.run.compress import compress
-    from wrapper.run.driver import LammpsError
-    from wrapper.run.musen import MusenError
+    from wrapper.run.lammps.driver import LammpsError
+    from wrapper.run.musen.cmusen import MusenError
 
     settings = SimulationSettings.from_record(job["simulation"])
     t0 = time.time()

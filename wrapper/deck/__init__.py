@@ -1,11 +1,13 @@
-"""Stage 2 of the pipeline: LAMMPS decks for the uniaxial compression.
+"""Stage 2 of the pipeline: the compression as a model, whatever engine runs it.
 
 ``settings``  materials, contacts, bonds, platens, loading (validated, SI units)
+``profiles``  named sets of settings (default: MUSEN's models compiled into LAMMPS)
 ``physics``   beam mapping of the bonds, damping, time-step limits, rotation
-``render``    the Jinja template -> ``in.compress`` and the data file ``agglomerate.data``
+
+Each engine writes its own input from these (``wrapper.run.lammps.deck``,
+``wrapper.run.musen.scene``).
 """
 
-from wrapper.deck.render import Deck, render_deck
 from wrapper.deck.settings import SimulationSettings
 
-__all__ = ["Deck", "SimulationSettings", "render_deck"]
+__all__ = ["SimulationSettings"]

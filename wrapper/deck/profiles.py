@@ -6,7 +6,7 @@ profile's values in turn. ``profile = "lammps"`` in a config file or a study's
 ``[compression]`` table, or ``coreshell compress --profile lammps``, picks one.
 
 ``default``  MUSEN's models as the paper's engine computes them, compiled into LAMMPS
-             (``wrapper/run/plugin``): ``bond_style musen/elastic`` (incremental
+             (``wrapper/run/lammps/plugin``): ``bond_style musen/elastic`` (incremental
              forces and moments, MUSEN's two breakage criteria in every step, no
              damping) and ``fix musen/rolling`` (MUSEN's rolling torque in every
              step); the deck alone is the whole simulation. Measured against MUSEN
@@ -19,7 +19,7 @@ profile's values in turn. ``profile = "lammps"`` in a config file or a study's
 ``musen``    MUSEN's rules around the stock bond, applied by the Python driver:
              ``bpm/rotational`` undamped with MUSEN's breakage rule (LAMMPS checks the
              normal criterion, the driver the shear one every ``check_every`` steps,
-             ``wrapper.deck.bond_rule``) and MUSEN's rolling torque as spin taken by the
+             ``wrapper.run.lammps.bond_rule``) and MUSEN's rolling torque as spin taken by the
              driver (``contact.rolling_model = "musen"``). The paper's studies ran in
              it before the compiled model; kept for those runs.
 """

@@ -119,12 +119,12 @@ class BinderMaterial(_FromMapping):
     the normal stress with bending ``Fn/A + |Mb| R_B/I >= sigma`` *or* the shear stress
     with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets bending). LAMMPS
     checks the normal criterion on every step, the driver the shear one every
-    ``compression.check_every`` steps (``wrapper.deck.bond_rule``).
+    ``compression.check_every`` steps (``wrapper.run.lammps.bond_rule``).
 
     ``bond_model`` (see :data:`BOND_MODELS`): ``"bpm/rotational"`` is LAMMPS's stock
     bonded-particle bond (Wang's total rotation, damped by ``damping_ratio``, broken by
     ``breakage_rule``); ``"musen/elastic"`` is MUSEN's ``ModelSBElastic`` compiled into
-    LAMMPS (``wrapper/run/plugin``): incremental forces and moments, no damping, MUSEN's
+    LAMMPS (``wrapper/run/lammps/plugin``): incremental forces and moments, no damping, MUSEN's
     two criteria checked in every step inside LAMMPS. It needs ``breakage_rule = "musen"``
     and ``damping_ratio = 0``.
     """
@@ -185,9 +185,9 @@ class ContactSettings(_FromMapping):
     MUSEN's torque ``mu_r |F_n| r`` against each sphere's own spin at every contact,
     applied by the driver every ``compression.check_every`` steps as the spin it takes
     away in that time (never more than the sphere has), with LAMMPS's own rolling
-    resistance off (``wrapper.run.rolling``); ``"musen/rolling"`` is the same torque
+    resistance off (``wrapper.run.lammps.rolling``); ``"musen/rolling"`` is the same torque
     computed inside LAMMPS in every step from each contact's Hertz normal force (the
-    compiled ``fix musen/rolling``, ``wrapper/run/plugin``).
+    compiled ``fix musen/rolling``, ``wrapper/run/lammps/plugin``).
 
     ``twisting_model`` (:data:`TWISTING_MODELS`): ``"marshall"`` is LAMMPS's twisting
     friction at contacts (its stiffness, damping and limit from the tangential model);
@@ -263,7 +263,7 @@ class CompressionSettings(_FromMapping):
         exact up to that one step; docs/compression.md measures the cost and the effect
         of larger values.
     engine : ``"lammps"`` (the default: the ``lammps`` Python module) or ``"musen"``
-        (MUSEN's CMUSEN, where it is on PATH: ``wrapper.run.musen``; LAMMPS-only settings
+        (MUSEN's CMUSEN, where it is on PATH: ``wrapper.run.musen.cmusen``; LAMMPS-only settings
         such as bond damping, the rolling spring and the breakage rule do not reach it).
     profile : the named set of settings these were built on (:mod:`wrapper.deck.profiles`);
         a label, chosen when the settings are read (``profile = "musen"`` in a config

@@ -19,7 +19,8 @@ from wrapper.errors import ParameterError
 from wrapper.microstructure.bonds import BondNetwork, bond_network
 from wrapper.microstructure.initial import ball_volume
 from wrapper.microstructure.gradient import GradientModel
-from wrapper.microstructure.model import MicrostructureModel, Model, region_name
+from wrapper.microstructure.model import MicrostructureModel, region_name
+from wrapper.microstructure.models import Model
 from wrapper.microstructure.packing import force_biased_packing, inner_ratio
 from wrapper.microstructure.profiles import profiles
 from wrapper.microstructure.parameters import AgglomerateParameters, NetworkSettings, PackingSettings

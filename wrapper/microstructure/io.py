@@ -22,7 +22,8 @@ from wrapper.errors import CoreShellError, DataError
 from wrapper.fileio import fmt, json_text, staged_directory
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.bonds import bond_volume
-from wrapper.microstructure.model import MicrostructureModel, model_from_mapping, region_index, region_name
+from wrapper.microstructure.model import MicrostructureModel, region_index, region_name
+from wrapper.microstructure.models import model_from_mapping
 from wrapper.microstructure.parameters import AgglomerateParameters, NetworkSettings, PackingSettings
 
 PARTICLE_COLUMNS = ("id", "x", "y", "z", "radius", "region")

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence, Union
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -50,7 +50,7 @@ from wrapper.microstructure.parameters import (
     reject_unknown_keys,
 )
 
-__all__ = ["MicrostructureModel", "Model", "Region", "mixture_median", "model_from_mapping", "region_index",
+__all__ = ["MicrostructureModel", "Region", "mixture_median", "region_index",
            "region_name", "shell_overlap", "solve_outer_radius"]
 
 
@@ -406,19 +406,3 @@ class MicrostructureModel:
             binder=p.binder,
             bond_radius_ratio=p.bond_radius_ratio,
         )
-
-
-if TYPE_CHECKING:
-    from wrapper.microstructure.gradient import GradientModel
-
-
-def model_from_mapping(data: Mapping[str, Any]) -> "Model":
-    """A model from a mapping: a gradient model when it has ``gradient``, else regions."""
-    if isinstance(data, Mapping) and "gradient" in data:
-        from wrapper.microstructure.gradient import GradientModel
-
-        return GradientModel.from_mapping(data)
-    return MicrostructureModel.from_mapping(data)
-
-#: Either kind of model: regions with their own distributions, or continuous gradients.
-Model = Union[MicrostructureModel, "GradientModel"]

@@ -32,7 +32,7 @@ from wrapper.microstructure.distributions import DiscreteSizes
 from wrapper.microstructure.model import region_name
 
 if TYPE_CHECKING:
-    from wrapper.microstructure.model import Model
+    from wrapper.microstructure.models import Model
 
 PROFILE_BINS = 10
 QUANTILES = (0.1, 0.5, 0.9)

@@ -1,15 +1,14 @@
-"""Stage 3 of the pipeline: running decks through the ``lammps`` Python module.
+"""Stage 3 of the pipeline: running a compression in a DEM engine; the run folder.
 
-``lammps_loader``  imports the wheel's module with MPICH loaded (the libmpi fix)
-``driver``         runs a deck in chunks: progress bar, early stop, LAMMPS errors
-``worker``         the same driver on each MPI rank (``--ranks N``)
-``outputs``        force.txt / broken_bonds.txt -> force.csv / broken_bonds.csv
-``compress``       one compression: agglomerate folder -> run folder
-``musen_outputs``  CMUSEN's monitors and bond export -> a run folder (``import-musen``)
-``musen``          one compression in MUSEN: export, run CMUSEN, import
+``compress``  one compression in the engine the settings name (``compression.engine``)
+``folder``    the run folder every engine leaves: ``run.json``, the file names, records
+``outputs``   the raw force and broken-bond files -> ``force.csv`` / ``broken_bonds.csv``
+``lammps/``   the LAMMPS engine: deck, driver (progress, early stop, errors), MPI worker,
+              the compiled MUSEN models (``plugin/``, ``plugin_build``)
+``musen/``    the MUSEN engine: scene and job script, CMUSEN, its outputs
 """
 
 from wrapper.run.compress import compress
-from wrapper.run.driver import LammpsError
+from wrapper.run.lammps.driver import LammpsError
 
 __all__ = ["LammpsError", "compress"]

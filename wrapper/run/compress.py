@@ -1,73 +1,23 @@
-"""One compression, from an agglomerate folder to a run folder.
+"""One compression, from an agglomerate folder to a run folder, in the chosen engine.
 
-``compress(AGGDIR, RUNDIR, settings, direction)`` renders the deck, runs it (in this
-process, or on N MPI ranks), converts what the deck wrote into ``force.csv`` and
-``broken_bonds.csv`` and records ``run.json``. The run is built in a temporary folder
-beside RUNDIR and renamed into place at the end, so RUNDIR never holds half a run. A run
-that LAMMPS aborts is still published, with ``run.json`` saying ``"status": "failed"``,
-the error and the log's last lines, and :class:`LammpsError` is raised.
+``compress(AGGDIR, RUNDIR, settings, direction)`` hands the work to the engine that
+``settings.compression.engine`` names. Each engine is one package with the same three
+steps behind it (as ASE's file-I/O calculators: write the input, execute, read the
+results) and leaves the same run folder (``wrapper.run.folder``):
+
+``lammps`` (``wrapper.run.lammps``)  the deck (``deck``), the driver (``driver``, or MPI
+                                     ranks through ``worker``), ``outputs`` -> the CSVs
+``musen``  (``wrapper.run.musen``)   the scene and job script (``scene``), CMUSEN
+                                     (``cmusen``), its monitors -> the CSVs (``outputs``)
 """
 
 from __future__ import annotations
 
-import dataclasses
-import json
-import shutil
-import subprocess
-import sys
-import time
 from pathlib import Path
 from typing import Any
 
-from wrapper import __version__
-from wrapper.deck.bond_rule import RULE_CSV
-from wrapper.deck.render import DATA_NAME, DECK_NAME, render_deck
 from wrapper.deck.settings import SimulationSettings
-from wrapper.errors import ParameterError
-from wrapper.fileio import check_replaceable, json_text, new_stage, publish, write_text_atomic
-from wrapper.microstructure.io import read_agglomerate
 from wrapper.microstructure.parameters import check_integer
-from wrapper.run.driver import LOG_NAME, LammpsError, RunOutcome, RunPlan, execute, log_tail
-from wrapper.run.lammps_loader import mpiexec_executable
-from wrapper.run.plugin_build import PLUGIN_NAME, plugin_library
-from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW, write_csvs
-
-RUN_JSON = "run.json"
-PLAN_JSON = "plan.json"
-OUTCOME_JSON = "outcome.json"
-RUN_FILES = {
-    DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
-    FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    RULE_CSV, PLUGIN_NAME,
-}
-
-
-def _run_mpi(stage: Path, ranks: int) -> RunOutcome:
-    """Run the staged deck on ``ranks`` MPI ranks with the wheel's mpiexec."""
-    cmd = [mpiexec_executable(), "-n", str(ranks), sys.executable, "-m", "wrapper.run.worker", str(stage)]
-    proc = subprocess.run(cmd, cwd=stage, stdout=subprocess.PIPE, stderr=None, text=True)
-    outcome_path = stage / OUTCOME_JSON
-    if not outcome_path.exists():
-        raise LammpsError(
-            f"mpiexec exited with code {proc.returncode} without a result: {proc.stdout[-500:]}",
-            log_tail(stage / LOG_NAME),
-        )
-    outcome = json.loads(outcome_path.read_text())
-    outcome_path.unlink()
-    if "error" in outcome:
-        raise LammpsError(outcome["error"], outcome.get("log_tail", ""))
-    return RunOutcome(**outcome)
-
-
-def agglomerate_record(agg, folder: Path) -> dict[str, Any]:
-    """What a run's ``run.json`` records of its agglomerate (any engine)."""
-    return {
-        "folder": str(Path(folder).resolve()),
-        "seed": agg.seed,
-        **({"parameters": agg.parameters.to_dict()} if agg.parameters is not None else {"model": agg.model.to_dict()}),
-        "n_particles": agg.n_particles,
-        "n_bonds": len(agg.bonds),
-    }
 
 
 def compress(
@@ -83,77 +33,21 @@ def compress(
 
     Returns the record written to ``run.json``. Raises :class:`~wrapper.errors.DataError`
     (bad agglomerate folder) or :class:`~wrapper.errors.ParameterError` (bad settings,
-    direction, ranks or output folder) before anything is written, and
-    :class:`LammpsError` after publishing a failed run.
+    direction, ranks or output folder) before anything is written, and the engine's error
+    (:class:`~wrapper.run.lammps.driver.LammpsError`,
+    :class:`~wrapper.run.musen.cmusen.MusenError`) after publishing a failed run.
 
-    With ``settings.compression.engine = "musen"`` the compression runs in MUSEN's CMUSEN
-    instead (``wrapper.run.musen``; ``ranks`` becomes its thread count): its own folder
-    (scene, job script, CMUSEN's outputs) is kept beside the run folder as
-    ``OUT_DIR.musen``, and the run folder is the same contract as LAMMPS's.
+    ``ranks``: MPI ranks of LAMMPS, or CMUSEN's thread count. With
+    ``settings.compression.engine = "musen"`` MUSEN's own folder (scene, job script,
+    CMUSEN's outputs) is kept beside the run folder as ``OUT_DIR.musen``.
     """
     ranks = check_integer("ranks", ranks, 1)
     out_dir = Path(out_dir)
     if settings.compression.engine == "musen":
-        from wrapper.run.musen import run_musen
+        from wrapper.run.musen.cmusen import run_musen
 
         return run_musen(out_dir.with_name(out_dir.name + ".musen"), agglomerate_dir, out_dir, settings,
                          direction, threads=ranks)
-    check_replaceable(out_dir, RUN_FILES)
-    agglomerate_dir = Path(agglomerate_dir)
-    agg = read_agglomerate(agglomerate_dir)
-    deck = render_deck(agg, settings, direction)
-    comp = settings.compression
-    plan = RunPlan.from_meta(deck.meta, max_deformation=comp.max_deformation, early_stop=comp.early_stop,
-                             early_stop_margin=comp.early_stop_margin)
-    if ranks > 1:
-        mpiexec_executable()  # fail before writing anything if it is missing
-    if deck.plugin:
-        plugin_library()  # build (or find) the compiled MUSEN models before writing anything
+    from wrapper.run.lammps.compress import compress_lammps
 
-    stage = new_stage(out_dir)
-    record: dict[str, Any] = {
-        "status": "running",
-        "agglomerate": agglomerate_record(agg, agglomerate_dir),
-        "settings": settings.to_dict(),
-        "deck": deck.meta,
-        "ranks": ranks,
-        "coreshell_version": __version__,
-        "units": "SI (m, s, N)",
-    }
-    try:
-        deck.write(stage)
-        write_text_atomic(stage / PLAN_JSON, json_text(dataclasses.asdict(plan)))
-        started = time.time()
-        try:
-            outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
-            write_csvs(stage)
-        except LammpsError as exc:
-            record.update(status="failed", error=str(exc), log_tail=exc.log_tail,
-                          wall_time=time.time() - started)
-            write_text_atomic(stage / RUN_JSON, json_text(record))
-            publish(stage, out_dir)
-            raise
-        record.update(
-            status="ok",
-            steps_done=outcome.steps_done,
-            stopped_early=outcome.stopped_early,
-            breakage_detected_at=outcome.breakage_detected_at,
-            shear_breaks=outcome.shear_breaks,
-            shear_check_time=outcome.shear_check_time,
-            rolling_time=outcome.rolling_time,
-            wall_time=outcome.wall_time,
-            lammps_version=outcome.lammps_version,
-        )
-        write_text_atomic(stage / RUN_JSON, json_text(record))
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return record
-
-
-def read_run_record(run_dir: str | Path) -> dict[str, Any]:
-    """The ``run.json`` of a run folder: status, agglomerate, settings, deck, steps, times."""
-    path = Path(run_dir) / RUN_JSON
-    if not path.is_file():
-        raise ParameterError(f"{path} is missing: not a run folder")
-    return json.loads(path.read_text(encoding="utf-8"))
+    return compress_lammps(agglomerate_dir, out_dir, settings, direction, ranks=ranks, progress=progress)

@@ -286,7 +286,7 @@ CLUSTER = AgglomerateParameters(radius=0.45e-3, r_large=0.16e-3, r_small=0.08e-3
 def cluster_run(steps: int = 3000, seed: int = 3, **sections):
     agg = generate_agglomerate(CLUSTER, seed)
     settings = _settings(**{**sections, "compression": {"speed": 2.0, **sections.get("compression", {})}})
-    from wrapper.deck.render import render_deck
+    from wrapper.run.lammps.deck import render_deck
 
     meta = render_deck(agg, settings).meta
     return agg, run_both(agg, settings, steps=steps, sample_every=max(1, meta["sample_every"] // 4))

@@ -14,13 +14,13 @@ from pathlib import Path
 import numpy as np
 
 import reference
-from wrapper.deck.render import render_deck
+from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure.agglomerate import CORE, Agglomerate
 from wrapper.microstructure.bonds import bond_volume
 from wrapper.microstructure.io import write_agglomerate
 from wrapper.microstructure.parameters import AgglomerateParameters, PackingSettings
-from wrapper.run.driver import RunPlan, execute
+from wrapper.run.lammps.driver import RunPlan, execute
 from wrapper.run.outputs import read_broken_raw, read_force_raw
 
 

@@ -3,7 +3,7 @@
 MUSEN (msolids/musen) is the DEM engine the paper used. Its command-line program CMUSEN
 imports a text scene (``COMPONENT IMPORT_FROM_TEXT``), simulates it and exports results,
 all driven by a job script. This module writes, for the same agglomerate, settings and
-direction as the LAMMPS deck (``wrapper.deck.render``):
+direction as the LAMMPS deck (``wrapper.run.lammps.deck``):
 
 ``scene.txt``    the text scene, in the format that MUSEN's
                  ``Modules/SimResultsStorage/ImportFromText.cpp`` reads and
@@ -29,7 +29,7 @@ coordinates (12), the second as the first three components of the orientation (3
 third as angular velocity (16); the lower platen's normal points up, the upper one's down.
 
 The script names its files relative to the folder it lies in (``./scene.txt`` ...), so the
-folder can be moved; CMUSEN must then run in that folder (``wrapper.run.musen`` does).
+folder can be moved; CMUSEN must then run in that folder (``wrapper.run.musen.cmusen`` does).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ import jinja2
 import numpy as np
 
 from wrapper.deck.physics import rotation_to_z
-from wrapper.deck.render import environment, render_deck
+from wrapper.run.lammps.deck import environment, render_deck
 from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, fmt, new_stage, publish, write_text_atomic

@@ -1,6 +1,6 @@
 """Read what CMUSEN wrote and turn it into a run folder that ``coreshell analyze`` reads.
 
-A MUSEN folder (``wrapper.deck.musen``) holds after the run
+A MUSEN folder (``wrapper.run.musen.scene``) holds after the run
 
 ``force_top.csv``, ``force_bottom.csv``  the ``GeometriesAnalyzer`` monitor of each platen:
     ``Time[s]; X[N]; Y[N]; Z[N]; Total[N]``, one row per saving step (not at t = 0), the
@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
-from wrapper.deck.musen import (
+from wrapper.run.musen.scene import (
     ACTIVITY_END,
     BONDMAP_NAME,
     FINAL_BONDS_NAME,
@@ -52,13 +52,13 @@ from wrapper.deck.musen import (
     FORCE_TOP_MONITOR,
     musen_steps,
 )
-from wrapper.deck.render import DATA_NAME, render_deck
+from wrapper.run.lammps.deck import DATA_NAME, render_deck
 from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
 from wrapper.errors import DataError
 from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
-from wrapper.run.compress import RUN_FILES, RUN_JSON, agglomerate_record
+from wrapper.run.folder import RUN_FILES, RUN_JSON, agglomerate_record
 from wrapper.run.outputs import BROKEN_RAW, FORCE_RAW, write_csvs
 
 FORCE_TOP_CSV = f"{FORCE_TOP_MONITOR}.csv"

@@ -12,12 +12,12 @@ resistance (``contact.rolling_model = "musen"``) each chunk is run in pieces of
 ``check_every`` steps (``run K pre no post no``: the same simulation as one ``run`` of
 the chunk up to round-off, since every ``run`` restarts LAMMPS's sum of the elapsed time
 that moves the platen). After each piece the driver checks MUSEN's shear criterion on
-every intact bond (:mod:`wrapper.deck.bond_rule`) and makes LAMMPS break those that meet
+every intact bond (:mod:`wrapper.run.lammps.bond_rule`) and makes LAMMPS break those that meet
 it on the next step, and takes from each sphere the spin MUSEN's rolling torque would
-have taken in those steps (:mod:`wrapper.run.rolling`).
+have taken in those steps (:mod:`wrapper.run.lammps.rolling`).
 
 The same code runs in this process or, for ``--ranks N``, on every rank of
-``mpiexec -n N python -m wrapper.run.worker``; every decision is taken from data all ranks
+``mpiexec -n N python -m wrapper.run.lammps.worker``; every decision is taken from data all ranks
 share (gathered bonds and radii), so the ranks stay in step.
 """
 
@@ -35,11 +35,11 @@ from typing import Iterator
 import numpy as np
 
 from wrapper.analysis.fragments import fragment_labels, fragment_state
-from wrapper.deck.bond_rule import RULE_CSV, ShearRule, shear_ratio
+from wrapper.run.lammps.bond_rule import RULE_CSV, ShearRule, shear_ratio
 from wrapper.errors import CoreShellError
 from wrapper.progress import LineProgress, progress_mode
-from wrapper.run.lammps_loader import new_lammps
-from wrapper.run.rolling import MusenRolling
+from wrapper.run.lammps.loader import new_lammps
+from wrapper.run.lammps.rolling import MusenRolling
 
 LOG_NAME = "log.lammps"
 

@@ -17,7 +17,7 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from wrapper.deck.bond_rule import COEFF_COLUMNS, NEVER, ShearRule, shear_rule
+from wrapper.run.lammps.bond_rule import COEFF_COLUMNS, NEVER, ShearRule, shear_rule
 from wrapper.deck.physics import (
     bond_coefficients,
     bond_timestep,
@@ -37,7 +37,7 @@ TEMPLATE = "compress.lmp.j2"
 def _template_dir() -> Path:
     """The templates shipped with the package (``wrapper/templates`` once installed) or,
     in a checkout (an editable install), the top-level ``templates/`` folder."""
-    package = Path(__file__).resolve().parents[1]
+    package = Path(__file__).resolve().parents[2]  # wrapper/ (this file: wrapper/run/lammps/deck.py)
     for folder in (package / "templates", package.parent / "templates"):
         if (folder / TEMPLATE).is_file():
             return folder
@@ -93,7 +93,7 @@ class Deck:
         """The deck, the data file and what they need beside them (the driver's shear
         rule; the compiled MUSEN models, built now if the cache lacks them)."""
         if self.plugin:
-            from wrapper.run.plugin_build import install_plugin
+            from wrapper.run.lammps.plugin_build import install_plugin
 
             install_plugin(Path(folder))
         (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")

@@ -1,6 +1,6 @@
-"""The compiled MUSEN models (``wrapper/run/plugin/``): build once, load from every deck.
+"""The compiled MUSEN models (``wrapper/run/lammps/plugin/``): build once, load from every deck.
 
-The C++ sources in ``wrapper/run/plugin`` (see its README.md) are compiled against the
+The C++ sources in ``wrapper/run/lammps/plugin`` (see its README.md) are compiled against the
 headers the ``lammps`` wheel ships into one shared library, ``musen_plugin.so``, that
 LAMMPS's ``plugin load`` reads. It is built at first use into a cache folder keyed by the
 sources, the LAMMPS version, the compiler and its flags, so a changed source or a new
@@ -45,7 +45,7 @@ def sources() -> list[Path]:
 
 
 def _lammps_package() -> Path:
-    from wrapper.run.lammps_loader import lammps_module
+    from wrapper.run.lammps.loader import lammps_module
 
     return Path(lammps_module().__file__).resolve().parent
 
@@ -98,7 +98,7 @@ def build_key(cxx: str) -> str:
     h = hashlib.sha256()
     for path in sources():
         h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    from wrapper.run.lammps_loader import lammps_module
+    from wrapper.run.lammps.loader import lammps_module
 
     h.update(str(getattr(lammps_module(), "__version__", "")).encode() + b"\0")
     h.update((include_dirs()[0] / "lammps.h").read_bytes())

@@ -1,6 +1,6 @@
-"""Entry point for one rank of an MPI compression: ``python -m wrapper.run.worker STAGE``.
+"""Entry point for one rank of an MPI compression: ``python -m wrapper.run.lammps.worker STAGE``.
 
-Started by ``compress(..., ranks=N)`` as ``mpiexec -n N python -m wrapper.run.worker STAGE``.
+Started by ``compress(..., ranks=N)`` as ``mpiexec -n N python -m wrapper.run.lammps.worker STAGE``.
 Every rank runs the same driver on the staged deck; rank 0 writes ``outcome.json``.
 """
 
@@ -11,9 +11,9 @@ import json
 import sys
 from pathlib import Path
 
-from wrapper.deck.render import DECK_NAME, setup_part
+from wrapper.run.lammps.deck import DECK_NAME, setup_part
 from wrapper.fileio import json_text, write_text_atomic
-from wrapper.run.driver import LammpsError, RunPlan, execute
+from wrapper.run.lammps.driver import LammpsError, RunPlan, execute
 
 
 def _rank() -> int:

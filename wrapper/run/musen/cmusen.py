@@ -7,8 +7,8 @@ value, so the script's name must not hold one). It always exits with code 0, als
 job fails, so success is judged by the files the script makes it write.
 
 ``run_musen(stage, AGGDIR, RUNDIR, settings, direction)`` writes the MUSEN folder
-``stage`` (``wrapper.deck.musen``), runs CMUSEN there (its output goes to
-``stage/cmusen.log``) and imports the results into RUNDIR (``wrapper.run.musen_outputs``).
+``stage`` (``wrapper.run.musen.scene``), runs CMUSEN there (its output goes to
+``stage/cmusen.log``) and imports the results into RUNDIR (``wrapper.run.musen.outputs``).
 If CMUSEN fails, RUNDIR is still published with ``run.json`` saying ``"status":
 "failed"``, the error and the log's last lines, and :class:`MusenError` is raised.
 """
@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from wrapper import __version__
-from wrapper.deck.musen import (
+from wrapper.run.musen.scene import (
     CMUSEN_LOG,
     DEFAULT_SAVING_STEP,
     SCRIPT_NAME,
@@ -32,9 +32,9 @@ from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import CoreShellError, ParameterError
 from wrapper.fileio import check_replaceable, json_text, new_stage, publish, write_text_atomic
 from wrapper.microstructure.parameters import check_integer
-from wrapper.run.compress import RUN_FILES, RUN_JSON
-from wrapper.run.driver import log_tail
-from wrapper.run.musen_outputs import FORCE_BOTTOM_CSV, FORCE_TOP_CSV, import_musen
+from wrapper.run.folder import RUN_FILES, RUN_JSON
+from wrapper.run.lammps.driver import log_tail
+from wrapper.run.musen.outputs import FORCE_BOTTOM_CSV, FORCE_TOP_CSV, import_musen
 
 #: Names CMUSEN goes by on PATH (the CMake target first).
 CMUSEN_PROGRAMS = ("CMUSEN", "cmusen")
