@@ -117,11 +117,65 @@ def _musen_time(t: float) -> str:
     return f"{t:g}"
 
 
-def saved_steps(timestep: float, saving_step: float, steps: int) -> list[int]:
-    """MUSEN's saving steps: every time (t - t_last) + 0.1 dt > saving step (BaseSimulator),
-    then once more at the end, after its prediction step (one step more than END_TIME)."""
-    every = math.floor(saving_step / timestep - 0.1) + 1
-    return list(range(every, steps + 1, every)) + [steps + 1]
+def musen_loop(timestep: float, saving_step: float, end_time: float) -> list[tuple[int, float]]:
+    """(step, time) of every state CMUSEN saves, by its own time loop
+    (``CBaseSimulator::StartSimulation`` and ``PreCalculationStep``): a prediction step that
+    does not advance the time, then the time step added to a running sum after each step
+    until the sum reaches END_TIME; a state is saved before a step when
+    |t - t_last| + 0.1 dt > the saving step, and once more at the end."""
+    saved, current, last, step, prediction = [], 0.0, 0.0, 0, True
+    while True:
+        if abs(current - last) + 0.1 * timestep > saving_step:
+            saved.append((step, current))
+            last = current
+        if prediction:
+            prediction = False
+        else:
+            current += timestep
+            step += 1
+        if current >= end_time:
+            break
+    if not saved or saved[-1][0] != step:
+        saved.append((step, current))
+    return saved
+
+
+def test_musen_loop_ends_after_n_or_n_plus_one_steps_and_the_import_follows(agg_dir, tmp_path):
+    # MUSEN's running sum of the time step reaches END_TIME = N dt after N additions or one
+    # more, depending on its rounding (issue 24: every CMUSEN run of a 2.5-3 mm
+    # agglomerate failed the import, which always expected N + 1). Platen speeds on both
+    # sides; each synthetic run is written by MUSEN's loop and must import.
+    kinds = {}
+    for speed in (1.0, 2.5):  # 6,782 steps end at N, 2,713 at N + 1 (the sum's rounding)
+        settings = FAST.replace("compression", speed=speed)
+        job = render_musen(read_agglomerate(agg_dir), settings).meta["musen"]
+        last = musen_loop(job["timestep"], job["saving_step"], job["end_time"])[-1][0]
+        assert last in (job["steps"], job["steps"] + 1)
+        if last - job["steps"] in kinds:
+            continue
+        kinds[last - job["steps"]] = speed
+        folder = tmp_path / f"musen_{speed}"
+        write_synthetic_outputs(folder, agg_dir, settings)
+        record = import_musen(folder, agg_dir, tmp_path / f"run_{speed}", settings)
+        assert record["steps_done"] == last
+        force = pd.read_csv(tmp_path / f"run_{speed}" / "force.csv")
+        assert force.time.iloc[-1] == pytest.approx(last * job["timestep"], rel=1e-12)
+    assert set(kinds) == {0, 1}, kinds  # both roundings met
+
+
+def test_reference_cases_end_where_musens_loop_ends(case):
+    # The shared MUSEN runs (about 50,800 steps) end at N + 1: MUSEN's loop replayed says
+    # so, and their monitors' last time is there.
+    from wrapper.run.musen.outputs import read_monitor
+    from wrapper.run.musen.scene import musen_end_step
+
+    info = json.loads((case / "case.json").read_text())
+    job = render_musen(read_agglomerate(case / "agglomerate"), SimulationSettings(), info["direction"]).meta["musen"]
+    assert job["steps"] == info["steps"]
+    end = musen_end_step(job["end_time"], job["timestep"])
+    assert end == job["steps"] + 1 == musen_loop(job["timestep"], job["saving_step"], job["end_time"])[-1][0]
+    last_time = read_monitor(case / "musen" / "force_top.csv").time[-1]
+    assert last_time == pytest.approx(end * job["timestep"], rel=2e-6)
 
 
 def crossing_bonds(agg, direction=(0.0, 0.0, 1.0)) -> np.ndarray:
@@ -138,13 +192,14 @@ def write_synthetic_outputs(folder: Path, agg_dir: Path, settings=FAST, directio
     musen = render_musen(agg, settings, direction)
     job = musen.meta["musen"]
     dt = job["timestep"]
-    steps = saved_steps(dt, job["saving_step"], job["steps"])
+    saved = musen_loop(dt, job["saving_step"], job["end_time"])
+    steps, times = [s for s, _ in saved], [t for _, t in saved]
     t_break = BREAK_FRACTION * job["end_time"]
-    force = [2e3 * (s * dt) if s * dt < t_break else 10.0 for s in steps]
+    force = [2e3 * t if t < t_break else 10.0 for t in times]
     folder.mkdir(parents=True, exist_ok=True)
     for name, sign in (("force_top.csv", 1.0), ("force_bottom.csv", -1.0)):
         rows = ["Time[s]; X[N]; Y[N]; Z[N]; Total[N] "]
-        rows += [f"{_musen_time(s * dt)}; 0; 0; {sign * f:g}; {abs(f):g}" for s, f in zip(steps, force)]
+        rows += [f"{_musen_time(t)}; 0; 0; {sign * f:g}; {abs(f):g}" for t, f in zip(times, force)]
         (folder / name).write_text("\n".join(rows) + "\n")
     crossing = crossing_bonds(agg, direction)
     n = agg.n_particles
@@ -152,7 +207,7 @@ def write_synthetic_outputs(folder: Path, agg_dir: Path, settings=FAST, directio
     for k, ((i, j), rb, length) in enumerate(zip(agg.bonds, agg.bond_radii, agg.bond_lengths)):
         end = _musen_time(t_break) if crossing[k] else "1e+300"
         lines.append(f"0 {n + k} 1 9 5 {i} {j} {2 * rb:.28g} {length:.28g} 24 0 {end} "
-                     f"2 {_musen_time(steps[-2] * dt)} 2 {_musen_time(steps[-1] * dt)} ")
+                     f"2 {_musen_time(times[-2])} 2 {_musen_time(times[-1])} ")
     (folder / "final_bonds.txt").write_text("\n".join(lines) + "\n")
     (folder / "bondmap.csv").write_text(musen.bondmap)
     return {"steps": steps, "force": force, "t_break": t_break, "crossing": crossing, "timestep": dt}

@@ -266,6 +266,12 @@ def test_cli_profile_and_engine(small, tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "CMUSEN not found on PATH" in err
     assert not (tmp_path / "r").exists()
+    # CMUSEN runs its job to the end: an early stop is refused, not ignored.
+    assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--engine", "musen",
+                 "--early-stop"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "early_stop is not available with engine" in err
+    assert not (tmp_path / "r").exists()
     config = tmp_path / "c.toml"
     config.write_text('profile = "musen"\n[compression]\nmax_deformation = 0.002\n')
     assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--config", str(config)]) == 0

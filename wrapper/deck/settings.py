@@ -291,6 +291,10 @@ class CompressionSettings(_FromMapping):
         if self.check_every < 1:
             raise ParameterError(f"check_every must be >= 1 step, got {self.check_every}")
         _choice("engine", self.engine, ENGINES)
+        if self.engine == "musen" and self.early_stop:
+            raise ParameterError("early_stop is not available with engine = \"musen\": CMUSEN runs its job to "
+                                 "max_deformation; set early_stop = false (or --set compression.early_stop=false "
+                                 "for a study)")
         _choice("profile", self.profile, tuple(PROFILES))
         if self.platen_gap < 0:
             raise ParameterError(f"platen_gap must be >= 0 m, got {self.platen_gap:g}")

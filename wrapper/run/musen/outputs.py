@@ -50,7 +50,9 @@ from wrapper.run.musen.scene import (
     FINAL_BONDS_NAME,
     FORCE_BOTTOM_MONITOR,
     FORCE_TOP_MONITOR,
+    musen_end_step,
     musen_steps,
+    musen_timing,
 )
 from wrapper.run.lammps.deck import DATA_NAME, render_deck
 from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
@@ -207,7 +209,8 @@ def sample_steps(time: np.ndarray, timestep: float, path: Path, end_step: int | 
     """Steps of the monitor rows from MUSEN's printed times (6 significant digits).
 
     MUSEN saves every ``every`` steps (the first sample's step) and once more at its end,
-    ``end_step`` (END_TIME / dt steps plus MUSEN's first, time-less prediction step). A row
+    ``end_step`` (where MUSEN's running sum of the time step reaches END_TIME,
+    :func:`~wrapper.run.musen.scene.musen_end_step`). A row
     takes its predecessor's step plus ``every`` where that fits the printed time (the last
     row ``end_step`` first), else the nearest step; so the steps stay exact also where 6
     digits no longer resolve one step (beyond about 0.01 s at 1e-7 s steps). A time that
@@ -305,7 +308,7 @@ def musen_raw_files(musen_dir: Path, agg: Agglomerate, deck_meta: dict[str, Any]
     """The texts of ``force.txt`` and ``broken_bonds.txt`` and a few counts."""
     musen_dir = Path(musen_dir)
     timestep, speed = deck_meta["timestep"], compression.speed
-    end_step = musen_steps(deck_meta, compression) + 1
+    end_step = musen_end_step(musen_timing(deck_meta, compression).end_time, timestep)
     steps, time, f_top, f_bottom = load_samples(musen_dir, timestep, end_step)
     bond_ids, pairs = read_bondmap(musen_dir / BONDMAP_NAME)
     activity = read_bond_activity(final_bonds_path(musen_dir))

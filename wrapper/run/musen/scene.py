@@ -127,6 +127,24 @@ def musen_steps(meta: dict[str, Any], compression: CompressionSettings) -> int:
     return int(math.ceil(travel / (compression.speed * meta["timestep"])))
 
 
+def musen_end_step(end_time: float, timestep: float) -> int:
+    """The step at which CMUSEN stops, as its own time loop counts.
+
+    ``CBaseSimulator::StartSimulation`` runs a first, prediction step that does not
+    advance the time, then adds the time step to its current time after every step until
+    that running sum reaches ``END_TIME``; its last saved state is the one there. Whether
+    the sum gets there after END_TIME / dt additions or one more depends on its rounding
+    (the paper-sized cases of ``../shared/musen-reference``, about 50,800 steps, take one
+    more; runs of 31,641-38,170 steps of 2.5-3 mm agglomerates do not), so the loop is
+    replayed here, in the same double arithmetic.
+    """
+    current, steps = 0.0, 0
+    while current < end_time:
+        current += timestep
+        steps += 1
+    return steps
+
+
 def musen_timing(meta: dict[str, Any], compression: CompressionSettings,
                  saving_step: float = DEFAULT_SAVING_STEP) -> MusenTiming:
     """The job's times from the deck's ``meta`` (time step, height, gap) and the loading."""
