@@ -44,7 +44,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterator
 
 from wrapper.campaign.study import PlannedAgglomerate, PlannedRun, Study
-from wrapper.campaign.store import clean_stale, read_result, record_result, result_stamp
+from wrapper.campaign.store import STUDY_JSON, clean_stale, read_result, record_result, result_stamp
 from wrapper.campaign.table import write_table
 from wrapper.errors import ParameterError
 from wrapper.fileio import json_text, write_text_atomic
@@ -55,7 +55,6 @@ if TYPE_CHECKING:
 
 __all__ = ["execute_in_subprocess", "load_study", "read_result", "run_study", "study_counts", "study_results"]
 
-STUDY_JSON = "study.json"
 TABLE_INTERVAL = 5.0  # s between rewrites of the study table while running
 
 
@@ -268,7 +267,8 @@ def run_study(
     workers = workers or os.cpu_count() or 1
     if workers < 1:
         raise ParameterError("workers must be >= 1")
-    out = Path(out_dir)
+    # Absolute: every path in a job means the same on every worker, wherever it started.
+    out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
     (out / "agglomerates").mkdir(exist_ok=True)
     (out / "runs").mkdir(exist_ok=True)
@@ -314,6 +314,13 @@ def run_study(
             run_futures[submit(_run_job(out, run, study, seen[run.run_id]))] = run
         for fut in as_completed(list(run_futures)):
             result = fut.result()
+            if result.pop("unrecorded", False):
+                # The worker could not write it (it does not see the study folder): the
+                # coordinator records the failure, so the table shows it and
+                # --retry-failed runs it again.
+                run = run_futures[fut]
+                record_result(out / run.folder, {**result, "run_id": run.run_id, "direction": list(run.direction)},
+                              seen[run.run_id])
             if result.get("found"):
                 elsewhere += 1
             else:

@@ -25,6 +25,8 @@ from typing import Any, Iterator
 from wrapper.fileio import json_text, write_text_atomic
 
 RESULT_JSON = "result.json"
+#: The resolved study a study folder was run with (written by the coordinator first).
+STUDY_JSON = "study.json"
 
 
 def lock_path(item: Path) -> Path:

@@ -18,13 +18,14 @@ result it finds, marked ``"found": True``.
 from __future__ import annotations
 
 import json
+import socket
 import sys
 import time
 import traceback
 from pathlib import Path
 from typing import Any
 
-from wrapper.campaign.store import RESULT_JSON, item_lock, read_result, remove_leftovers, result_stamp
+from wrapper.campaign.store import STUDY_JSON, RESULT_JSON, item_lock, read_result, remove_leftovers, result_stamp
 from wrapper.fileio import json_text, write_text_atomic
 
 __all__ = ["RESULT_JSON", "execute", "main", "run_agglomerate", "run_compression"]
@@ -89,7 +90,26 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     return result
 
 
+def unseen_study_folder(job: dict[str, Any]) -> str | None:
+    """Why this process cannot work on the job's study folder, or None.
+
+    A job's folder is ``STUDY/agglomerates/KEY`` or ``STUDY/runs/ID``; the coordinator
+    writes ``STUDY/study.json`` before any job. A worker that does not see it (the study
+    folder is not on a file system this machine shares) must not create a folder of that
+    name here: the run would land on the wrong machine."""
+    study = Path(job["folder"]).parents[1]
+    if not study.is_absolute():
+        return f"the study folder {study} is not an absolute path (jobs of older coordinators); start the study again"
+    if not (study / STUDY_JSON).is_file():
+        return (f"the study folder {study} is not visible on this worker (host {socket.gethostname()}): "
+                "a study's folder must be on a file system that the coordinator and every worker share")
+    return None
+
+
 def execute(job: dict[str, Any]) -> dict[str, Any]:
+    problem = unseen_study_folder(job)
+    if problem is not None:
+        return {"status": "failed", "error": problem, "unrecorded": True}
     if job["kind"] == "agglomerate":
         try:
             return run_agglomerate(job)
