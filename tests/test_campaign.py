@@ -281,3 +281,37 @@ def test_cli_bad_study(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "run", "table2", "--out", str(tmp_path / "o"),
                            "--select", "core_mixing=0.15"], capture_output=True, text=True)
     assert proc.returncode == 2 and "not among" in proc.stderr
+
+
+def test_reanalyze_rewrites_only_changed_results_and_the_table(local_run, tmp_path, capsys):
+    import shutil
+
+    from wrapper.campaign.reanalyze import reanalyze_study
+    from wrapper.campaign.store import item_lock
+    from wrapper.cli import main
+
+    out = tmp_path / "copy"
+    shutil.copytree(local_run[0], out)
+    results = sorted((out / "runs").glob("*/result.json"))
+    # An older analysis: one run's recorded peak force 10 % off; another run busy.
+    stale = json.loads(results[0].read_text())
+    right = stale["breakage"]["peak_force"]
+    stale["breakage"]["peak_force"] = right * 1.1
+    results[0].write_text(json.dumps(stale))
+    busy_before = results[1].read_bytes()
+    with item_lock(results[1].parent):
+        report = reanalyze_study(out, progress=False)
+    assert report["finished"] == 3 and report["busy"] == 1 and report["changed"] == 1 and report["unchanged"] == 2
+    fixed = json.loads(results[0].read_text())
+    assert fixed["breakage"]["peak_force"] == right
+    assert fixed["reanalyzed"]["previous_breakage"]["peak_force"] == stale["breakage"]["peak_force"]
+    assert json.loads((results[0].parent / "breakage.json").read_text()) == fixed["breakage"]
+    assert results[1].read_bytes() == busy_before
+    assert report["changes"]["peak_force"]["runs"] == 1
+    assert report["changes"]["peak_force"]["max_relative_change"] == pytest.approx(0.1 / 1.1)  # of the old value
+    table = pd.read_csv(out / "results.csv").set_index("run_id")
+    assert table.loc[fixed["run_id"], "peak_force"] == pytest.approx(right)
+    # Again: nothing left to change (the busy run is free now and unchanged).
+    assert main(["study", "reanalyze", str(out), "--quiet"]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert "4 finished runs re-analysed: 0 changed, 4 unchanged" in line

@@ -361,6 +361,20 @@ def cmd_study_status(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study_reanalyze(args: argparse.Namespace) -> int:
+    from wrapper.campaign.reanalyze import reanalyze_study
+
+    report = reanalyze_study(args.folder, progress=False if args.quiet else None)
+    print(f"{args.folder}: {report['finished']} finished runs re-analysed: {report['changed']} changed, "
+          f"{report['unchanged']} unchanged ({report['busy']} busy, left alone; {report['failed']} failed and "
+          f"{report['missing']} missing, not touched); the breakage decision flipped in "
+          f"{len(report['broken_flipped'])}")
+    for key, change in report["changes"].items():
+        print(f"  {key}: changed in {change['runs']} runs, by at most {100 * change['max_relative_change']:.3g} %, "
+              f"{100 * change['mean_relative_change']:.3g} % on average")
+    return 0
+
+
 def cmd_study_report(args: argparse.Namespace) -> int:
     from wrapper.campaign.report import study_report
 
@@ -503,6 +517,11 @@ def build_parser() -> argparse.ArgumentParser:
     sstat = ssub.add_parser("status", help="finished, failed and missing runs of a study folder")
     sstat.add_argument("folder")
     sstat.set_defaults(func=cmd_study_status)
+    sre = ssub.add_parser("reanalyze", help="re-analyse the finished runs of a study folder from their files "
+                          "(after an analysis change); rebuild its table")
+    sre.add_argument("folder")
+    sre.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+    sre.set_defaults(func=cmd_study_reanalyze)
     srep = ssub.add_parser("report", help="figures, tables and REPORT.md of a study folder")
     srep.add_argument("folder")
     srep.add_argument("--compare", help="a core-shell study folder to draw over a homogeneous one")
