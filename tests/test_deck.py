@@ -35,16 +35,25 @@ def test_deck_matches_reviewed_snapshot(profile, suffix):
         assert text == path.read_text(), f"{name} differs from the reviewed snapshot"
 
 
-def test_every_template_output_is_filtered_to_a_number():
-    # Static check of the template: each {{ ... }} ends in the `num` or `int` filter.
+@pytest.mark.parametrize("name", [TEMPLATE, "model.lmp.j2"])
+def test_every_template_output_is_filtered_to_a_number(name):
+    # Static check of the LAMMPS templates: each {{ ... }} ends in the `num` or `int`
+    # filter, or calls a macro of model.lmp.j2 (checked the same way, its arguments
+    # rendered through `num` there).
     env = environment()
-    source = (_template_dir() / TEMPLATE).read_text()
+    source = (_template_dir() / name).read_text()
     ast = env.parse(source)
+    macros = {m.name for m in env.parse((_template_dir() / "model.lmp.j2").read_text()).find_all(jinja2.nodes.Macro)}
     outputs = [node for out in ast.find_all(jinja2.nodes.Output) for node in out.nodes
                if not isinstance(node, jinja2.nodes.TemplateData)]
     assert outputs
     for node in outputs:
-        assert isinstance(node, jinja2.nodes.Filter) and node.name in ("num", "int"), node
+        if isinstance(node, jinja2.nodes.Call):
+            called = node.node.attr if isinstance(node.node, jinja2.nodes.Getattr) else node.node.name
+            assert called in macros, node
+            assert all(isinstance(a, jinja2.nodes.Name) for a in node.args), node
+        else:
+            assert isinstance(node, jinja2.nodes.Filter) and node.name in ("num", "int"), node
 
 
 @pytest.mark.parametrize("bad", ["0.1; shell rm -rf /", "1e-3", b"1", None, float("nan"), True])
