@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import shutil
 import subprocess
@@ -114,7 +115,7 @@ def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(plugin_build.shutil, "which", lambda name: None)
     with pytest.raises(plugin_build.PluginBuildError, match="need a C\\+\\+17 compiler"):
         plugin_build.plugin_library()
-    compress_module = sys.modules["wrapper.run.lammps.compress"]
+    compress_module = importlib.import_module("wrapper.run.lammps.compress")
     monkeypatch.setattr(compress_module, "plugin_library", plugin_build.plugin_library)
     code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "default"])
     err = capsys.readouterr().err.strip().splitlines()

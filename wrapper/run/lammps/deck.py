@@ -165,6 +165,90 @@ def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, densi
     return "\n".join(lines) + "\n"
 
 
+def large_radius(agg: Agglomerate) -> float:
+    """The radius of atom type 1 [m]: the paper's r1, or the largest sphere of a general model."""
+    return agg.parameters.r_large if agg.parameters is not None else float(agg.radii.max())
+
+
+def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.ndarray, timestep: float,
+                 sample_every: int, coeffs) -> tuple[dict[str, Any], ShearRule | None]:
+    """The values of the contact and bond model (``templates/model.lmp.j2``) that every
+    deck renders, and the driver's shear rule (the ``musen`` profile; None otherwise).
+
+    ``positions``: the spheres in the deck's frame [m]; ``timestep`` [s]; ``sample_every``:
+    steps between records (broken bonds are published at that interval); ``coeffs``: the
+    bonds' beam mapping (:func:`~wrapper.deck.physics.bond_coefficients`)."""
+    part, binder, contact, comp = settings.particles, settings.binder, settings.contact, settings.compression
+    radii = agg.radii
+    r_small, r_max = float(radii.min()), float(radii.max())
+    # Rolling spring damping: a fraction of critical for the smallest sphere's rolling mode,
+    # whose effective mass is I / R*^2 = 0.4 m r^2 / (r/2)^2 = 1.6 m for equal spheres.
+    m_small = part.density * 4.0 / 3.0 * math.pi * r_small**3
+    rolling_damping = 2.0 * contact.rolling_damping_ratio * math.sqrt(contact.rolling_stiffness * 1.6 * m_small)
+
+    # MUSEN's rule: LAMMPS checks the normal criterion (the shear terms of its sum out of
+    # reach), the driver the shear one from the true limits kept in the rule.
+    musen_bond = binder.bond_model == "musen/elastic"
+    rows = np.array(coeffs.rows(), dtype=float).reshape(-1, len(COEFF_COLUMNS))
+    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0 and not musen_bond
+    rule = shear_rule(agg.bonds, positions, rows) if musen_rule else None
+    if musen_rule:
+        rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
+
+    # Spin drag gamma = c I / dt per atom type (1: r_large, 2: the others), as a base value
+    # for type 2 and a scale for type 1 (fix viscous/sphere's own form).
+    # (A general model: type 1 the largest radius, its inertia the scale of the others'.)
+    r_large = large_radius(agg)
+    fallback = agg.parameters.r_small if agg.parameters is not None else 0.5 * r_max
+    r_other = float(radii[radii != r_large].min()) if np.any(radii != r_large) else fallback
+    inertia = [0.4 * float(sphere_mass(r, part.density)) * r**2 for r in (r_large, r_other)]
+    spin_gamma = contact.spin_drag * inertia[1] / timestep
+
+    musen_rolling = contact.rolling_model == "musen"
+    plugin_rolling = contact.rolling_model == "musen/rolling"
+    check_every = comp.check_every if (musen_rule or musen_rolling) else 0
+    if musen_bond:
+        # MUSEN's bond: E G D L0 sigma tau per bond (the compiled bond_style musen/elastic).
+        rows = np.column_stack([
+            np.full(len(agg.bonds), binder.youngs_modulus), np.full(len(agg.bonds), binder.shear_modulus),
+            2.0 * np.asarray(agg.bond_radii, dtype=float), np.asarray(agg.bond_lengths, dtype=float),
+            np.full(len(agg.bonds), binder.normal_strength), np.full(len(agg.bonds), binder.tangential_strength),
+        ]).reshape(-1, 6)
+    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
+                             settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
+
+    values = dict(
+        particle_E=part.youngs_modulus,
+        particle_nu=part.poisson_ratio,
+        restitution=contact.restitution,
+        friction=contact.friction,
+        tangential_damping=contact.tangential_damping,
+        twisting=contact.twisting_model == "marshall",
+        rolling_stiffness=contact.rolling_stiffness,
+        rolling_damping=rolling_damping,
+        # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.
+        rolling_friction=0.0 if (musen_rolling or plugin_rolling) else 2.0 * contact.rolling_friction,
+        musen_rolling=musen_rolling,
+        plugin_rolling=plugin_rolling,
+        # LAMMPS's rolling spring only where it acts (the compiled rolling replaces it).
+        rolling_spring=not plugin_rolling,
+        rolling_mu=contact.rolling_friction,
+        pair_estar=pair_estar,
+        wall_estar=wall_estar,
+        musen_bond=musen_bond,
+        plugin=musen_bond or plugin_rolling,
+        wall_E=effective_wall_modulus(part, settings.wall),
+        spin_gamma=spin_gamma,
+        spin_scale_large=inertia[0] / inertia[1],
+        spin_drag=contact.spin_drag,
+        bond_rows=[tuple(float(v) for v in row) for row in rows],
+        musen_rule=musen_rule,
+        check_every=check_every,
+    )
+    return values, rule
+
+
 def render_deck(
     agg: Agglomerate,
     settings: SimulationSettings = SimulationSettings(),
@@ -218,74 +302,13 @@ def render_deck(
     reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
     box = np.array([[-reach, reach], [-reach, reach], [z_bottom - 2 * r_max, z_top + 2 * r_max]])
 
-    # Rolling spring damping: a fraction of critical for the smallest sphere's rolling mode,
-    # whose effective mass is I / R*^2 = 0.4 m r^2 / (r/2)^2 = 1.6 m for equal spheres.
-    m_small = part.density * 4.0 / 3.0 * math.pi * r_small**3
-    rolling_damping = 2.0 * contact.rolling_damping_ratio * math.sqrt(contact.rolling_stiffness * 1.6 * m_small)
-
-    # MUSEN's rule: LAMMPS checks the normal criterion (the shear terms of its sum out of
-    # reach), the driver the shear one from the true limits kept in the rule.
-    musen_bond = binder.bond_model == "musen/elastic"
-    rows = np.array(coeffs.rows(), dtype=float).reshape(-1, len(COEFF_COLUMNS))
-    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0 and not musen_bond
-    rule = shear_rule(agg.bonds, positions, rows) if musen_rule else None
-    if musen_rule:
-        rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
-
-    # Spin drag gamma = c I / dt per atom type (1: r_large, 2: the others), as a base value
-    # for type 2 and a scale for type 1 (fix viscous/sphere's own form).
-    # (A general model: type 1 the largest radius, its inertia the scale of the others'.)
-    r_large = agg.parameters.r_large if agg.parameters is not None else r_max
-    fallback = agg.parameters.r_small if agg.parameters is not None else 0.5 * r_max
-    r_other = float(radii[radii != r_large].min()) if np.any(radii != r_large) else fallback
-    inertia = [0.4 * float(sphere_mass(r, part.density)) * r**2 for r in (r_large, r_other)]
-    spin_gamma = contact.spin_drag * inertia[1] / timestep
-
-    musen_rolling = contact.rolling_model == "musen"
-    plugin_rolling = contact.rolling_model == "musen/rolling"
-    check_every = comp.check_every if (musen_rule or musen_rolling) else 0
-    if musen_bond:
-        # MUSEN's bond: E G D L0 sigma tau per bond (the compiled bond_style musen/elastic).
-        rows = np.column_stack([
-            np.full(len(agg.bonds), binder.youngs_modulus), np.full(len(agg.bonds), binder.shear_modulus),
-            2.0 * np.asarray(agg.bond_radii, dtype=float), np.asarray(agg.bond_lengths, dtype=float),
-            np.full(len(agg.bonds), binder.normal_strength), np.full(len(agg.bonds), binder.tangential_strength),
-        ]).reshape(-1, 6)
-    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
-                             settings.wall.youngs_modulus, settings.wall.poisson_ratio)
-    pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
-
+    model, rule = model_values(agg, settings, positions, timestep, sample_every, coeffs)
     values = dict(
+        **model,
         n_atoms=len(radii),
         n_bonds=len(agg.bonds),
         direction=d,
         comm_cutoff=comm_cutoff,
-        particle_E=part.youngs_modulus,
-        particle_nu=part.poisson_ratio,
-        restitution=contact.restitution,
-        friction=contact.friction,
-        tangential_damping=contact.tangential_damping,
-        twisting=contact.twisting_model == "marshall",
-        rolling_stiffness=contact.rolling_stiffness,
-        rolling_damping=rolling_damping,
-        # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.
-        rolling_friction=0.0 if (musen_rolling or plugin_rolling) else 2.0 * contact.rolling_friction,
-        musen_rolling=musen_rolling,
-        plugin_rolling=plugin_rolling,
-        # LAMMPS's rolling spring only where it acts (the compiled rolling replaces it).
-        rolling_spring=not plugin_rolling,
-        rolling_mu=contact.rolling_friction,
-        pair_estar=pair_estar,
-        wall_estar=wall_estar,
-        musen_bond=musen_bond,
-        plugin=musen_bond or plugin_rolling,
-        wall_E=effective_wall_modulus(part, settings.wall),
-        spin_gamma=spin_gamma,
-        spin_scale_large=inertia[0] / inertia[1],
-        spin_drag=contact.spin_drag,
-        bond_rows=[tuple(float(v) for v in row) for row in rows],
-        musen_rule=musen_rule,
-        check_every=check_every,
         skin=skin,
         timestep=timestep,
         speed=comp.speed,
@@ -304,7 +327,7 @@ def render_deck(
     )
     text = environment().get_template(TEMPLATE).render(**values)
     rotate = (lambda a: None if a is None else np.asarray(a, dtype=float) @ rotation.T)
-    data = data_file(positions, radii, agg.bonds, part.density, r_large, box,
+    data = data_file(positions, radii, agg.bonds, part.density, large_radius(agg), box,
                      rotate(velocities), rotate(angular_velocities))
     meta = {
         "direction": list(d),
@@ -327,10 +350,10 @@ def render_deck(
         "n_bonds": len(agg.bonds),
         "breakage_rule": binder.breakage_rule,
         "bond_model": binder.bond_model,
-        "spin_drag_gamma_small": spin_gamma,  # N m s, type 2
-        "check_every": check_every,
+        "spin_drag_gamma_small": model["spin_gamma"],  # N m s, type 2
+        "check_every": model["check_every"],
         "rolling_model": contact.rolling_model,
         # MUSEN's rolling torque limit mu_r |F_n| r, applied by the driver (0: none).
-        "musen_rolling_friction": contact.rolling_friction if musen_rolling else 0.0,
+        "musen_rolling_friction": contact.rolling_friction if model["musen_rolling"] else 0.0,
     }
-    return Deck(text=text, data=data, meta=meta, shear_rule=rule, plugin=musen_bond or plugin_rolling)
+    return Deck(text=text, data=data, meta=meta, shear_rule=rule, plugin=model["plugin"])
