@@ -6,7 +6,6 @@ import importlib
 import json
 import shutil
 import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
