@@ -73,7 +73,7 @@ def test_run_ids_of_existing_studies_are_unchanged():
     assert Study.from_toml("table2").run_plan()[0].run_id != plan[0].run_id  # shipped: the compiled model
     identity = SimulationSettings.from_mapping({"profile": "lammps"}).identity()
     for section, keys in LATER_SETTINGS.items():
-        assert not set(keys) & set(identity[section])
+        assert not set(keys) & set(identity.get(section, {}))
     musen = SimulationSettings.from_mapping({"profile": "musen"}).identity()
     assert musen["binder"]["breakage_rule"] == "musen" and musen["compression"]["profile"] == "musen"
     assert SimulationSettings().identity()["binder"]["bond_model"] == "musen/elastic"

@@ -309,14 +309,67 @@ class CompressionSettings(_FromMapping):
 
 
 @dataclass(frozen=True)
+class ImpactSettings(_FromMapping):
+    """The impact test (``coreshell impact``): the agglomerate thrown at a fixed plane target.
+
+    The target is the ``[wall]`` material (steel by default); contacts and bonds are those
+    of the compression.
+
+    Attributes
+    ----------
+    velocity : impact velocity [m/s] of every sphere at the start.
+    angle : angle of the velocity from the target's normal [degree], in [0, 90).
+    gravity : gravitational acceleration [m/s^2] towards the target; 0 (the default) is off.
+    target_gap : gap [m] between the lowest sphere and the target at the start.
+    settle_time : the run ends once no sphere has touched the target and no bond has
+        broken for this long [s] (after the first contact), checked every ``sample_time``
+        x 10; run.json says so (``stop_reason = "settled"``).
+    max_time : the run ends at this time [s] at the latest (``stop_reason = "max_time"``).
+    sample_time : time between two recorded samples [s].
+    timestep : time step [s]; ``None``: the smaller of the compression's automatic rule
+        (``timestep_factor`` x the Rayleigh and bond limits) and the Hertz contact time of
+        the smallest sphere on the target at the impact velocity over ``contact_steps``.
+    timestep_factor : safety factor of the Rayleigh and bond limits [-].
+    contact_steps : steps per Hertz contact duration of the smallest sphere [-].
+    """
+
+    section = "impact"
+    velocity: float = 20.0  # m/s
+    angle: float = 0.0  # degree
+    gravity: float = 0.0  # m/s^2
+    target_gap: float = 1e-6  # m
+    settle_time: float = 1e-4  # s
+    max_time: float = 2e-3  # s
+    sample_time: float = 1e-6  # s
+    timestep: float | None = None
+    timestep_factor: float = 0.4
+    contact_steps: int = 50
+
+    def __post_init__(self) -> None:
+        _check_fields(self, positive=("velocity", "settle_time", "max_time", "sample_time", "timestep",
+                                      "timestep_factor", "target_gap"))
+        if not 0.0 <= self.angle < 90.0:
+            raise ParameterError(f"angle must lie in [0, 90) degrees, got {self.angle:g}")
+        if self.gravity < 0:
+            raise ParameterError(f"gravity must be >= 0 m/s^2 (it points at the target), got {self.gravity:g}")
+        if self.timestep_factor > 1.0:
+            raise ParameterError(f"timestep_factor must be <= 1, got {self.timestep_factor:g}")
+        if self.contact_steps < 1:
+            raise ParameterError(f"contact_steps must be >= 1, got {self.contact_steps}")
+        if self.sample_time >= self.max_time or self.settle_time >= self.max_time:
+            raise ParameterError("sample_time and settle_time must be shorter than max_time")
+
+
+@dataclass(frozen=True)
 class SimulationSettings:
-    """All settings of one compression, grouped as in the TOML file."""
+    """All settings of one compression or impact, grouped as in the TOML file."""
 
     particles: ParticleMaterial = field(default_factory=ParticleMaterial)
     binder: BinderMaterial = field(default_factory=BinderMaterial)
     contact: ContactSettings = field(default_factory=ContactSettings)
     wall: WallMaterial = field(default_factory=WallMaterial)
     compression: CompressionSettings = field(default_factory=CompressionSettings)
+    impact: ImpactSettings = field(default_factory=ImpactSettings)
 
     _SECTIONS = {
         "particles": ParticleMaterial,
@@ -324,6 +377,7 @@ class SimulationSettings:
         "contact": ContactSettings,
         "wall": WallMaterial,
         "compression": CompressionSettings,
+        "impact": ImpactSettings,
     }
 
     @classmethod
@@ -412,6 +466,10 @@ class SimulationSettings:
         # written (the label is left out there): under its new name its runs are the same runs.
         if data["compression"].get("profile") == "lammps":
             del data["compression"]["profile"]
+        # A section added later that holds only its defaults is no part of the identity.
+        for section in LATER_SECTIONS:
+            if not data[section]:
+                del data[section]
         return data
 
 
@@ -421,7 +479,10 @@ LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
     "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0},
     "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
+    "impact": {f.name: f.default for f in dataclasses.fields(ImpactSettings)},
 }
+#: Whole sections added after study schema 1.
+LATER_SECTIONS = ("impact",)
 
 
 def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:
