@@ -35,7 +35,7 @@ def test_deck_matches_reviewed_snapshot(profile, suffix):
         assert text == path.read_text(), f"{name} differs from the reviewed snapshot"
 
 
-@pytest.mark.parametrize("name", [TEMPLATE, "model.lmp.j2"])
+@pytest.mark.parametrize("name", [TEMPLATE, "model.lmp.j2", "impact.lmp.j2"])
 def test_every_template_output_is_filtered_to_a_number(name):
     # Static check of the LAMMPS templates: each {{ ... }} ends in the `num` or `int`
     # filter, or calls a macro of model.lmp.j2 (checked the same way, its arguments
@@ -44,6 +44,7 @@ def test_every_template_output_is_filtered_to_a_number(name):
     source = (_template_dir() / name).read_text()
     ast = env.parse(source)
     macros = {m.name for m in env.parse((_template_dir() / "model.lmp.j2").read_text()).find_all(jinja2.nodes.Macro)}
+    macros |= {m.name for m in ast.find_all(jinja2.nodes.Macro)}  # the template's own
     outputs = [node for out in ast.find_all(jinja2.nodes.Output) for node in out.nodes
                if not isinstance(node, jinja2.nodes.TemplateData)]
     assert outputs

@@ -56,6 +56,7 @@ _API = {
     "render_deck": "wrapper.run.lammps.deck",
     # run
     "compress": "wrapper.run.compress",
+    "impact": "wrapper.run.impact",
     "read_run_record": "wrapper.run.folder",
     "LammpsError": "wrapper.run.lammps.driver",
     # analysis
@@ -108,6 +109,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from wrapper.microstructure.plot import plot_cut
     from wrapper.run.compress import compress
     from wrapper.run.folder import read_run_record
+    from wrapper.run.impact import impact
     from wrapper.run.lammps.driver import LammpsError
     from wrapper.statistics.directions import directions
     from wrapper.statistics.mark_correlation import mark_correlation

@@ -253,6 +253,45 @@ def cmd_compress(args: argparse.Namespace) -> int:
     return 0
 
 
+def impact_inputs(args: argparse.Namespace):
+    """Settings and direction of an impact from the config file (if any) and the command line."""
+    from wrapper.deck.settings import SimulationSettings, unit_direction
+
+    config: dict[str, Any] = read_toml(args.config) if args.config else {}
+    direction = config.pop("direction", (0.0, 0.0, -1.0))
+    if args.profile is not None:
+        config.pop("profile", None)
+        table = config.get("compression", {})
+        config["compression"] = {**table, "profile": args.profile} if isinstance(table, dict) else table
+    settings = SimulationSettings.from_mapping(config)
+    changes = {name: getattr(args, name) for name in ("velocity", "angle", "gravity", "max_time", "settle_time",
+                                                      "timestep") if getattr(args, name) is not None}
+    if changes:
+        settings = settings.replace("impact", **changes)
+    if args.dump_every is not None:
+        settings = settings.replace("compression", dump_every=args.dump_every)
+    if args.direction is not None:
+        direction = args.direction
+    return settings, unit_direction(direction)
+
+
+def cmd_impact(args: argparse.Namespace) -> int:
+    from wrapper.run.impact import impact
+    from wrapper.run.lammps.driver import LammpsError
+
+    settings, direction = impact_inputs(args)
+    try:
+        record = impact(args.agglomerate, args.out, settings, direction, progress=False if args.quiet else None)
+    except LammpsError as exc:
+        sys.stderr.write(f"coreshell: error: {' '.join(str(exc).split())} (log: {args.out}/log.lammps)\n")
+        return 1
+    deck = record["deck"]
+    print(f"{args.out}: {deck['velocity']:g} m/s at {deck['angle']:g} degree, {record['steps_done']} steps "
+          f"({1e6 * record['simulated_time']:.1f} us, {record['stop_reason']}), dt {deck['timestep']:.3e} s, "
+          f"{record['wall_time']:.1f} s wall")
+    return 0
+
+
 def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
     """The settings options of `compress`, for the MUSEN commands (same names, so that
     `compression_inputs` reads them alike)."""
@@ -476,6 +515,25 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     comp.set_defaults(func=cmd_compress)
+
+    imp = sub.add_parser("impact", help="throw an agglomerate at a fixed plane target in LAMMPS")
+    imp.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    imp.add_argument("--out", required=True, help="run folder")
+    imp.add_argument("--velocity", type=float, help="impact velocity [m/s] (default 20)")
+    imp.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                     help="the agglomerate's direction (its own frame) that points at the target (default 0 0 -1)")
+    imp.add_argument("--angle", type=float, help="angle of the velocity from the target's normal [degree] (default 0)")
+    imp.add_argument("--gravity", type=float, help="gravity towards the target [m/s^2] (default 0: off)")
+    imp.add_argument("--max-time", type=float, help="longest simulated time [s] (default 2e-3)")
+    imp.add_argument("--settle-time", type=float,
+                     help="stop once no sphere touched the target and no bond broke for this long [s] (default 1e-4)")
+    imp.add_argument("--timestep", type=float, help="time step [s] (default: automatic)")
+    imp.add_argument("--dump-every", type=int, help="sphere dumps every N steps")
+    imp.add_argument("--config", help="TOML file: [particles], [binder], [contact], [wall] (the target), [impact]")
+    imp.add_argument("--profile", choices=("default", "lammps"),
+                     help="named model settings (default: MUSEN's models compiled into LAMMPS)")
+    imp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+    imp.set_defaults(func=cmd_impact)
 
     exm = sub.add_parser("export-musen", help="write MUSEN's text scene and CMUSEN job script for a compression")
     exm.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")

@@ -10,4 +10,6 @@
 ``plugin_build``  their build at first use into a cache
 ``compress``      one compression: agglomerate folder -> run folder (reading the deck's
                   files through ``wrapper.run.outputs``)
+``impact``        one impact on a fixed target: deck, driver with the deck's stop rule,
+                  outputs
 """

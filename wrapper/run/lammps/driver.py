@@ -163,25 +163,30 @@ PROGRESS_INTERVAL = 30.0  # s between two progress lines without a terminal
 
 
 class _Progress:
-    """The deformation reached: a tqdm bar, a line every 30 s, or nothing (wrapper.progress)."""
+    """How far a run is: a tqdm bar, a line every 30 s, or nothing (wrapper.progress).
 
-    def __init__(self, total: float, progress: bool | str | None, early_stop: bool) -> None:
+    ``total`` and the updates in the run's own measure (deformation, or time in s), shown
+    x ``scale`` in ``unit`` (``%`` of deformation, or ``us``)."""
+
+    def __init__(self, total: float, progress: bool | str | None, early_stop: bool, *,
+                 label: str = "compress", desc: str = "deformation", unit: str = "%", scale: float = 100.0) -> None:
         self.mode = progress_mode(progress)
+        self.scale = scale
         self.bar = self.lines = None
         if self.mode == "bar":
             from tqdm import tqdm
 
-            self.bar = tqdm(total=round(total * 100, 3), unit="%", desc="deformation", leave=False,
-                            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} % [{elapsed}<{remaining}]")
+            self.bar = tqdm(total=round(total * scale, 3), unit=unit, desc=desc, leave=False,
+                            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} " + unit + " [{elapsed}<{remaining}]")
         elif self.mode == "lines":
-            self.lines = LineProgress("compress", round(total * 100, 3), "% deformation", number="{:.1f}",
+            self.lines = LineProgress(label, round(total * scale, 3), f"{unit} {desc}", number="{:.1f}",
                                       interval=PROGRESS_INTERVAL, bound=early_stop)
 
-    def update(self, deformation: float) -> None:
+    def update(self, done: float) -> None:
         if self.bar is not None:
-            self.bar.update(round(deformation * 100, 3) - self.bar.n)
+            self.bar.update(round(done * self.scale, 3) - self.bar.n)
         elif self.lines is not None:
-            self.lines.update(deformation * 100)
+            self.lines.update(done * self.scale)
 
     def close(self) -> None:
         if self.bar is not None:

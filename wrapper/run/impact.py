@@ -1,0 +1,31 @@
+"""One impact, from an agglomerate folder to a run folder (the LAMMPS engine).
+
+``impact(AGGDIR, RUNDIR, settings, direction)``: the agglomerate, turned so that
+``direction`` (its own frame) points at a fixed plane target, hits it at
+``settings.impact.velocity``; see :mod:`wrapper.run.lammps.impact` for the run folder.
+MUSEN's CMUSEN is not driven for impacts (``compression.engine = "musen"`` is refused).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from wrapper.deck.settings import SimulationSettings
+from wrapper.errors import ParameterError
+
+
+def impact(agglomerate_dir: str | Path, out_dir: str | Path, settings: SimulationSettings = SimulationSettings(),
+           direction: Any = (0.0, 0.0, -1.0), *, progress: bool | str | None = None) -> dict[str, Any]:
+    """Throw the agglomerate of ``agglomerate_dir`` at the target; write ``out_dir``.
+
+    Returns the record written to ``run.json`` (``stop_reason``: ``settled`` or
+    ``max_time``). Raises :class:`~wrapper.errors.ParameterError` or
+    :class:`~wrapper.errors.DataError` before anything is written, and
+    :class:`~wrapper.run.lammps.impact.ImpactError` after publishing a failed run.
+    """
+    if settings.compression.engine != "lammps":
+        raise ParameterError("impact runs in LAMMPS only (compression.engine = \"lammps\")")
+    from wrapper.run.lammps.impact import impact_lammps
+
+    return impact_lammps(agglomerate_dir, out_dir, settings, direction, progress=progress)
