@@ -16,7 +16,7 @@ import numpy as np
 import reference
 from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure import AgglomerateParameters, generate_agglomerate
-from wrapper.validation.harness import hand_made, hertz_contact_time, relative_error, run_both
+from wrapper.validation.harness import hand_made, hertz_contact_time, relative_error, run_both, run_impact_both
 
 R = 0.25e-3  # sphere radius of the one- and two-sphere cases [m]
 AWAY = {"platen_gap": 1e-3, "speed": 1e-6}  # platens that never reach the spheres
@@ -487,6 +487,74 @@ def case_plugin_bond(plots: list | None = None) -> list[Row]:
     return rows
 
 
+# --------------------------------------------------------------------- 9. impact
+def _impact(agg, velocity: float, **sections):
+    settings = SimulationSettings()
+    for name, values in {"impact": {"velocity": velocity, "settle_time": 2e-6, "max_time": 4e-5,
+                                    "sample_time": 2e-8}, **sections}.items():
+        settings = settings.replace(name, **values)
+    return settings, run_impact_both(agg, settings)
+
+
+def _contact(both, samples, force_column):
+    """(duration [s], peak force [N]) of the first contact with the target, and the rebound
+    velocity [m/s] of sphere 0 at the end."""
+    force = samples[:, force_column]
+    touching = np.flatnonzero(force != 0)
+    dt = both.meta["timestep"]
+    duration = (samples[touching[-1], 0] - samples[touching[0], 0] + 1) * dt if len(touching) else math.nan
+    return duration, float(force.max())
+
+
+def case_impact(plots: list | None = None) -> list[Row]:
+    """A sphere and a bonded pair thrown at the target (coreshell impact) against Hertz
+    theory and the reference integrator."""
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    p, w = SimulationSettings().particles, SimulationSettings().wall
+    e_star = 1 / ((1 - p.poisson_ratio**2) / p.youngs_modulus + (1 - w.poisson_ratio**2) / w.youngs_modulus)
+    m = p.density * 4 / 3 * math.pi * R**3
+    v = 2.0
+    sphere = hand_made([[0.0, 0.0, 0.0]], [R])
+    for e in (1.0, 0.5):
+        _, both = _impact(sphere, v, contact={"restitution": e, "friction": 0.0})
+        lmp, ref = both.lammps_samples, both.reference_samples
+        (tl, fl), (tr, fr) = _contact(both, lmp, 2), _contact(both, ref, 2)
+        vl, vr = both.lammps_frames.v[-1, 0, 2], both.reference_frames.v[-1, 0, 2]
+        case = f"9 impact, one sphere, e = {e:g}"
+        if e == 1.0:
+            delta_max = (15 * m * v**2 / (16 * e_star * math.sqrt(R))) ** 0.4
+            f_hertz = 4 / 3 * e_star * math.sqrt(R) * delta_max**1.5
+            t_hertz = hertz_contact_time(m, 4 / 3 * e_star, R, v)
+            rows += _row(case, f"contact duration at {v:g} m/s [s]", tl, tr, t_hertz, tol=0.01, ref_tol=1e-6)
+            rows += _row(case, "peak force on the target [N]", fl, fr, f_hertz, tol=0.01, ref_tol=1e-6)
+            dt = both.meta["timestep"]
+            plots.append(Plot(f"9 sphere on the target at {v:g} m/s, e = 1", "time [us]", "target load [N]", [
+                ("LAMMPS", lmp[:, 1] * 1e6, lmp[:, 2], "-"), ("reference", ref[:, 1] * 1e6, ref[:, 2], "--")]))
+        rows += _row(case, "restitution (rebound / impact velocity)", vl / v, vr / v, e, tol=0.02, ref_tol=1e-6)
+    # A bonded pair, one sphere above the other and off its axis, in the default model:
+    # the lower sphere stops, the bond is stretched, bent and sheared until it breaks.
+    pair = hand_made([[0.0, 0.0, -L0 / 2], [0.3 * L0, 0.0, L0 / 2]], [R, R], [(0, 1)])
+    _, both = _impact(pair, 30.0, impact={"velocity": 30.0, "settle_time": 5e-6, "max_time": 6e-5,
+                                          "sample_time": 2e-8},
+                      binder={"normal_strength": 5e6, "tangential_strength": 5e6})
+    lmp, ref = both.lammps_samples, both.reference_samples
+    n = min(len(lmp), len(ref))
+    peak = float(np.max(np.abs(lmp[:n, 2])))
+    rms = float(np.sqrt(np.mean((lmp[:n, 2] - ref[:n, 2]) ** 2))) / peak
+    rows.append(Row("9 impact, bonded pair (default model)", f"target load RMS difference / peak, {int(lmp[n - 1, 0])} "
+                    "steps", peak, peak, None, rms, 1e-6))
+    final_l, final_r = both.lammps_frames.v[-1], both.reference_frames.v[-1]
+    rows.append(Row("9 impact, bonded pair (default model)", "final velocities, max difference / impact velocity",
+                    float(np.max(np.abs(final_l))), float(np.max(np.abs(final_r))), None,
+                    float(np.max(np.abs(final_l - final_r))) / 30.0, 1e-6))
+    rows.append(Row("9 impact, bonded pair (default model)", "the bond breaks, in the same step in both",
+                    float(len(both.lammps_broken)), float(len(both.reference_broken)), None,
+                    0.0 if both.lammps_broken == both.reference_broken and len(both.lammps_broken) == 1 else math.inf,
+                    0.0))
+    return rows
+
+
 # --------------------------------------------------------------------- 6. energy
 def case_energy(plots: list | None = None, steps: int = 3000) -> list[Row]:
     plots = [] if plots is None else plots
@@ -529,4 +597,5 @@ CASES = {
     "energy": case_energy,
     "musen": case_musen_rule,
     "plugin": case_plugin_bond,
+    "impact": case_impact,
 }

@@ -164,6 +164,72 @@ def run_both(
         shutil.rmtree(work, ignore_errors=True)
 
 
+@dataclass
+class ImpactBoth:
+    """An impact run in both codes: samples (step, time, target load, contacts) and frames."""
+
+    lammps_samples: np.ndarray  # rows: step time force_target target_contacts kinetic rotational bonds
+    lammps_frames: Frames
+    reference_samples: np.ndarray  # rows: step time force on the target
+    reference_frames: Frames
+    lammps_broken: list[tuple[int, int, int]]
+    reference_broken: list[tuple[int, int, int]]
+    meta: dict
+
+
+def run_impact_both(agg: Agglomerate, settings: SimulationSettings, *, dump_every: int = 1) -> ImpactBoth:
+    """Throw ``agg`` (direction -z, as it lies) at the target in LAMMPS (the project's impact
+    deck and driver) and in the reference, for as many steps as LAMMPS ran."""
+    from wrapper.run.lammps.impact import IMPACT_RAW, execute_impact, render_impact
+
+    settings = settings.replace("compression", dump_every=dump_every)
+    work = Path(tempfile.mkdtemp(prefix="coreshell-validate-impact."))
+    try:
+        deck = render_impact(agg, settings, (0.0, 0.0, -1.0))
+        run_dir = work / "run"
+        run_dir.mkdir()
+        deck.write(run_dir)
+        outcome = execute_impact(run_dir, deck, progress=False)
+        m = deck.meta
+        lammps = np.loadtxt(run_dir / IMPACT_RAW, comments="#", ndmin=2)
+        frames = read_dump(run_dir / "spheres.dump", agg.n_particles)
+        broken = read_broken_raw(run_dir, m["timestep"])
+        lammps_broken = sorted(zip(broken.step.tolist(), broken.i.tolist(), broken.j.tolist()))
+
+        write_agglomerate(agg, work / "agg")
+        ref_agg = reference.read_agglomerate(work / "agg")
+        sim_settings = settings.to_dict()
+        pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
+        musen_bond = settings.binder.bond_model == "musen/elastic"
+        musen_rolling = settings.contact.rolling_model == "musen/rolling"
+        if musen_rolling:
+            pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
+        coeffs = (reference.musen_bond_coefficients(ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+                  if musen_bond else reference.bond_coefficients(ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii,
+                                                                 ref_agg.bond_lengths, sim_settings))
+        velocities = np.tile(np.array(m["velocity_vector"]), (agg.n_particles, 1))
+        sim = reference.Simulation(
+            ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
+            m["timestep"], m["z_target"], 1.0, 0.0, velocities=velocities,
+            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
+            bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
+            rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
+        captured = []
+
+        def capture(s: reference.Simulation) -> None:
+            if s.step % dump_every == 0:
+                captured.append((s.step, s.x.copy(), s.v.copy(), s.omega.copy(), s.f.copy(), s.torque.copy()))
+
+        capture(sim)
+        record = sim.run(outcome.steps_done, sample_every=m["sample_every"], callback=capture)
+        samples = record.array()  # step time displacement force_top force_bottom bonds
+        ref_frames = Frames(np.array([c[0] for c in captured]), *(np.array([c[k] for c in captured])
+                                                                for k in range(1, 6)))
+        return ImpactBoth(lammps, frames, samples[:, [0, 1, 4]], ref_frames, lammps_broken, sorted(record.broken), m)
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
 def relative_error(value: float, target: float) -> float:
     if target == 0:
         return abs(value)
