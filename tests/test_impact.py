@@ -132,3 +132,17 @@ def test_config_unknown_key_and_driver_rules_refused(agg_dir, tmp_path, capsys):
     assert "unknown" in capsys.readouterr().err and not (tmp_path / "run").exists()
     with pytest.raises(ParameterError, match="the driver.s checks"):
         render_impact(read_agglomerate(agg_dir), SimulationSettings.from_mapping({"profile": "musen"}))
+
+
+def test_analyze_an_impact_run(run_dir, capsys):
+    assert main(["analyze", str(run_dir)]) == 0
+    assert "impact at 10 m/s (W_m 50 J/kg)" in capsys.readouterr().out
+    result = json.loads((run_dir / "fragments.json").read_text())
+    assert result["test"] == "impact" and result["mass_specific_energy"] == pytest.approx(50.0)
+    assert result["peak_force"] > 0 and result["contact_duration"] > 0
+    assert 0 < result["rebound_ratio"] <= 1.0  # the largest fragment moves away, slower than it came
+    end = result["end"]
+    broken = pd.read_csv(run_dir / "broken_bonds.csv")
+    assert end["n_broken_bonds"] == len(broken) and end["damage_ratio"] == pytest.approx(len(broken) / end["n_bonds"])
+    assert end["size_distribution"]["q3"][-1] == pytest.approx(1.0)
+    assert (run_dir / "fragments.png").is_file()

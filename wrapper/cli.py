@@ -9,6 +9,7 @@ nothing (outputs are built in stage folders or temporary files and renamed into 
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import sys
 import tomllib
@@ -337,9 +338,21 @@ def cmd_import_musen(args: argparse.Namespace) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
+    from wrapper.analysis.fragment_analysis import analyze_fragments
     from wrapper.analysis.run_analysis import analyze_run
 
+    record_path = Path(args.run) / "run.json"
+    if record_path.is_file() and json.loads(record_path.read_text()).get("test") == "impact":
+        res = analyze_fragments(args.run, plot=not args.no_plot)
+        end = res["end"]
+        print(f"{args.run}: impact at {res['velocity']:g} m/s (W_m {res['mass_specific_energy']:.4g} J/kg): "
+              f"{'broken' if end['broken'] else 'not broken'}, {end['n_fragments']} fragments (largest "
+              f"{end['largest_share']:.3f}, debris {end['debris_share']:.3f}), damage ratio {end['damage_ratio']:.3f}, "
+              f"rebound {res['rebound_ratio']:.3f} of the impact velocity")
+        return 0
     result = analyze_run(args.run, platen=args.platen, plot=not args.no_plot)
+    if record_path.is_file():
+        analyze_fragments(args.run, plot=not args.no_plot)
     if result.broken:
         print(
             f"{args.run}: broken at deformation {result.deformation_at_breakage:.4f}, "
