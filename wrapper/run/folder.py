@@ -28,7 +28,7 @@ OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
     FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    RULE_CSV, PLUGIN_NAME,
+    RULE_CSV, PLUGIN_NAME, "fragments.json", "fragments.png",
 }
 
 
