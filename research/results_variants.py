@@ -3,6 +3,8 @@ changed, compared run by run (same agglomerate, same direction) with its base st
 
 from __future__ import annotations
 
+from typing import Any
+
 from pathlib import Path
 
 import numpy as np
@@ -42,18 +44,33 @@ def setting_changes(base: dict, variant: dict) -> dict[str, tuple]:
         for key in sorted(set(b) | set(v)):
             old, new = b.get(key, then.get(key, UNRECORDED)), v.get(key, then.get(key, UNRECORDED))
             if old != new:
-                changes[f"{section}.{key}"] = (b.get(key, UNRECORDED), v.get(key, UNRECORDED))
+                changes[f"{section}.{key}"] = (b[key] if key in b else unrecorded(then, key),
+                                               v[key] if key in v else unrecorded(then, key))
     return changes
 
 
 class _Unrecorded:
-    """A setting missing from a study record written before it existed (its default then)."""
+    """A setting missing from a study record written before it existed: its value then
+    (``LATER_SETTINGS``) where known."""
+
+    def __init__(self, value: Any = None, known: bool = False) -> None:
+        self.value, self.known = value, known
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Unrecorded) and (self.value, self.known) == (other.value, other.known)
+
+    def __hash__(self) -> int:
+        return hash((repr(self.value), self.known))
 
     def __repr__(self) -> str:
-        return "(unrecorded: the default then)"
+        return f"{self.value!r} (unrecorded: the value then)" if self.known else "(unrecorded: the default then)"
 
 
 UNRECORDED = _Unrecorded()
+
+
+def unrecorded(then: dict, key: str) -> _Unrecorded:
+    return _Unrecorded(then[key], True) if key in then else UNRECORDED
 
 
 def study_settings(study: dict) -> dict:

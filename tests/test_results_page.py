@@ -313,10 +313,12 @@ def test_core_shell_and_homogeneous_compared_only_in_one_profile(tmp_path):
 
 
 def test_setting_changes_read_missing_settings_as_their_default_then():
-    from results_variants import UNRECORDED, setting_changes
+    from results_variants import setting_changes, unrecorded
 
     old = {"contact": {"friction": 0.45}, "binder": {"damping_ratio": 0.1}}  # written before the later settings
     new = {"contact": {"friction": 0.45, "twisting_model": "marshall", "rolling_model": "musen"},
            "binder": {"damping_ratio": 0.0}}
-    assert setting_changes(old, new) == {"binder.damping_ratio": (0.1, 0.0),
-                                         "contact.rolling_model": (UNRECORDED, "musen")}
+    changes = setting_changes(old, new)
+    assert changes == {"binder.damping_ratio": (0.1, 0.0),
+                       "contact.rolling_model": (unrecorded({"rolling_model": "sds"}, "rolling_model"), "musen")}
+    assert repr(changes["contact.rolling_model"][0]) == "'sds' (unrecorded: the value then)"
