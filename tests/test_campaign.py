@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -55,6 +56,16 @@ def test_local_pool_runs_everything_once(local_run):
         folder = out / "runs" / run_id
         for name in ("in.compress", "force.csv", "broken_bonds.csv", "breakage.json", "result.json"):
             assert (folder / name).is_file()
+    # The agglomerate's mass [kg] and the mass-specific breakage energy [J/kg].
+    from wrapper.microstructure.io import read_agglomerate
+
+    for key, mass in zip(table.agglomerate, table.agglomerate_mass):
+        agg = read_agglomerate(out / "agglomerates" / key)
+        assert mass == pytest.approx(2500.0 * 4 / 3 * np.pi * np.sum(agg.radii**3), rel=1e-9)
+    broken = table.broken.astype(bool)
+    np.testing.assert_allclose(table.breakage_energy_per_mass[broken],
+                               table.breakage_energy[broken] / table.agglomerate_mass[broken])
+    assert table.breakage_energy_per_mass[~broken].isna().all()
 
 
 def test_resume_runs_nothing_again(local_run, tiny_toml):

@@ -8,8 +8,10 @@ agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
 ``displacement_at_breakage`` [m], ``time_at_breakage`` [s], ``breakage_force`` [N],
 ``breakage_energy`` [J], ``deformation_at_peak`` [-] and ``energy_at_peak`` [J] (at the
 largest force before breakage), ``n_fragments``, ``largest_fragment_fraction``,
-``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``steps``,
-``stopped_early``, ``wall_time`` [s], ``error``. Written by the coordinator, as
+``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``agglomerate_mass`` [kg]
+(its spheres' volume from ``summary.json`` times the particle density),
+``breakage_energy_per_mass`` [J/kg], ``steps``, ``stopped_early``, ``wall_time`` [s],
+``error``. Written by the coordinator, as
 ``results.csv`` and ``results.parquet``, each atomically through a temporary file of its
 own, both rebuilt from the runs' results on disk while the table's lock is held: with
 several coordinators on one folder the two files always come from the same rebuild, and
@@ -18,6 +20,7 @@ the last rebuild is as new as any.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -38,11 +41,23 @@ BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage"
                  "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation")
 # Floats (None where a run did not break: NaN in the table); the others are bool or int.
 FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds")),
-              "core_radius", "wall_time")
+              "core_radius", "wall_time", "agglomerate_mass", "breakage_energy_per_mass")
+
+
+def _agglomerate_mass(folder: Path, density: float, cache: dict) -> float | None:
+    """Mass [kg] of an agglomerate folder's spheres (None where it has no summary)."""
+    if folder not in cache:
+        try:
+            cache[folder] = density * float(json.loads((folder / "summary.json").read_text())["particle_volume"])
+        except (OSError, KeyError, ValueError):
+            cache[folder] = None
+    return cache[folder]
 
 
 def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
     rows = []
+    masses: dict[Path, float | None] = {}
+    density = study.simulation.particles.density
     for run in study.run_plan():
         result = read_result(out / run.folder)
         if result is None:
@@ -62,6 +77,10 @@ def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
         for key in BREAKAGE_KEYS:
             row[key] = breakage.get(key)
         row["broken"] = bool(breakage.get("broken", False))
+        mass = _agglomerate_mass(out / agg.folder, density, masses)
+        row["agglomerate_mass"] = mass
+        energy = breakage.get("breakage_energy")
+        row["breakage_energy_per_mass"] = energy / mass if energy is not None and mass else None
         row.update(steps=result.get("steps"), stopped_early=result.get("stopped_early"),
                    wall_time=result.get("wall_time"), error=(result.get("error") or "").splitlines()[0:1] or [""])
         row["error"] = row["error"][0]
