@@ -151,9 +151,10 @@ def _agglomerate_job(out: Path, agg: PlannedAgglomerate, study: Study) -> dict[s
 
 
 def _run_job(out: Path, run: PlannedRun, study: Study, seen: str | None) -> dict[str, Any]:
+    simulation = run.simulation if run.simulation is not None else study.simulation
     return {"kind": "run", "run_id": run.run_id, "folder": str(out / run.folder),
-            "agglomerate_folder": str(out / run.agglomerate.folder),
-            "simulation": study.simulation.to_dict(), "direction": list(run.direction), "seen": seen}
+            "agglomerate_folder": str(out / run.agglomerate.folder), "test": study.test,
+            "simulation": simulation.to_dict(), "direction": list(run.direction), "seen": seen}
 
 
 @contextlib.contextmanager

@@ -79,7 +79,9 @@ from wrapper.statistics.directions import directions as spread_directions
 from wrapper.statistics.directions import spread_order
 
 SCHEMA = 1
-STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous"}
+STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous", "test"}
+#: The stressing tests a study runs (``[study] test``).
+TESTS = ("compression", "impact")
 SECTIONS = {"study", "agglomerate", "model", "sweep", "packing", "network", *SimulationSettings._SECTIONS}
 AGGLOMERATE_KEYS = {f.name for f in dataclasses.fields(AgglomerateParameters)}
 
@@ -109,6 +111,9 @@ class PlannedRun:
     agglomerate: PlannedAgglomerate
     direction_index: int
     direction: tuple[float, float, float]
+    # The swept settings' values of this run ("impact.velocity" -> 20.0) and its settings.
+    settings_values: dict[str, Any] = field(default_factory=dict)
+    simulation: SimulationSettings | None = None
 
     @property
     def folder(self) -> str:
@@ -134,6 +139,10 @@ class Study:
     # A general model ([model]: regions or a gradient) whose dotted paths ``sweep`` sets;
     # None: the paper's parameters ([agglomerate]).
     model: dict[str, Any] | None = None
+    # The stressing test (TESTS) and the settings swept like parameters: "SECTION.KEY" ->
+    # values (a list in a simulation section, e.g. [impact] velocity = [10, 20, 40]).
+    test: str = "compression"
+    settings_sweep: dict[str, list[Any]] = field(default_factory=dict)
 
     @property
     def direction_indices(self) -> list[int]:
@@ -170,7 +179,25 @@ class Study:
             for key, values in sweep.items():
                 if not values:
                     raise ParameterError(f"[agglomerate] {key} has an empty list")
-        sim = {k: v for k, v in data.items() if k in SimulationSettings._SECTIONS}
+        test = head.get("test", "compression")
+        if test not in TESTS:
+            raise ParameterError(f"[study] test must be one of {', '.join(TESTS)}, got {test!r}")
+        sim: dict[str, Any] = {}
+        settings_sweep: dict[str, list[Any]] = {}
+        for section, table in data.items():
+            if section not in SimulationSettings._SECTIONS:
+                continue
+            if not isinstance(table, Mapping):
+                sim[section] = table  # refused with its own message below
+                continue
+            sim[section] = {}
+            for key, value in table.items():
+                if isinstance(value, list):
+                    if not value:
+                        raise ParameterError(f"[{section}] {key} has an empty list")
+                    settings_sweep[f"{section}.{key}"] = list(value)
+                    value = value[0]
+                sim[section][key] = value
         study = cls(
             name=name,
             seed=check_integer("[study] seed", head.get("seed", 0), 0),
@@ -182,8 +209,11 @@ class Study:
             network=NetworkSettings.from_mapping(data.get("network", {})),
             simulation=SimulationSettings.from_mapping(sim),
             model=model,
+            test=test,
+            settings_sweep=settings_sweep,
         )
         study.agglomerate_plan()  # validates every parameter set now
+        study.settings_sets()  # and every swept setting
         return study
 
     @classmethod
@@ -224,13 +254,14 @@ class Study:
         if select:
             kept = dict(study.selected)
             for key, values in select.items():
-                if key not in study.sweep:
+                swept = study.sweep.get(key, study.settings_sweep.get(key))
+                if swept is None:
                     raise ParameterError(f"--select {key}: the study does not sweep {key}")
                 indices = []
                 for v in values:
-                    matches = [i for i, w in enumerate(study.sweep[key]) if _same(v, w)]
+                    matches = [i for i, w in enumerate(swept) if _same(v, w)]
                     if not matches:
-                        raise ParameterError(f"--select {key}={v!r}: not among {study.sweep[key]}")
+                        raise ParameterError(f"--select {key}={v!r}: not among {swept}")
                     indices.append(matches[0])
                 kept[key] = sorted(set(indices))
             study = dataclasses.replace(study, selected=kept)
@@ -313,16 +344,34 @@ class Study:
                 plan.append(PlannedAgglomerate(key, key_index, values, params, seed))
         return plan
 
+    def settings_sets(self) -> list[tuple[dict[str, Any], SimulationSettings]]:
+        """(swept values, settings) per combination of the swept settings (one, unswept)."""
+        keys = sorted(self.settings_sweep)
+        ranges = [self.selected.get(k, range(len(self.settings_sweep[k]))) for k in keys]
+        sets = []
+        for index in itertools.product(*ranges):
+            values = {k: self.settings_sweep[k][i] for k, i in zip(keys, index)}
+            settings = self.simulation
+            for dotted, value in values.items():
+                section, _, key = dotted.partition(".")
+                settings = settings.replace(section, **{key: value})
+            sets.append((values, settings))
+        return sets
+
     def run_plan(self) -> list[PlannedRun]:
         dirs = spread_directions(self.directions)
-        sim = self.simulation.identity()
         runs = []
+        sets = [(values, settings, settings.identity()) for values, settings in self.settings_sets()]
         for agg in self.agglomerate_plan():
-            for k in self.direction_indices:
-                direction = tuple(float(c) for c in dirs[k])
-                run_id = digest({"schema": SCHEMA, "agglomerate": agg.key, "simulation": sim,
-                                 "direction": list(direction)})
-                runs.append(PlannedRun(run_id, agg, k, direction))  # type: ignore[arg-type]
+            for values, settings, sim in sets:
+                for k in self.direction_indices:
+                    direction = tuple(float(c) for c in dirs[k])
+                    identity = {"schema": SCHEMA, "agglomerate": agg.key, "simulation": sim,
+                                "direction": list(direction)}
+                    if self.test != "compression":  # (compression ids as they always were)
+                        identity["test"] = self.test
+                    runs.append(PlannedRun(digest(identity), agg, k, direction,  # type: ignore[arg-type]
+                                           values, settings))
         return runs
 
     def to_dict(self) -> dict[str, Any]:
@@ -339,6 +388,8 @@ class Study:
             "network": self.network.to_dict(),
             "simulation": self.simulation.to_dict(),
             **({"model": self.model} if self.model is not None else {}),
+            **({"test": self.test} if self.test != "compression" else {}),
+            **({"settings_sweep": self.settings_sweep} if self.settings_sweep else {}),
         }
 
     @classmethod
@@ -352,6 +403,8 @@ class Study:
             selected={k: list(v) for k, v in data.get("selected", {}).items()},
             direction_subset=None if data.get("direction_subset") is None else tuple(data["direction_subset"]),
             model=data.get("model"),
+            test=data.get("test", "compression"),
+            settings_sweep={k: list(v) for k, v in data.get("settings_sweep", {}).items()},
         )
 
     def sweep_indexed(self, path: str) -> bool:

@@ -40,6 +40,13 @@ BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage"
                  "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments",
                  "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation")
 # Floats (None where a run did not break: NaN in the table); the others are bool or int.
+#: The columns of an impact study (besides the agglomerate's and the run's): SI units,
+#: velocity [m/s], angle [degree], mass [kg], mass_specific_energy W_m = v^2/2 [J/kg],
+#: impact_energy [J], peak_force [N], contact_duration [s], the largest fragment's
+#: rebound_ratio and rebound_speed_ratio, and the fragments at the end.
+IMPACT_COLUMNS = ("velocity", "angle", "mass", "mass_specific_energy", "impact_energy", "peak_force",
+                  "contact_duration", "rebound_ratio", "rebound_speed_ratio", "broken", "n_fragments",
+                  "largest_share", "debris_share", "damage_ratio", "n_broken_bonds", "n_bonds")
 FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds")),
               "core_radius", "wall_time", "agglomerate_mass", "breakage_energy_per_mass")
 
@@ -73,6 +80,17 @@ def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
         row.update(direction_index=run.direction_index, direction_x=run.direction[0],
                    direction_y=run.direction[1], direction_z=run.direction[2],
                    status=result.get("status", "failed"))
+        row.update(run.settings_values)  # the swept settings ("impact.velocity", ...)
+        if study.test == "impact":
+            summary = result.get("impact") or {}
+            for key in IMPACT_COLUMNS:
+                row[key] = summary.get(key)
+            row["broken"] = bool(summary.get("broken", False))
+            row.update(steps=result.get("steps"), stop_reason=result.get("stop_reason"),
+                       wall_time=result.get("wall_time"), error=(result.get("error") or "").splitlines()[:1] or [""])
+            row["error"] = row["error"][0]
+            rows.append(row)
+            continue
         breakage = result.get("breakage") or {}
         for key in BREAKAGE_KEYS:
             row[key] = breakage.get(key)

@@ -63,6 +63,21 @@ def run_compression(job: dict[str, Any]) -> dict[str, Any]:
         return _compress_and_analyze(job, run_dir)
 
 
+#: What an impact run's result keeps of its fragments.json (the table's impact columns).
+IMPACT_KEYS = ("velocity", "angle", "mass", "mass_specific_energy", "impact_energy", "peak_force",
+               "contact_duration", "rebound_ratio", "rebound_speed_ratio", "stop_reason")
+IMPACT_END_KEYS = ("broken", "n_fragments", "largest_share", "debris_share", "damage_ratio", "n_broken_bonds",
+                   "n_bonds")
+
+
+def impact_summary(fragments: dict[str, Any]) -> dict[str, Any]:
+    """An impact run's characteristics for the study table (SI units), with its fragments'
+    size distribution (diameters [m] and Q3)."""
+    end = fragments["end"]
+    return {**{k: fragments[k] for k in IMPACT_KEYS}, **{k: end[k] for k in IMPACT_END_KEYS},
+            "size_distribution": end["size_distribution"]}
+
+
 def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     from wrapper.analysis.run_analysis import analyze_run
     from wrapper.deck.settings import SimulationSettings
@@ -74,11 +89,21 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path) -> dict[str, Any]:
     t0 = time.time()
     result: dict[str, Any] = {"run_id": job["run_id"], "direction": job["direction"]}
     try:
-        record = compress(job["agglomerate_folder"], run_dir, settings, job["direction"], progress=False)
-        breakage = analyze_run(run_dir, plot=job.get("plot", False))
-        result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
-                      stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
-                      run_wall_time=record["wall_time"])
+        if job.get("test", "compression") == "impact":
+            from wrapper.analysis.fragment_analysis import analyze_fragments
+            from wrapper.run.impact import impact
+
+            record = impact(job["agglomerate_folder"], run_dir, settings, job["direction"], progress=False)
+            fragments = analyze_fragments(run_dir, plot=job.get("plot", False))
+            result.update(status="ok", impact=impact_summary(fragments), steps=record["steps_done"],
+                          stop_reason=record["stop_reason"], timestep=record["deck"]["timestep"],
+                          run_wall_time=record["wall_time"])
+        else:
+            record = compress(job["agglomerate_folder"], run_dir, settings, job["direction"], progress=False)
+            breakage = analyze_run(run_dir, plot=job.get("plot", False))
+            result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
+                          stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
+                          run_wall_time=record["wall_time"])
     except (LammpsError, MusenError) as exc:
         result.update(status="failed", error=str(exc), log_tail=exc.log_tail)
     except Exception as exc:  # any other failure is recorded too, and the study goes on
