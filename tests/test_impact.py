@@ -146,3 +146,56 @@ def test_analyze_an_impact_run(run_dir, capsys):
     assert end["n_broken_bonds"] == len(broken) and end["damage_ratio"] == pytest.approx(len(broken) / end["n_bonds"])
     assert end["size_distribution"]["q3"][-1] == pytest.approx(1.0)
     assert (run_dir / "fragments.png").is_file()
+
+
+IMPACT_STUDY = """
+[study]
+name = "impact_tiny"
+test = "impact"
+seed = 7
+agglomerates = 1
+directions = 2
+
+[agglomerate]
+radius = 0.6e-3
+r_large = 0.16e-3
+r_small = 0.08e-3
+core_mixing = 0.7
+
+[impact]
+velocity = [5.0, 60.0]
+max_time = 1e-4
+settle_time = 2e-5
+"""
+
+
+def test_impact_study_sweeps_the_velocity_and_reports(tmp_path):
+    import tomllib
+
+    from wrapper.campaign.report import study_report
+    from wrapper.campaign.runner import run_study
+    from wrapper.campaign.study import Study
+
+    study = Study.from_mapping(tomllib.loads(IMPACT_STUDY))
+    plan = study.run_plan()
+    assert len(plan) == 4 and len({r.run_id for r in plan}) == 4
+    assert sorted({r.settings_values["impact.velocity"] for r in plan}) == [5.0, 60.0]
+    assert {r.simulation.impact.velocity for r in plan} == {5.0, 60.0}
+    # A compression study's runs keep their ids (no test key, no settings sweep).
+    assert Study.from_toml("demo").run_plan()[0].run_id == Study.from_dict(Study.from_toml("demo").to_dict()).run_plan()[0].run_id
+    counts = run_study(study, tmp_path / "study", workers=2, progress=False)
+    assert counts["finished"] == 4
+    table = pd.read_csv(tmp_path / "study" / "results.csv")
+    assert (table["impact.velocity"] == table.velocity).all()
+    assert table.mass_specific_energy.tolist() == pytest.approx((0.5 * table.velocity**2).tolist())
+    slow, fast = table[table.velocity == 5.0], table[table.velocity == 60.0]
+    assert not slow.broken.any() and (slow.damage_ratio == 0).all()
+    assert (fast.damage_ratio > slow.damage_ratio.max()).all()  # faster impacts break more bonds
+    # Resumed from its folder (study.json) the study is the same study.
+    again = run_study(Study.from_dict(json.loads((tmp_path / "study" / "study.json").read_text())),
+                      tmp_path / "study", workers=2, progress=False)
+    assert again["ran_now"] == {"finished": 0, "failed": 0}
+    report = study_report(tmp_path / "study").read_text()
+    assert "## Vogel and Peukert's master curve" in report and "| 60 | 2 |" in report
+    for name in ("impact_probability.png", "impact_damage.png", "impact_sizes.png", "master_curve.csv"):
+        assert (tmp_path / "study" / "report" / name).is_file()

@@ -61,6 +61,16 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
         write_text_atomic(report, "\n".join(lines) + "\n")
         return report
 
+    if study.test == "impact":
+        from wrapper.campaign.impact_report import impact_sections
+
+        lines[lines.index(f"Compression: {_settings_line(study.simulation.compression.to_dict())}.")] = (
+            f"Impact: {_settings_line(study.simulation.impact.to_dict())}; swept: "
+            + (", ".join(f"`{k}` = {v}" for k, v in study.settings_sweep.items()) or "nothing") + ".")
+        lines += impact_sections(study, ok, out, folder)
+        shown = ok[["agglomerate", *[k for k in ("radius", "core_mixing", "mixing") if k in ok], "velocity",
+                    "broken", "damage_ratio", "largest_share", "debris_share", "rebound_ratio"]]
+        return _finish(shown, counts, lines, out, title="Runs (SI units: m/s, shares)")
     if study.model is not None:
         return _model_report(study, ok, counts, folder, lines, out)
     means = agglomerate_means(ok, keep=KEEP).sort_values(["radius", "mixing", "core_mixing", "agglomerate_seed"])
@@ -140,9 +150,10 @@ def _model_report(study, ok: pd.DataFrame, counts: dict[str, Any], folder: Path,
     return _finish(shown, counts, lines, out)
 
 
-def _finish(shown: pd.DataFrame, counts: dict[str, Any], lines: list[str], out: Path) -> Path:
+def _finish(shown: pd.DataFrame, counts: dict[str, Any], lines: list[str], out: Path,
+            title: str = "Means per agglomerate (SI units: J, N, -)") -> Path:
     """The means table and the failed runs at the end of REPORT.md, written atomically."""
-    lines += ["## Means per agglomerate (SI units: J, N, -)", "", table_markdown(shown, ".4g"), ""]
+    lines += [f"## {title}", "", table_markdown(shown, ".4g"), ""]
     if counts["failed_runs"]:
         lines += ["## Failed runs", ""]
         lines += [f"- `{run_id}`: {err[0] if err else ''}" for run_id, err in counts["failed_runs"][:50]]
