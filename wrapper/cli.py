@@ -204,17 +204,24 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-def compression_inputs(args: argparse.Namespace):
-    """Settings and direction from the config file (if any) and the command line."""
-    from wrapper.deck.settings import SimulationSettings, unit_direction
-
+def _config(args: argparse.Namespace, direction: tuple[float, float, float]) -> tuple[dict[str, Any], Any]:
+    """The settings tables of ``--config`` (if any) with ``--profile`` applied, and the
+    direction they give (or ``direction``)."""
     config: dict[str, Any] = read_toml(args.config) if args.config else {}
-    direction = config.pop("direction", (0.0, 0.0, 1.0))
+    direction = config.pop("direction", direction)
     if getattr(args, "profile", None) is not None:
         # --profile wins over a profile named in the config; the config's values stay explicit.
         config.pop("profile", None)
         table = config.get("compression", {})
         config["compression"] = {**table, "profile": args.profile} if isinstance(table, dict) else table
+    return config, direction
+
+
+def compression_inputs(args: argparse.Namespace):
+    """Settings and direction from the config file (if any) and the command line."""
+    from wrapper.deck.settings import SimulationSettings, unit_direction
+
+    config, direction = _config(args, (0.0, 0.0, 1.0))
     settings = SimulationSettings.from_mapping(config)
     changes = {
         name: getattr(args, name)
@@ -258,12 +265,7 @@ def impact_inputs(args: argparse.Namespace):
     """Settings and direction of an impact from the config file (if any) and the command line."""
     from wrapper.deck.settings import SimulationSettings, unit_direction
 
-    config: dict[str, Any] = read_toml(args.config) if args.config else {}
-    direction = config.pop("direction", (0.0, 0.0, -1.0))
-    if args.profile is not None:
-        config.pop("profile", None)
-        table = config.get("compression", {})
-        config["compression"] = {**table, "profile": args.profile} if isinstance(table, dict) else table
+    config, direction = _config(args, (0.0, 0.0, -1.0))
     settings = SimulationSettings.from_mapping(config)
     changes = {name: getattr(args, name) for name in ("velocity", "angle", "gravity", "max_time", "settle_time",
                                                       "timestep") if getattr(args, name) is not None}

@@ -73,6 +73,27 @@ def read_dump(path: Path, n: int) -> Frames:
                   data[:, :, 15:18])
 
 
+def reference_models(settings: SimulationSettings, ref_agg) -> tuple:
+    """The reference's contact models, bond coefficients and Simulation keywords (breakage
+    rule, spin drag, bond and rolling model) for the project's ``settings``: the compiled
+    MUSEN models (the default profile) against the reference's own, or LAMMPS's stock ones."""
+    sim_settings = settings.to_dict()
+    pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
+    musen_bond = settings.binder.bond_model == "musen/elastic"
+    musen_rolling = settings.contact.rolling_model == "musen/rolling"
+    if musen_rolling:  # MUSEN's torque replaces the rolling spring
+        pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
+    if musen_bond:
+        coeffs = reference.musen_bond_coefficients(ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+    else:
+        coeffs = reference.bond_coefficients(ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths,
+                                             sim_settings)
+    models = dict(breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
+                  bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
+                  rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
+    return pair, wall, coeffs, models
+
+
 @dataclass
 class Both:
     """A case run in both codes."""
@@ -122,18 +143,8 @@ def run_both(
         write_agglomerate(agg, work / "agg")
         ref_agg = reference.read_agglomerate(work / "agg")
         sim_settings = settings.to_dict()
-        pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
-        # The compiled MUSEN models (the default profile) against the reference's own.
-        musen_bond = settings.binder.bond_model == "musen/elastic"
-        musen_rolling = settings.contact.rolling_model == "musen/rolling"
-        if musen_rolling:
-            pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
-        if musen_bond:
-            coeffs = reference_bonds or reference.musen_bond_coefficients(
-                ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
-        else:
-            coeffs = reference_bonds or reference.bond_coefficients(
-                ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
+        pair, wall, coeffs, models = reference_models(settings, ref_agg)
+        coeffs = reference_bonds or coeffs
         comp = sim_settings["compression"]
         z = ref_agg.positions[:, 2]
         gap = comp["platen_gap"]
@@ -141,9 +152,7 @@ def run_both(
             ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
             m["timestep"], float(np.min(z - ref_agg.radii)) - gap, float(np.max(z + ref_agg.radii)) + gap,
             comp["speed"], velocities=velocities, angular_velocities=angular_velocities,
-            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
-            bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
-            rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
+            **models)
         captured = []
 
         def capture(s: reference.Simulation) -> None:
@@ -199,21 +208,11 @@ def run_impact_both(agg: Agglomerate, settings: SimulationSettings, *, dump_ever
         write_agglomerate(agg, work / "agg")
         ref_agg = reference.read_agglomerate(work / "agg")
         sim_settings = settings.to_dict()
-        pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
-        musen_bond = settings.binder.bond_model == "musen/elastic"
-        musen_rolling = settings.contact.rolling_model == "musen/rolling"
-        if musen_rolling:
-            pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
-        coeffs = (reference.musen_bond_coefficients(ref_agg.bond_radii, ref_agg.bond_lengths, sim_settings)
-                  if musen_bond else reference.bond_coefficients(ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii,
-                                                                 ref_agg.bond_lengths, sim_settings))
+        pair, wall, coeffs, models = reference_models(settings, ref_agg)
         velocities = np.tile(np.array(m["velocity_vector"]), (agg.n_particles, 1))
         sim = reference.Simulation(
             ref_agg.positions, ref_agg.radii, ref_agg.bonds, coeffs, pair, wall, sim_settings["particles"]["density"],
-            m["timestep"], m["z_target"], 1.0, 0.0, velocities=velocities,
-            breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
-            bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
-            rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
+            m["timestep"], m["z_target"], 1.0, 0.0, velocities=velocities, **models)
         captured = []
 
         def capture(s: reference.Simulation) -> None:

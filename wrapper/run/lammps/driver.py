@@ -30,7 +30,7 @@ import time
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -159,6 +159,28 @@ def working_directory(path: Path) -> Iterator[None]:
         os.chdir(previous)
 
 
+@contextlib.contextmanager
+def lammps_session(folder: Path, error: type[LammpsError] = LammpsError) -> Iterator[Any]:
+    """A LAMMPS instance working in ``folder`` (its log ``log.lammps`` there), closed at the
+    end; an error of LAMMPS's own becomes ``error`` with the log's last lines."""
+    with working_directory(folder):
+        lmp = None
+        try:
+            lmp = new_lammps(LOG_NAME)
+            yield lmp
+        except CoreShellError:
+            raise
+        except Exception as exc:  # LAMMPS errors arrive as plain Exceptions
+            if lmp is not None:
+                with contextlib.suppress(Exception):
+                    lmp.close()
+                lmp = None
+            raise error(f"LAMMPS failed: {exc}", log_tail(Path(folder) / LOG_NAME)) from None
+        finally:
+            if lmp is not None:
+                lmp.close()
+
+
 PROGRESS_INTERVAL = 30.0  # s between two progress lines without a terminal
 
 
@@ -207,51 +229,37 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | str |
     """
     folder = Path(folder)
     t0 = time.perf_counter()
-    with working_directory(folder):
-        lmp = None
-        try:
-            lmp = new_lammps(LOG_NAME)
-            rank = lmp.extract_setting("world_rank")
-            version = lmp.version()
-            lmp.commands_string(setup_text)
-            volumes = None
-            if plan.early_stop:
-                radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
-                volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
-            checker = rolling = None
-            if plan.check_every > 0 and (folder / RULE_CSV).is_file():
-                checker = ShearChecker(ShearRule.read(folder))
-            if plan.check_every > 0 and plan.rolling_friction > 0:
-                rolling = MusenRolling(lmp, plan.rolling_friction, plan.check_every, plan.timestep)
-            checks = [c for c in (checker, rolling) if c is not None]
-            bar = _Progress(plan.max_deformation, progress, plan.early_stop) if rank == 0 else None
-            done, stopped, detected = 0, False, None
-            while done < plan.steps:
-                _run_chunk(lmp, plan.chunk, done == 0, plan.check_every, checks)
-                done += plan.chunk
-                deformation = done * plan.timestep * plan.speed / plan.height
-                if bar is not None:
-                    bar.update(deformation)
-                if plan.early_stop and volumes is not None:
-                    state = fragment_state(fragment_labels(len(volumes), _intact_pairs(lmp)), volumes)
-                    if state.broken and detected is None:
-                        detected = deformation
-                    if detected is not None and deformation >= detected + plan.early_stop_margin:
-                        stopped = done < plan.steps
-                        break
+    with lammps_session(folder) as lmp:
+        rank = lmp.extract_setting("world_rank")
+        version = lmp.version()
+        lmp.commands_string(setup_text)
+        volumes = None
+        if plan.early_stop:
+            radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
+            volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
+        checker = rolling = None
+        if plan.check_every > 0 and (folder / RULE_CSV).is_file():
+            checker = ShearChecker(ShearRule.read(folder))
+        if plan.check_every > 0 and plan.rolling_friction > 0:
+            rolling = MusenRolling(lmp, plan.rolling_friction, plan.check_every, plan.timestep)
+        checks = [c for c in (checker, rolling) if c is not None]
+        bar = _Progress(plan.max_deformation, progress, plan.early_stop) if rank == 0 else None
+        done, stopped, detected = 0, False, None
+        while done < plan.steps:
+            _run_chunk(lmp, plan.chunk, done == 0, plan.check_every, checks)
+            done += plan.chunk
+            deformation = done * plan.timestep * plan.speed / plan.height
             if bar is not None:
-                bar.close()
-        except CoreShellError:
-            raise
-        except Exception as exc:  # LAMMPS errors arrive as plain Exceptions
-            if lmp is not None:
-                with contextlib.suppress(Exception):
-                    lmp.close()
-                lmp = None
-            raise LammpsError(f"LAMMPS failed: {exc}", log_tail(folder / LOG_NAME)) from None
-        finally:
-            if lmp is not None:
-                lmp.close()
+                bar.update(deformation)
+            if plan.early_stop and volumes is not None:
+                state = fragment_state(fragment_labels(len(volumes), _intact_pairs(lmp)), volumes)
+                if state.broken and detected is None:
+                    detected = deformation
+                if detected is not None and deformation >= detected + plan.early_stop_margin:
+                    stopped = done < plan.steps
+                    break
+        if bar is not None:
+            bar.close()
     return RunOutcome(
         steps_done=done,
         stopped_early=stopped,

@@ -17,7 +17,6 @@ target (-z); it starts ``target_gap`` above it, every sphere at the impact veloc
 
 from __future__ import annotations
 
-import contextlib
 import math
 import shutil
 import time
@@ -30,7 +29,7 @@ import numpy as np
 from wrapper import __version__
 from wrapper.deck.physics import bond_coefficients, bond_timestep, rayleigh_timestep, rotation_to_z, sphere_mass
 from wrapper.deck.settings import SimulationSettings, unit_direction
-from wrapper.errors import CoreShellError, ParameterError
+from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
@@ -44,8 +43,7 @@ from wrapper.run.lammps.deck import (
     model_values,
     setup_part,
 )
-from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, log_tail, working_directory
-from wrapper.run.lammps.loader import new_lammps
+from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, lammps_session
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME, install_plugin, plugin_library
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw
 
@@ -224,36 +222,22 @@ def execute_impact(folder: Path, deck: ImpactDeck, progress: bool | str | None =
     folder = Path(folder)
     meta = deck.meta
     t0 = time.perf_counter()
-    with working_directory(folder):
-        lmp = None
-        try:
-            lmp = new_lammps(LOG_NAME)
-            version = lmp.version()
-            lmp.commands_string(deck.setup_text)
-            bar = _Progress(meta["n_chunks"] * meta["chunk"] * meta["timestep"], progress, True, label="impact",
-                            desc="simulated", unit="us", scale=1e6)
-            done, settled = 0, False
-            while done < meta["n_chunks"] * meta["chunk"]:
-                lmp.command(f"run {meta['chunk']} post no" if done == 0 else f"run {meta['chunk']} pre no post no")
-                done += meta["chunk"]
-                lmp.commands_string(deck.check_text)
-                bar.update(done * meta["timestep"])
-                settled = lmp.extract_variable("settled") > 0.5
-                if settled:
-                    break
-            bar.close()
-            lmp.commands_string(deck.final_text)
-        except CoreShellError:
-            raise
-        except Exception as exc:  # LAMMPS errors arrive as plain Exceptions
-            if lmp is not None:
-                with contextlib.suppress(Exception):
-                    lmp.close()
-                lmp = None
-            raise ImpactError(f"LAMMPS failed: {exc}", log_tail(folder / LOG_NAME)) from None
-        finally:
-            if lmp is not None:
-                lmp.close()
+    with lammps_session(folder, ImpactError) as lmp:
+        version = lmp.version()
+        lmp.commands_string(deck.setup_text)
+        bar = _Progress(meta["n_chunks"] * meta["chunk"] * meta["timestep"], progress, True, label="impact",
+                        desc="simulated", unit="us", scale=1e6)
+        done, settled = 0, False
+        while done < meta["n_chunks"] * meta["chunk"]:
+            lmp.command(f"run {meta['chunk']} post no" if done == 0 else f"run {meta['chunk']} pre no post no")
+            done += meta["chunk"]
+            lmp.commands_string(deck.check_text)
+            bar.update(done * meta["timestep"])
+            settled = lmp.extract_variable("settled") > 0.5
+            if settled:
+                break
+        bar.close()
+        lmp.commands_string(deck.final_text)
     return ImpactOutcome(steps_done=done, stop_reason="settled" if settled else "max_time",
                          wall_time=time.perf_counter() - t0, lammps_version=int(version))
 
