@@ -165,6 +165,23 @@ def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, densi
     return "\n".join(lines) + "\n"
 
 
+def neighbour_geometry(agg: Agglomerate, positions: np.ndarray, z_low: float,
+                       z_high: float) -> tuple[float, float, np.ndarray]:
+    """(neighbour skin [m], communication cutoff [m], box [[lo, hi]] x 3 [m]) of a deck:
+    the skin a fifth of the smallest radius, the cutoff the longest bond's 1.5 (or two
+    largest radii) plus the skin, the box the spheres' lateral reach and ``z_low``..
+    ``z_high`` (platens or target) with two largest radii to spare (``boundary m``
+    grows it as spheres move)."""
+    radii = agg.radii
+    r_small, r_max = float(radii.min()), float(radii.max())
+    skin = 0.2 * r_small
+    max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
+    comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
+    reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
+    box = np.array([[-reach, reach], [-reach, reach], [z_low - 2 * r_max, z_high + 2 * r_max]])
+    return skin, comm_cutoff, box
+
+
 def large_radius(agg: Agglomerate) -> float:
     """The radius of atom type 1 [m]: the paper's r1, or the largest sphere of a general model."""
     return agg.parameters.r_large if agg.parameters is not None else float(agg.radii.max())
@@ -295,13 +312,7 @@ def render_deck(
     n_chunks = max(1, int(math.ceil(steps / chunk)))
     steps = n_chunks * chunk
 
-    r_small, r_max = float(radii.min()), float(radii.max())
-    skin = 0.2 * r_small
-    max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
-    comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
-    reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
-    box = np.array([[-reach, reach], [-reach, reach], [z_bottom - 2 * r_max, z_top + 2 * r_max]])
-
+    skin, comm_cutoff, box = neighbour_geometry(agg, positions, z_bottom, z_top)
     model, rule = model_values(agg, settings, positions, timestep, sample_every, coeffs)
     values = dict(
         **model,

@@ -41,6 +41,7 @@ from wrapper.run.lammps.deck import (
     hertz_estar,
     large_radius,
     model_values,
+    neighbour_geometry,
     setup_part,
 )
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, lammps_session
@@ -143,12 +144,7 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
     n_chunks = max(1, int(math.ceil(imp.max_time / (chunk * timestep))))
     settle_steps = int(math.ceil(imp.settle_time / timestep))
 
-    r_max = float(radii.max())
-    skin = 0.2 * r_min
-    max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
-    comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
-    reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
-    box = np.array([[-reach, reach], [-reach, reach], [z_target - 2 * r_max, z_high + 2 * r_max]])
+    skin, comm_cutoff, box = neighbour_geometry(agg, positions, z_target, z_high)
 
     model, _ = model_values(agg, settings, positions, timestep, sample_every, coeffs)
     angle = math.radians(imp.angle)
