@@ -56,7 +56,7 @@ def test_driver_script_end_to_end(tmp_path):
     for row in table.itertuples():
         run = tmp_path / f"run_mC{row.core_mixing:g}_d{row.direction}"
         record = json.loads((run / "run.json").read_text())
-        assert record["status"] == "ok" and record["settings"]["compression"]["profile"] == "musen"
+        assert record["status"] == "ok" and record["settings"]["binder"]["bond_model"] == "musen/elastic"
         breakage = json.loads((run / "breakage.json").read_text())
         assert breakage["broken"] == row.broken
         if row.broken:  # energy: the integral of a positive force over a positive travel

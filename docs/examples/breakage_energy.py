@@ -22,9 +22,9 @@ def main(out: str | Path = "python-demo", *, radius: float = 2.5e-3, r_large: fl
          r_small: float = 0.25e-3, core_mixings: tuple[float, ...] = (0.1, 0.5, 0.9), n_directions: int = 2,
          seed: int = 2024, speed: float = 0.5, max_deformation: float = 0.35) -> pd.DataFrame:
     out = Path(out)
-    # The paper's engine's model (docs/musen.md), stopping soon after breakage.
+    # The default model: MUSEN's (the paper's engine's, docs/musen.md), compiled into LAMMPS;
+    # stopping soon after breakage.
     settings = cs.SimulationSettings.from_mapping({
-        "profile": "musen",
         "compression": {"speed": speed, "max_deformation": max_deformation, "early_stop": True},
     })
     rows = []
