@@ -93,7 +93,7 @@ def fragment_report(moment: str, time: float, bonds: np.ndarray, intact: np.ndar
     volume = np.bincount(raw, weights=volumes)
     count = np.bincount(raw)
     # Largest first (by volume, then by the lowest sphere index for a stable order).
-    first = np.array([np.flatnonzero(raw == k)[0] for k in range(len(volume))])
+    first = np.unique(raw, return_index=True)[1]  # each component's lowest sphere index
     order = np.lexsort((first, -volume))
     rank = np.empty(len(order), dtype=np.int64)
     rank[order] = np.arange(len(order))

@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from wrapper.campaign.store import item_lock, read_result
+from wrapper.campaign.task import IMPACT_END_KEYS, IMPACT_KEYS
 from wrapper.errors import DataError
 from wrapper.fileio import replaced_atomically
 
@@ -44,9 +45,7 @@ BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage"
 #: velocity [m/s], angle [degree], mass [kg], mass_specific_energy W_m = v^2/2 [J/kg],
 #: impact_energy [J], peak_force [N], contact_duration [s], the largest fragment's
 #: rebound_ratio and rebound_speed_ratio, and the fragments at the end.
-IMPACT_COLUMNS = ("velocity", "angle", "mass", "mass_specific_energy", "impact_energy", "peak_force",
-                  "contact_duration", "rebound_ratio", "rebound_speed_ratio", "broken", "n_fragments",
-                  "largest_share", "debris_share", "damage_ratio", "n_broken_bonds", "n_bonds")
+IMPACT_COLUMNS = (*IMPACT_KEYS, *IMPACT_END_KEYS)
 FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds")),
               "core_radius", "wall_time", "agglomerate_mass", "breakage_energy_per_mass")
 

@@ -63,9 +63,10 @@ def run_compression(job: dict[str, Any]) -> dict[str, Any]:
         return _compress_and_analyze(job, run_dir)
 
 
-#: What an impact run's result keeps of its fragments.json (the table's impact columns).
+#: What an impact run's result keeps of its fragments.json (the study table's impact
+#: columns, ``wrapper.campaign.table.IMPACT_COLUMNS``): these keys, and those of its end.
 IMPACT_KEYS = ("velocity", "angle", "mass", "mass_specific_energy", "impact_energy", "peak_force",
-               "contact_duration", "rebound_ratio", "rebound_speed_ratio", "stop_reason")
+               "contact_duration", "rebound_ratio", "rebound_speed_ratio")
 IMPACT_END_KEYS = ("broken", "n_fragments", "largest_share", "debris_share", "damage_ratio", "n_broken_bonds",
                    "n_bonds")
 

@@ -11,13 +11,16 @@ stage reads any engine's runs alike.
 from __future__ import annotations
 
 import json
+import shutil
+import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from wrapper.errors import ParameterError
+from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
 from wrapper.run.lammps.bond_rule import RULE_CSV
 from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
-from wrapper.run.lammps.driver import LOG_NAME
+from wrapper.run.lammps.driver import LOG_NAME, LammpsError
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW
 
@@ -50,3 +53,29 @@ def read_run_record(run_dir: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise ParameterError(f"{path} is missing: not a run folder")
     return json.loads(path.read_text(encoding="utf-8"))
+
+
+def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Path], None],
+                     run: Callable[[Path], dict[str, Any]]) -> dict[str, Any]:
+    """Make the run folder ``out_dir`` in a stage beside it and publish it by rename, so it
+    never holds half a run: ``write(stage)`` puts the inputs there, ``run(stage)`` runs them
+    and returns the fields of the finished run for ``record`` (``status`` becomes
+    ``"ok"``). A LAMMPS failure is published too, ``run.json`` saying ``"status":
+    "failed"`` with the error and the log's last lines, and raised again. Returns
+    ``record`` as written to ``run.json``."""
+    stage = new_stage(out_dir)
+    try:
+        write(stage)
+        started = time.time()
+        try:
+            record.update(status="ok", **run(stage))
+        except LammpsError as exc:
+            record.update(status="failed", error=str(exc), log_tail=exc.log_tail, wall_time=time.time() - started)
+            write_text_atomic(stage / RUN_JSON, json_text(record))
+            publish(stage, out_dir)
+            raise
+        write_text_atomic(stage / RUN_JSON, json_text(record))
+        publish(stage, out_dir)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return record

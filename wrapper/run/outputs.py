@@ -134,10 +134,15 @@ def write_csvs(folder: Path) -> tuple[ForceCurve, BrokenBonds]:
             f"{fmt(curve.force_top[k])},{fmt(curve.force_bottom[k])},{int(curve.bonds_intact[k])}"
         )
     write_text_atomic(folder / FORCE_CSV, "\n".join(lines) + "\n")
+    write_broken_csv(folder, broken)
+    return curve, broken
+
+
+def write_broken_csv(folder: Path, broken: BrokenBonds) -> None:
+    """broken_bonds.csv: ``time,i,j`` (s; ids of particles.csv, i < j), one row per bond."""
     lines = [",".join(BROKEN_COLUMNS)]
     lines += [f"{fmt(t)},{a},{b}" for t, a, b in zip(broken.time, broken.i, broken.j)]
-    write_text_atomic(folder / BROKEN_CSV, "\n".join(lines) + "\n")
-    return curve, broken
+    write_text_atomic(Path(folder) / BROKEN_CSV, "\n".join(lines) + "\n")
 
 
 @dataclass(frozen=True)

@@ -12,20 +12,17 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import shutil
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
 from wrapper import __version__
 from wrapper.deck.settings import SimulationSettings
-from wrapper.errors import ParameterError
-from wrapper.fileio import check_replaceable, json_text, new_stage, publish, write_text_atomic
+from wrapper.fileio import check_replaceable, json_text, write_text_atomic
 from wrapper.microstructure.io import read_agglomerate
 from wrapper.microstructure.parameters import check_integer
-from wrapper.run.folder import OUTCOME_JSON, PLAN_JSON, RUN_FILES, RUN_JSON, agglomerate_record
+from wrapper.run.folder import OUTCOME_JSON, PLAN_JSON, RUN_FILES, agglomerate_record, build_run_folder
 from wrapper.run.lammps.deck import render_deck
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, RunOutcome, RunPlan, execute, log_tail
 from wrapper.run.lammps.loader import mpiexec_executable
@@ -81,7 +78,6 @@ def compress_lammps(
     if deck.plugin:
         plugin_library()  # build (or find) the compiled MUSEN models before writing anything
 
-    stage = new_stage(out_dir)
     record: dict[str, Any] = {
         "status": "running",
         "agglomerate": agglomerate_record(agg, agglomerate_dir),
@@ -91,32 +87,17 @@ def compress_lammps(
         "coreshell_version": __version__,
         "units": "SI (m, s, N)",
     }
-    try:
+
+    def write(stage: Path) -> None:
         deck.write(stage)
         write_text_atomic(stage / PLAN_JSON, json_text(dataclasses.asdict(plan)))
-        started = time.time()
-        try:
-            outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
-            write_csvs(stage)
-        except LammpsError as exc:
-            record.update(status="failed", error=str(exc), log_tail=exc.log_tail,
-                          wall_time=time.time() - started)
-            write_text_atomic(stage / RUN_JSON, json_text(record))
-            publish(stage, out_dir)
-            raise
-        record.update(
-            status="ok",
-            steps_done=outcome.steps_done,
-            stopped_early=outcome.stopped_early,
-            breakage_detected_at=outcome.breakage_detected_at,
-            shear_breaks=outcome.shear_breaks,
-            shear_check_time=outcome.shear_check_time,
-            rolling_time=outcome.rolling_time,
-            wall_time=outcome.wall_time,
-            lammps_version=outcome.lammps_version,
-        )
-        write_text_atomic(stage / RUN_JSON, json_text(record))
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return record
+
+    def run(stage: Path) -> dict[str, Any]:
+        outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
+        write_csvs(stage)
+        return dict(steps_done=outcome.steps_done, stopped_early=outcome.stopped_early,
+                    breakage_detected_at=outcome.breakage_detected_at, shear_breaks=outcome.shear_breaks,
+                    shear_check_time=outcome.shear_check_time, rolling_time=outcome.rolling_time,
+                    wall_time=outcome.wall_time, lammps_version=outcome.lammps_version)
+
+    return build_run_folder(out_dir, record, write, run)

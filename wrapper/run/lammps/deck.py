@@ -165,6 +165,16 @@ def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, densi
     return "\n".join(lines) + "\n"
 
 
+def step_limits(agg: Agglomerate, settings: SimulationSettings):
+    """(the bonds' beam mapping, the Rayleigh time step of the smallest sphere [s], the
+    shortest bond oscillation time [s]): what a deck's automatic time step is made of."""
+    radii = agg.radii
+    i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
+    coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], settings.binder,
+                               settings.particles)
+    return coeffs, rayleigh_timestep(float(radii.min()), settings.particles), bond_timestep(coeffs)
+
+
 def neighbour_geometry(agg: Agglomerate, positions: np.ndarray, z_low: float,
                        z_high: float) -> tuple[float, float, np.ndarray]:
     """(neighbour skin [m], communication cutoff [m], box [[lo, hi]] x 3 [m]) of a deck:
@@ -295,10 +305,7 @@ def render_deck(
     z_bottom = float(np.min(positions[:, 2] - radii)) - gap
     z_top = float(np.max(positions[:, 2] + radii)) + gap
 
-    i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
-    coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], binder, part)
-    dt_rayleigh = rayleigh_timestep(float(radii.min()), part)
-    dt_bonds = bond_timestep(coeffs)
+    coeffs, dt_rayleigh, dt_bonds = step_limits(agg, settings)
     dt_auto = comp.timestep_factor * min(dt_rayleigh, dt_bonds)
     timestep = comp.timestep if comp.timestep is not None else dt_auto
 

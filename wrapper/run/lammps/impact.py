@@ -18,7 +18,6 @@ target (-z); it starts ``target_gap`` above it, every sphere at the impact veloc
 from __future__ import annotations
 
 import math
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,15 +26,16 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
-from wrapper.deck.physics import bond_coefficients, bond_timestep, rayleigh_timestep, rotation_to_z, sphere_mass
+from wrapper.deck.physics import rotation_to_z, sphere_mass
 from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
-from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish, write_text_atomic
+from wrapper.fileio import check_replaceable, fmt, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
-from wrapper.run.folder import RUN_JSON, agglomerate_record
-from wrapper.run.lammps.deck import (
+from wrapper.run.folder import RUN_JSON, agglomerate_record, build_run_folder
+from wrapper.run.lammps.deck import (  # (SAMPLES_PER_CHUNK: the stop rule is checked between chunks)
     DATA_NAME,
+    SAMPLES_PER_CHUNK,
     data_file,
     environment,
     hertz_estar,
@@ -43,10 +43,11 @@ from wrapper.run.lammps.deck import (
     model_values,
     neighbour_geometry,
     setup_part,
+    step_limits,
 )
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, lammps_session
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME, install_plugin, plugin_library
-from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw
+from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw, write_broken_csv
 
 IMPACT_DECK = "in.impact"
 IMPACT_TEMPLATE = "impact.lmp.j2"
@@ -59,8 +60,6 @@ FINAL_COLUMNS = ("id", "radius", "mass", "x", "y", "z", "vx", "vy", "vz", "wx", 
 #: Every file an impact run folder may hold.
 IMPACT_FILES = {IMPACT_DECK, DATA_NAME, LOG_NAME, RUN_JSON, IMPACT_RAW, IMPACT_CSV, BROKEN_RAW, BROKEN_CSV,
                 FINAL_DUMP, FINAL_CSV, PLUGIN_NAME, "spheres.dump", "fragments.json", "fragments.png", "result.json"}
-#: Samples per chunk: the stop rule is checked between chunks.
-SAMPLES_PER_CHUNK = 10
 CHECK_START, CHECK_END, FINAL_MARKER = "# --- check ---", "# --- end check ---", "# --- final ---"
 
 
@@ -128,11 +127,8 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
     z_high = float(np.max(positions[:, 2] + radii))
     z_target = z_low - imp.target_gap
 
-    i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
-    coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], binder, part)
+    coeffs, dt_rayleigh, dt_bonds = step_limits(agg, settings)
     r_min = float(radii.min())
-    dt_rayleigh = rayleigh_timestep(r_min, part)
-    dt_bonds = bond_timestep(coeffs)
     wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, settings.wall.youngs_modulus,
                              settings.wall.poisson_ratio)
     contact_time = hertz_contact_time(float(sphere_mass(r_min, part.density)), r_min, wall_estar, imp.velocity)
@@ -248,9 +244,7 @@ def write_impact_csvs(folder: Path, timestep: float) -> None:
         lines.append(f"{fmt(float(r[1]))},{fmt(float(r[2]))},{int(round(r[3]))},{fmt(float(r[4]))},"
                      f"{fmt(float(r[5]))},{int(round(r[6]))}")
     write_text_atomic(folder / IMPACT_CSV, "\n".join(lines) + "\n")
-    broken = read_broken_raw(folder, timestep)
-    lines = ["time,i,j"] + [f"{fmt(t)},{a},{b}" for t, a, b in zip(broken.time, broken.i, broken.j)]
-    write_text_atomic(folder / BROKEN_CSV, "\n".join(lines) + "\n")
+    write_broken_csv(folder, read_broken_raw(folder, timestep))
     dump = (folder / FINAL_DUMP).read_text().splitlines()
     start = next(k for k, line in enumerate(dump) if line.startswith("ITEM: ATOMS")) + 1
     state = np.array([[float(v) for v in line.split()] for line in dump[start:]])
@@ -279,7 +273,6 @@ def impact_lammps(agglomerate_dir: str | Path, out_dir: str | Path,
     deck = render_impact(agg, settings, direction)
     if deck.plugin:
         plugin_library()  # build (or find) the compiled MUSEN models before writing anything
-    stage = new_stage(out_dir)
     record: dict[str, Any] = {
         "status": "running",
         "test": "impact",
@@ -289,22 +282,12 @@ def impact_lammps(agglomerate_dir: str | Path, out_dir: str | Path,
         "coreshell_version": __version__,
         "units": "SI (m, s, N, J)",
     }
-    try:
-        deck.write(stage)
-        started = time.time()
-        try:
-            outcome = execute_impact(stage, deck, progress)
-            write_impact_csvs(stage, deck.meta["timestep"])
-        except LammpsError as exc:
-            record.update(status="failed", error=str(exc), log_tail=exc.log_tail, wall_time=time.time() - started)
-            write_text_atomic(stage / RUN_JSON, json_text(record))
-            publish(stage, out_dir)
-            raise
-        record.update(status="ok", steps_done=outcome.steps_done, stop_reason=outcome.stop_reason,
-                      simulated_time=outcome.steps_done * deck.meta["timestep"], wall_time=outcome.wall_time,
-                      lammps_version=outcome.lammps_version)
-        write_text_atomic(stage / RUN_JSON, json_text(record))
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return record
+
+    def run(stage: Path) -> dict[str, Any]:
+        outcome = execute_impact(stage, deck, progress)
+        write_impact_csvs(stage, deck.meta["timestep"])
+        return dict(steps_done=outcome.steps_done, stop_reason=outcome.stop_reason,
+                    simulated_time=outcome.steps_done * deck.meta["timestep"], wall_time=outcome.wall_time,
+                    lammps_version=outcome.lammps_version)
+
+    return build_run_folder(out_dir, record, deck.write, run)
