@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import os
 import json
 import shutil
 import subprocess
@@ -99,12 +100,19 @@ def test_deck_loads_the_plugin_and_has_musen_coefficients(agg_dir):
     assert len(gran) == 3 and not any("rolling" in line for line in gran)
 
 
-def test_library_is_cached_and_installed_as_a_link_or_copy(tmp_path):
+def test_library_is_cached_and_installed_as_its_own_copy(tmp_path):
     first = plugin_build.plugin_library()
     assert first.is_file() and first.name == plugin_build.PLUGIN_NAME
     assert plugin_build.build_key(plugin_build.compiler()) in str(first)
+    cached = first.read_bytes()
     dest = plugin_build.install_plugin(tmp_path)
-    assert dest.read_bytes() == first.read_bytes()
+    assert dest.read_bytes() == cached and os.access(dest, os.X_OK)
+    # A file copied over a run folder's library must not rewrite the cache (nor, through
+    # it, every other run folder's library and the runs that have it loaded).
+    assert not os.path.samefile(dest, first)
+    with open(dest, "wb") as out:
+        out.write(b"overwritten")
+    assert first.read_bytes() == cached
 
 
 def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):

@@ -10,8 +10,10 @@ wheel builds again and everything else reuses the library. The cache is
 into place, so processes that build at the same time (a campaign's first runs) cannot
 load a half-written library.
 
-Each run folder gets the library as ``musen_plugin.so`` (a hard link to the cached file
-where the file system allows, otherwise a copy) and its deck loads it with
+Each run folder gets its own copy of the library as ``musen_plugin.so`` (150 kB; not a
+hard link: a file copied over one run folder's library would otherwise rewrite the cached
+one and every other folder's in place, and crash the runs that have it loaded with
+SIGBUS) and its deck loads it with
 ``plugin load ./musen_plugin.so``: ``lmp -in in.compress`` in that folder runs the same
 simulation as the driver, also after the folder has been moved or the cache cleared.
 """
@@ -32,7 +34,7 @@ from wrapper.errors import CoreShellError
 SOURCE_DIR = Path(__file__).resolve().parent / "plugin"
 #: The library's name in a run folder (the deck loads ``./`` + this).
 PLUGIN_NAME = "musen_plugin.so"
-FLAGS = ("-O3", "-std=c++17", "-shared", "-fPIC", "-s", "-DLAMMPS_SMALLBIG")
+FLAGS = ("-O3", "-fno-math-errno", "-ffp-contract=off", "-std=c++17", "-shared", "-fPIC", "-s", "-DLAMMPS_SMALLBIG")
 
 
 class PluginBuildError(CoreShellError, RuntimeError):
@@ -74,7 +76,7 @@ def compiler() -> str:
             return found
     raise PluginBuildError("the compiled MUSEN models need a C++17 compiler and none was found: "
                            "install g++ (Debian/Ubuntu: apt-get install g++; conda: gxx) or set CXX; "
-                           "the LAMMPS-native profile (--profile default) needs none")
+                           "the LAMMPS-native profile (--profile lammps) needs none")
 
 
 @lru_cache(maxsize=None)
@@ -131,15 +133,13 @@ def plugin_library() -> Path:
 
 
 def install_plugin(folder: Path) -> Path:
-    """Put the library into a run folder as ``musen_plugin.so`` (hard link, else copy)."""
+    """Put a copy of the library into a run folder as ``musen_plugin.so`` (its own inode)."""
     source = plugin_library()
     dest = Path(folder) / PLUGIN_NAME
     tmp = dest.with_name(f".{PLUGIN_NAME}.tmp")
     if tmp.exists():
         tmp.unlink()
-    try:
-        os.link(source, tmp)
-    except OSError:
-        shutil.copyfile(source, tmp)
+    shutil.copyfile(source, tmp)
+    os.chmod(tmp, 0o755)
     os.replace(tmp, dest)
     return dest

@@ -23,34 +23,35 @@ using namespace LAMMPS_NS;
 
 namespace {
 constexpr double PI = 3.14159265358979323846;
-
-inline void cross(const double *a, const double *b, double *c)
-{
-  c[0] = a[1] * b[2] - a[2] * b[1];
-  c[1] = a[2] * b[0] - a[0] * b[2];
-  c[2] = a[0] * b[1] - a[1] * b[0];
-}
-inline double dot(const double *a, const double *b)
-{
-  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-}
-inline double length(const double *a)
-{
-  return sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-}
-// out = M * v (row-major 3x3)
-inline void matvec(const double M[3][3], const double *v, double *out)
-{
-  out[0] = M[0][0] * v[0] + M[0][1] * v[1] + M[0][2] * v[2];
-  out[1] = M[1][0] * v[0] + M[1][1] * v[1] + M[1][2] * v[2];
-  out[2] = M[2][0] * v[0] + M[2][1] * v[1] + M[2][2] * v[2];
-}
 }    // namespace
+
+namespace LAMMPS_NS {
+// One batch of bonds in columns (structure of arrays): what compute_batch reads and writes.
+struct BondBatch {
+  static constexpr int SIZE = 128;
+  static constexpr int NDATA = FixMusenBondState::NDATA;
+  int n[SIZE], left[SIZE], right[SIZE], fresh[SIZE], breaks[SIZE];
+  alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
+  alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
+  alignas(64) double wl[3][SIZE];    // spin of L [1/s]
+  alignas(64) double wr[3][SIZE];    // spin of R [1/s]
+  alignas(64) double s[NDATA][SIZE];    // the bond's state, in and out
+  alignas(64) double E[SIZE], G[SIZE], D[SIZE], L0[SIZE], A[SIZE], I[SIZE], sigma[SIZE], tau[SIZE];
+  alignas(64) double F[3][SIZE];     // force on L [N]
+  alignas(64) double TL[3][SIZE];    // torque on L [N m]
+  alignas(64) double TR[3][SIZE];    // minus the torque on R [N m]
+};
+}    // namespace LAMMPS_NS
+
+namespace {
+constexpr int PB = FixMusenBondState::PREV_BOND;
+}
 
 BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
     sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), breakage(1),
-    id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr)
+    id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
+    batch(new BondBatch)
 {
   partial_flag = 1;    // broken bonds get type 0 and leave the bond list
   writedata = 0;
@@ -62,6 +63,7 @@ BondMusenElastic::~BondMusenElastic()
   if (id_broken && modify->get_fix_by_id(id_broken)) modify->delete_fix(id_broken);
   delete[] id_state;
   delete[] id_broken;
+  delete batch;
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(youngs);
@@ -200,6 +202,163 @@ void BondMusenElastic::break_bond(int n, int left, int right)
   if (broken && (force->newton_bond || left < nlocal)) broken->add(update->ntimestep, tag[left], tag[right]);
 }
 
+// The arithmetic of one batch of bonds, lane by lane: MUSEN's CalculateSB exactly as
+// the scalar form above it in the history of this file, in the same operation order (so
+// the same bits), written over arrays so that the compiler computes several bonds at once
+// (SSE2, and AVX2 where the processor has it: no FMA, which would round differently).
+// A bond whose state must not advance (its first evaluation, or a setup) keeps its state.
+namespace {
+// STEADY: every bond of the batch advances (no first evaluation, no setup), which leaves
+// the loop free of branches, so that the compiler vectorises it. RULE: MUSEN's breakage
+// criterion (0 none, 1 standard, 2 alternative).
+template <bool STEADY, int RULE>
+inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb, const double dt,
+                                                      const int advance)
+{
+  for (int b = 0; b < nb; b++) {
+    const double cb0 = B.cb[0][b], cb1 = B.cb[1][b], cb2 = B.cb[2][b];
+    const double distance = sqrt(cb0 * cb0 + cb1 * cb1 + cb2 * cb2);
+    const double r0 = cb0 * 0.5, r1 = cb1 * 0.5, r2 = cb2 * 0.5;    // rAC
+    const double c0 = cb0 / distance, c1 = cb1 / distance, c2 = cb2 / distance;    // currentContact
+    // (no && or ||, which are branches: the loop must be free of control flow to vectorise)
+    const int fresh = STEADY ? 0 : B.fresh[b];
+    const int use = STEADY ? 1 : advance & (1 - fresh);
+    const double E = B.E[b], G = B.G[b], L0 = B.L0[b], A = B.A[b], I = B.I[b];
+
+    // --- the incremental state (MUSEN's advance of the carried vectors) ---
+    const double wl0 = B.wl[0][b], wl1 = B.wl[1][b], wl2 = B.wl[2][b];
+    const double wr0 = B.wr[0][b], wr1 = B.wr[1][b], wr2 = B.wr[2][b];
+    const double ra0 = wl0 - wr0, ra1 = wl1 - wr1, ra2 = wl2 - wr2;    // relAngleVel
+    const double sa0 = wl0 + wr0, sa1 = wl1 + wr1, sa2 = wl2 + wr2;    // sumAngleVel
+    // tmp = sumAngleVel x rAC; relativeVelocity = v_L - v_R - tmp
+    const double t0 = sa1 * r2 - sa2 * r1, t1 = sa2 * r0 - sa0 * r2, t2 = sa0 * r1 - sa1 * r0;
+    const double rv0 = B.dv[0][b] - t0, rv1 = B.dv[1][b] - t1, rv2 = B.dv[2][b] - t2;
+    const double p0 = B.s[PB + 0][b], p1 = B.s[PB + 1][b], p2 = B.s[PB + 2][b];    // PrevBond
+    // tempVector = PrevBond x currentBond
+    const double tv0 = p1 * cb2 - p2 * cb1, tv1 = p2 * cb0 - p0 * cb2, tv2 = p0 * cb1 - p1 * cb0;
+    const double phiScale = (sa0 * c0 + sa1 * c1 + sa2 * c2) * dt * 0.5;
+    const double f0 = c0 * phiScale, f1 = c1 * phiScale, f2 = c2 * phiScale;    // Phi
+    const double m00 = 1 + tv2 * f2 + tv1 * f1, m01 = f2 - tv2 - tv1 * f0, m02 = -f1 - tv2 * f0 + tv1;
+    const double m10 = tv2 - f2 - tv0 * f1, m11 = tv2 * f2 + 1 + tv0 * f0, m12 = -tv2 * f1 + f0 - tv0;
+    const double m20 = -tv1 - tv0 * f2 + f1, m21 = -tv1 * f2 + tv0 - f0, m22 = tv1 * f1 + tv0 * f0 + 1;
+    const double vn = c0 * rv0 + c1 * rv1 + c2 * rv2;
+    const double wn = c0 * ra0 + c1 * ra1 + c2 * ra2;
+    const double tvl0 = rv0 - c0 * vn, tvl1 = rv1 - c1 * vn, tvl2 = rv2 - c2 * vn;    // tangVel
+    const double na0 = c0 * wn, na1 = c1 * wn, na2 = c2 * wn;                            // normalAngleVel
+    const double ta0 = ra0 - na0, ta1 = ra1 - na1, ta2 = ra2 - na2;                      // tangAngleVel
+    const double kTorsion = dt * 2 * I * G / L0;
+    const double kBending = dt * E * I / L0;
+    // M * vector - increment, for the overlap (0-2), the torsion (3-5), the bending (6-8);
+    // unchanged where the state does not advance
+    double st[9];
+    (void) p0;
+#define MUSEN_ROTATE(q, i0, i1, i2)                                                              \
+  {                                                                                              \
+    const double x0 = B.s[q][b], x1 = B.s[q + 1][b], x2 = B.s[q + 2][b];                         \
+    const double y0 = m00 * x0 + m01 * x1 + m02 * x2 - (i0);                                     \
+    const double y1 = m10 * x0 + m11 * x1 + m12 * x2 - (i1);                                     \
+    const double y2 = m20 * x0 + m21 * x1 + m22 * x2 - (i2);                                     \
+    st[q] = STEADY ? y0 : (use ? y0 : x0);                                                       \
+    st[q + 1] = STEADY ? y1 : (use ? y1 : x1);                                                   \
+    st[q + 2] = STEADY ? y2 : (use ? y2 : x2);                                                   \
+    B.s[q][b] = st[q];                                                                           \
+    B.s[q + 1][b] = st[q + 1];                                                                   \
+    B.s[q + 2][b] = st[q + 2];                                                                   \
+  }
+    MUSEN_ROTATE(0, tvl0 * dt, tvl1 * dt, tvl2 * dt)
+    MUSEN_ROTATE(3, na0 * kTorsion, na1 * kTorsion, na2 * kTorsion)
+    MUSEN_ROTATE(6, ta0 * kBending, ta1 * kBending, ta2 * kBending)
+#undef MUSEN_ROTATE
+    if (STEADY) {
+      B.s[PB + 0][b] = cb0;
+      B.s[PB + 1][b] = cb1;
+      B.s[PB + 2][b] = cb2;
+    } else {
+      const int newPrev = fresh | advance;
+      B.s[PB + 0][b] = newPrev ? cb0 : p0;
+      B.s[PB + 1][b] = newPrev ? cb1 : p1;
+      B.s[PB + 2][b] = newPrev ? cb2 : p2;
+    }
+
+    // --- forces and moments ---
+    const double strain = (distance - L0) / L0;
+    const double fnScale = -1 * A * E * strain;
+    const double n0 = c0 * fnScale, n1 = c1 * fnScale, n2 = c2 * fnScale;    // normalForce
+    const double ktScale = G * A / L0;
+    const double g0 = st[0] * ktScale, g1 = st[1] * ktScale, g2 = st[2] * ktScale;    // tangForce
+    B.F[0][b] = n0 + g0;
+    B.F[1][b] = n1 + g1;
+    B.F[2][b] = n2 + g2;
+    // unsymMoment = rAC x tangForce
+    const double u0 = r1 * g2 - r2 * g1, u1 = r2 * g0 - r0 * g2, u2 = r0 * g1 - r1 * g0;
+    B.TL[0][b] = st[3] + st[6] - u0;
+    B.TL[1][b] = st[4] + st[7] - u1;
+    B.TL[2][b] = st[5] + st[8] - u2;
+    B.TR[0][b] = st[3] + st[6] + u0;
+    B.TR[1][b] = st[4] + st[7] + u1;
+    B.TR[2][b] = st[5] + st[8] + u2;
+
+    // --- MUSEN's breakage criteria ---
+    // (computed whatever the rule, chosen at the end)
+    {
+      const double fl = sqrt(n0 * n0 + n1 * n1 + n2 * n2);
+      const double forceLength = strain <= 0 ? -fl : fl;    // negative in compression
+      const double D = B.D[b];
+      const double maxStress1 = forceLength / A;
+      const double maxStress2 = sqrt(st[6] * st[6] + st[7] * st[7] + st[8] * st[8]) * D / (2.0 * I);
+      const double maxTorque1 = sqrt(g0 * g0 + g1 * g1 + g2 * g2) / A;
+      const double maxTorque2 = sqrt(st[3] * st[3] + st[4] * st[4] + st[5] * st[5]) * D / (4.0 * I);
+      const double sigma = B.sigma[b], tau = B.tau[b];
+      const int standard = (maxStress1 + maxStress2 >= sigma) | (maxTorque1 + maxTorque2 >= tau);
+      const int alternative = (maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0)) |
+          (maxTorque1 >= tau) | (maxTorque2 >= tau);
+      B.breaks[b] = RULE == 1 ? standard : (RULE == 2 ? alternative : 0);
+    }
+  }
+}
+
+template <bool STEADY>
+inline __attribute__((always_inline)) void batch_rule(BondBatch &B, const int nb, const double dt,
+                                                      const int breakage, const int advance)
+{
+  if (breakage == 1) batch_body<STEADY, 1>(B, nb, dt, advance);
+  else if (breakage == 2) batch_body<STEADY, 2>(B, nb, dt, advance);
+  else batch_body<STEADY, 0>(B, nb, dt, advance);
+}
+
+// The same code twice: for processors with AVX2 (4 bonds at once) and without (SSE2, 2).
+// No FMA (it would round differently), so both give the bits of the scalar arithmetic.
+#if defined(__GNUC__) && defined(__x86_64__)
+#define MUSEN_HAVE_AVX2_PATH 1
+__attribute__((target("avx2"))) void compute_batch_avx2(BondBatch &B, const int nb, const double dt,
+                                                        const int breakage, const int advance, const bool steady)
+{
+  if (steady) batch_rule<true>(B, nb, dt, breakage, advance);
+  else batch_rule<false>(B, nb, dt, breakage, advance);
+}
+#endif
+
+void compute_batch_plain(BondBatch &B, const int nb, const double dt, const int breakage, const int advance,
+                         const bool steady)
+{
+  if (steady) batch_rule<true>(B, nb, dt, breakage, advance);
+  else batch_rule<false>(B, nb, dt, breakage, advance);
+}
+
+void compute_batch(BondBatch &B, const int nb, const double dt, const int breakage, const int advance,
+                   const bool steady)
+{
+#ifdef MUSEN_HAVE_AVX2_PATH
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) {
+    compute_batch_avx2(B, nb, dt, breakage, advance, steady);
+    return;
+  }
+#endif
+  compute_batch_plain(B, nb, dt, breakage, advance, steady);
+}
+}    // namespace
+
 void BondMusenElastic::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
@@ -218,124 +377,75 @@ void BondMusenElastic::compute(int eflag, int vflag)
   const double dt = update->dt;
   // LAMMPS's setup (each `run`) evaluates the forces again at the same positions: the
   // state is then used as it is, not advanced, so a run cut into pieces is the same run.
-  const bool advance = !update->setupflag;
+  const int advance = !update->setupflag;
+  BondBatch &B = *batch;
 
-  for (int n = 0; n < nbondlist; n++) {
-    const int type = bondlist[n][2];
-    if (type <= 0) continue;
-    // MUSEN's left sphere is the bond's first; here the one with the lower atom id, so
-    // that every rank and every bond list order sees the bond the same way round.
-    int left = bondlist[n][0], right = bondlist[n][1];
-    if (tag[left] > tag[right]) {
-      int t = left;
-      left = right;
-      right = t;
-    }
-    double *s = store[n];
-    double *tangOverlap = s + FixMusenBondState::OVERLAP;
-    double *normalMoment = s + FixMusenBondState::NORMAL_MOMENT;
-    double *tangMoment = s + FixMusenBondState::TANGENTIAL_MOMENT;
-    double *prevBond = s + FixMusenBondState::PREV_BOND;
-
-    // the bond in the global coordinate system, from right to left
-    double currentBond[3] = {x[left][0] - x[right][0], x[left][1] - x[right][1], x[left][2] - x[right][2]};
-    const double distance = length(currentBond);
-    double rAC[3] = {currentBond[0] * 0.5, currentBond[1] * 0.5, currentBond[2] * 0.5};
-    double currentContact[3] = {currentBond[0] / distance, currentBond[1] / distance, currentBond[2] / distance};
-
-    const bool fresh = prevBond[0] == 0.0 && prevBond[1] == 0.0 && prevBond[2] == 0.0;
-    if (fresh) {
+  for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
+    // gather: the batch's bonds (broken ones left out), each seen from its lower atom id
+    int nb = 0, any_fresh = 0;
+    for (int n = first; n < nbondlist && n < first + BondBatch::SIZE; n++) {
+      const int type = bondlist[n][2];
+      if (type <= 0) continue;
+      // MUSEN's left sphere is the bond's first; here the one with the lower atom id, so
+      // that every rank and every bond list order sees the bond the same way round.
+      int left = bondlist[n][0], right = bondlist[n][1];
+      if (tag[left] > tag[right]) {
+        const int t = left;
+        left = right;
+        right = t;
+      }
+      B.n[nb] = n;
+      B.left[nb] = left;
+      B.right[nb] = right;
+      const double *s = store[n];
+      for (int k = 0; k < 3; k++) {
+        B.cb[k][nb] = x[left][k] - x[right][k];    // the bond, from right to left
+        B.dv[k][nb] = v[left][k] - v[right][k];
+        B.wl[k][nb] = omega[left][k];
+        B.wr[k][nb] = omega[right][k];
+      }
+      for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k][nb] = s[k];
       // First evaluation (t = 0): MUSEN starts from a zero state.
-      prevBond[0] = currentBond[0];
-      prevBond[1] = currentBond[1];
-      prevBond[2] = currentBond[2];
-    } else if (advance) {
-      double relAngleVel[3], sumAngleVel[3], tmp[3], relativeVelocity[3];
-      for (int k = 0; k < 3; k++) {
-        relAngleVel[k] = omega[left][k] - omega[right][k];
-        sumAngleVel[k] = omega[left][k] + omega[right][k];
-      }
-      cross(sumAngleVel, rAC, tmp);
-      for (int k = 0; k < 3; k++) relativeVelocity[k] = v[left][k] - v[right][k] - tmp[k];
-
-      double tv[3];    // MUSEN's tempVector = PrevBond x currentBond (not normalised)
-      cross(prevBond, currentBond, tv);
-      const double phiScale = dot(sumAngleVel, currentContact) * dt * 0.5;
-      double phi[3] = {currentContact[0] * phiScale, currentContact[1] * phiScale, currentContact[2] * phiScale};
-      const double M[3][3] = {
-          {1 + tv[2] * phi[2] + tv[1] * phi[1], phi[2] - tv[2] - tv[1] * phi[0], -phi[1] - tv[2] * phi[0] + tv[1]},
-          {tv[2] - phi[2] - tv[0] * phi[1], tv[2] * phi[2] + 1 + tv[0] * phi[0], -tv[2] * phi[1] + phi[0] - tv[0]},
-          {-tv[1] - tv[0] * phi[2] + phi[1], -tv[1] * phi[2] + tv[0] - phi[0], tv[1] * phi[1] + tv[0] * phi[0] + 1}};
-
-      const double vn = dot(currentContact, relativeVelocity);
-      const double wn = dot(currentContact, relAngleVel);
-      double tangVel[3], normalAngleVel[3], tangAngleVel[3];
-      for (int k = 0; k < 3; k++) {
-        tangVel[k] = relativeVelocity[k] - currentContact[k] * vn;
-        normalAngleVel[k] = currentContact[k] * wn;
-        tangAngleVel[k] = relAngleVel[k] - normalAngleVel[k];
-      }
-      const double L0 = length0[type];
-      const double kTorsion = dt * 2 * inertia[type] * shear[type] / L0;
-      const double kBending = dt * youngs[type] * inertia[type] / L0;
-      double rotated[3];
-      matvec(M, tangOverlap, rotated);
-      for (int k = 0; k < 3; k++) tangOverlap[k] = rotated[k] - tangVel[k] * dt;
-      matvec(M, normalMoment, rotated);
-      for (int k = 0; k < 3; k++) normalMoment[k] = rotated[k] - normalAngleVel[k] * kTorsion;
-      matvec(M, tangMoment, rotated);
-      for (int k = 0; k < 3; k++) tangMoment[k] = rotated[k] - tangAngleVel[k] * kBending;
-      prevBond[0] = currentBond[0];
-      prevBond[1] = currentBond[1];
-      prevBond[2] = currentBond[2];
+      B.fresh[nb] = s[PB] == 0.0 && s[PB + 1] == 0.0 && s[PB + 2] == 0.0;
+      any_fresh |= B.fresh[nb];
+      B.E[nb] = youngs[type];
+      B.G[nb] = shear[type];
+      B.D[nb] = diameter[type];
+      B.L0[nb] = length0[type];
+      B.A[nb] = area[type];
+      B.I[nb] = inertia[type];
+      B.sigma[nb] = sigma[type];
+      B.tau[nb] = tau[type];
+      nb++;
     }
 
-    const double A = area[type], L0 = length0[type];
-    const double strain = (distance - L0) / L0;
-    const double fnScale = -1 * A * youngs[type] * strain;
-    double normalForce[3] = {currentContact[0] * fnScale, currentContact[1] * fnScale, currentContact[2] * fnScale};
-    const double ktScale = shear[type] * A / L0;
-    double tangForce[3] = {tangOverlap[0] * ktScale, tangOverlap[1] * ktScale, tangOverlap[2] * ktScale};
-    double totalForce[3] = {normalForce[0] + tangForce[0], normalForce[1] + tangForce[1],
-                            normalForce[2] + tangForce[2]};
-    double unsymMoment[3];
-    cross(rAC, tangForce, unsymMoment);
+    compute_batch(B, nb, dt, breakage, advance, advance && !any_fresh);
 
-    if (breakage) {
-      double forceLength = length(normalForce);
-      if (strain <= 0) forceLength *= -1;    // compression
-      const double I = inertia[type], D = diameter[type];
-      const double maxStress1 = forceLength / A;
-      const double maxStress2 = length(tangMoment) * D / (2.0 * I);
-      const double maxTorque1 = length(tangForce) / A;
-      const double maxTorque2 = length(normalMoment) * D / (4.0 * I);
-      bool breaks = false;
-      if (breakage == 1)
-        breaks = maxStress1 + maxStress2 >= sigma[type] || maxTorque1 + maxTorque2 >= tau[type];
-      else
-        breaks = maxStress1 >= sigma[type] || (maxStress2 >= sigma[type] && strain > 0) ||
-            maxTorque1 >= tau[type] || maxTorque2 >= tau[type];
-      if (breaks) {
+    // scatter, in bond list order: the state, then a break or the forces
+    for (int b = 0; b < nb; b++) {
+      const int n = B.n[b], left = B.left[b], right = B.right[b];
+      double *s = store[n];
+      for (int k = 0; k < FixMusenBondState::NDATA; k++) s[k] = B.s[k][b];
+      if (B.breaks[b]) {
         break_bond(n, left, right);
         continue;    // a bond that breaks acts no more, already in this step
       }
-    }
-
-    if (newton_bond || left < nlocal) {
-      for (int k = 0; k < 3; k++) {
-        f[left][k] += totalForce[k];
-        torque[left][k] += normalMoment[k] + tangMoment[k] - unsymMoment[k];
+      if (newton_bond || left < nlocal) {
+        for (int k = 0; k < 3; k++) {
+          f[left][k] += B.F[k][b];
+          torque[left][k] += B.TL[k][b];
+        }
       }
-    }
-    if (newton_bond || right < nlocal) {
-      for (int k = 0; k < 3; k++) {
-        f[right][k] -= totalForce[k];
-        torque[right][k] -= normalMoment[k] + tangMoment[k] + unsymMoment[k];
+      if (newton_bond || right < nlocal) {
+        for (int k = 0; k < 3; k++) {
+          f[right][k] -= B.F[k][b];
+          torque[right][k] -= B.TR[k][b];
+        }
       }
+      if (evflag)
+        ev_tally_xyz(left, right, nlocal, newton_bond, 0.0, B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
+                     B.cb[1][b], B.cb[2][b]);
     }
-    if (evflag)
-      ev_tally_xyz(left, right, nlocal, newton_bond, 0.0, totalForce[0], totalForce[1], totalForce[2],
-                   currentBond[0], currentBond[1], currentBond[2]);
   }
 }
 

@@ -30,6 +30,7 @@ class BondMusenElastic : public Bond {
   int broken_every;
   class FixMusenBondState *state;
   class FixMusenBroken *broken;
+  struct BondBatch *batch;    // columns of one batch of bonds (bond_musen_elastic.cpp)
 
   void allocate();
   void break_bond(int n, int left, int right);
