@@ -28,7 +28,7 @@ constexpr double PI = 3.14159265358979323846;
 namespace LAMMPS_NS {
 // One batch of bonds in columns (structure of arrays): what compute_batch reads and writes.
 struct BondBatch {
-  static constexpr int SIZE = 128;
+  static constexpr int SIZE = 64;
   static constexpr int NDATA = FixMusenBondState::NDATA;
   int n[SIZE], left[SIZE], right[SIZE], fresh[SIZE], breaks[SIZE];
   alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
@@ -49,7 +49,8 @@ constexpr int PB = FixMusenBondState::PREV_BOND;
 
 BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
-    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), breakage(1),
+    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), packed(nullptr), listcoef(nullptr), nmax_listcoef(0), listcoef_stamp(-1),
+    breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch)
 {
@@ -74,7 +75,9 @@ BondMusenElastic::~BondMusenElastic()
     memory->destroy(tau);
     memory->destroy(area);
     memory->destroy(inertia);
+    memory->destroy(packed);
   }
+  memory->destroy(listcoef);
 }
 
 void BondMusenElastic::allocate()
@@ -89,6 +92,7 @@ void BondMusenElastic::allocate()
   memory->create(tau, np1, "bond:tau");
   memory->create(area, np1, "bond:area");
   memory->create(inertia, np1, "bond:inertia");
+  memory->create(packed, np1, NPACKED, "bond:packed");
   memory->create(setflag, np1, "bond:setflag");
   for (int i = 1; i < np1; i++) setflag[i] = 0;
 }
@@ -163,6 +167,13 @@ void BondMusenElastic::coeff(int narg, char **arg)
 
 void BondMusenElastic::init_style()
 {
+  // Each bond is its own type (its own L0): the coefficients of a type side by side, so
+  // that the bond loop reads one cache line per bond instead of eight.
+  for (int i = 1; i <= atom->nbondtypes; i++) {
+    const double c[NPACKED] = {youngs[i], shear[i], diameter[i], length0[i], area[i], inertia[i], sigma[i], tau[i]};
+    for (int k = 0; k < NPACKED; k++) packed[i][k] = c[k];
+  }
+  listcoef_stamp = -1;    // coefficients may have changed: copy them to the bond list again
   if (!atom->omega_flag || !atom->torque_flag || !atom->radius_flag)
     error->all(FLERR, "Bond style musen/elastic needs atoms with radius, omega and torque (atom_style bpm/sphere)");
   if (!comm->ghost_velocity)
@@ -380,6 +391,21 @@ void BondMusenElastic::compute(int eflag, int vflag)
   const int advance = !update->setupflag;
   BondBatch &B = *batch;
 
+  // The coefficients of each bond in bond list order, copied once per list: the bond
+  // loop then reads them in sequence (by type they lie all over memory, a cache miss per bond).
+  if (listcoef_stamp != state->list_stamp || nbondlist > nmax_listcoef) {
+    if (nbondlist > nmax_listcoef) {
+      nmax_listcoef = nbondlist + 1024;
+      memory->destroy(listcoef);
+      memory->create(listcoef, nmax_listcoef, NPACKED, "bond:listcoef");
+    }
+    for (int n = 0; n < nbondlist; n++) {
+      const int type = bondlist[n][2];
+      if (type > 0) memcpy(listcoef[n], packed[type], NPACKED * sizeof(double));
+    }
+    listcoef_stamp = state->list_stamp;
+  }
+
   for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
     // gather: the batch's bonds (broken ones left out), each seen from its lower atom id
     int nb = 0, any_fresh = 0;
@@ -408,14 +434,15 @@ void BondMusenElastic::compute(int eflag, int vflag)
       // First evaluation (t = 0): MUSEN starts from a zero state.
       B.fresh[nb] = s[PB] == 0.0 && s[PB + 1] == 0.0 && s[PB + 2] == 0.0;
       any_fresh |= B.fresh[nb];
-      B.E[nb] = youngs[type];
-      B.G[nb] = shear[type];
-      B.D[nb] = diameter[type];
-      B.L0[nb] = length0[type];
-      B.A[nb] = area[type];
-      B.I[nb] = inertia[type];
-      B.sigma[nb] = sigma[type];
-      B.tau[nb] = tau[type];
+      const double *c = listcoef[n];
+      B.E[nb] = c[0];
+      B.G[nb] = c[1];
+      B.D[nb] = c[2];
+      B.L0[nb] = c[3];
+      B.A[nb] = c[4];
+      B.I[nb] = c[5];
+      B.sigma[nb] = c[6];
+      B.tau[nb] = c[7];
       nb++;
     }
 

@@ -12,7 +12,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), bondstore(nullptr), nmax_atom(0), nmax_list(0), list_valid(0),
+    Fix(lmp, narg, arg), bondstore(nullptr), list_stamp(0), nmax_atom(0), nmax_list(0), list_valid(0),
     atomstate(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/BOND/STATE command (internal fix)");
@@ -88,6 +88,7 @@ void FixMusenBondState::load_from_atoms()
     memcpy(bondstore[n], &atomstate[i][m * NDATA], NDATA * sizeof(double));
   }
   list_valid = 1;
+  list_stamp++;
 }
 
 void FixMusenBondState::setup_pre_exchange() { store_to_atoms(); }

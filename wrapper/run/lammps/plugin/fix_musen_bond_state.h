@@ -38,6 +38,7 @@ class FixMusenBondState : public Fix {
   int unpack_exchange(int, double *) override;
 
   double **bondstore;    // [neighbor->nbondlist][NDATA]
+  long list_stamp;       // counts the bond lists bondstore was aligned with
 
  private:
   int maxbond;           // bond slots per atom (atom->bond_per_atom)

@@ -4,6 +4,7 @@
 #include "bond_musen_elastic.h"
 #include "fix_musen_bond_state.h"
 #include "fix_musen_broken.h"
+#include "fix_musen_nve.h"
 #include "fix_musen_rolling.h"
 #include "lammps.h"
 
@@ -20,6 +21,10 @@ static void *state_creator(void *lmp, int argc, char **argv)
 static void *broken_creator(void *lmp, int argc, char **argv)
 {
   return new FixMusenBroken((LAMMPS *) lmp, argc, argv);
+}
+static void *nve_creator(void *lmp, int argc, char **argv)
+{
+  return new FixMusenNVE((LAMMPS *) lmp, argc, argv);
 }
 static void *rolling_creator(void *lmp, int argc, char **argv)
 {
@@ -54,5 +59,10 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = "musen/rolling";
   plugin.info = "MUSEN's rolling resistance: -mu_r |Fn| r omega/|omega| at every contact";
   plugin.creator.v2 = (coreshell_plugin_factory2 *) &rolling_creator;
+  (*reg)(&plugin, lmp);
+
+  plugin.name = "musen/nve";
+  plugin.info = "velocity Verlet of positions and spins (nve/bpm/sphere without orientations)";
+  plugin.creator.v2 = (coreshell_plugin_factory2 *) &nve_creator;
   (*reg)(&plugin, lmp);
 }
