@@ -245,6 +245,20 @@ def test_scaling_down_keeps_seeds_and_run_ids(tiny_toml):
     assert len(set(seeds)) == len(seeds)
 
 
+def test_set_options_are_validated_together_in_any_order():
+    # engine = "musen" is refused with the early stop on, early_stop = false alone is fine:
+    # given together, the order of the --set options must not matter.
+    radius = Study.from_toml("radius")
+    for order in (["compression.engine", "compression.early_stop"], ["compression.early_stop", "compression.engine"]):
+        values = {"compression.engine": "musen", "compression.early_stop": False}
+        study = radius.scaled(overrides={k: values[k] for k in order})
+        assert study.simulation.compression.engine == "musen" and study.simulation.compression.early_stop is False
+    with pytest.raises(ParameterError, match="early_stop"):
+        radius.scaled(overrides={"compression.engine": "musen"})
+    with pytest.raises(ParameterError, match="SECTION.KEY"):
+        radius.scaled(overrides={"nosuch.key": 1})
+
+
 def test_fewer_directions_are_runs_of_the_full_study():
     full = Study.from_toml("table2").scaled(agglomerates=1, select={"core_mixing": [0.3]})
     by_id = {r.run_id: r for r in full.run_plan()}

@@ -272,17 +272,23 @@ class Study:
             if not isinstance(name, str):
                 raise ParameterError(f"--set compression.profile: expected a profile name, got {name!r}")
             study = dataclasses.replace(study, simulation=study.simulation.with_profile(name))
+        # All values of a section at once, validated together: the order of the --set
+        # options does not matter (engine = "musen" needs early_stop = false, and each
+        # alone, applied first, would be refused).
+        by_section: dict[str, dict[str, Any]] = {}
         for dotted, value in overrides.items():
             section, _, key = dotted.partition(".")
-            if section == "packing":
-                study = dataclasses.replace(study, packing=PackingSettings.from_mapping({**study.packing.to_dict(), key: value}))
-            elif section == "network":
-                study = dataclasses.replace(study, network=NetworkSettings.from_mapping({**study.network.to_dict(), key: value}))
-            elif section in SimulationSettings._SECTIONS and key:
-                study = dataclasses.replace(study, simulation=study.simulation.replace(section, **{key: value}))
-            else:
+            if not key or (section not in ("packing", "network") and section not in SimulationSettings._SECTIONS):
                 raise ParameterError(f"--set {dotted}: expected SECTION.KEY with a section of "
                                      f"{', '.join(sorted(SimulationSettings._SECTIONS))}, packing or network")
+            by_section.setdefault(section, {})[key] = value
+        for section, changes in by_section.items():
+            if section == "packing":
+                study = dataclasses.replace(study, packing=PackingSettings.from_mapping({**study.packing.to_dict(), **changes}))
+            elif section == "network":
+                study = dataclasses.replace(study, network=NetworkSettings.from_mapping({**study.network.to_dict(), **changes}))
+            else:
+                study = dataclasses.replace(study, simulation=study.simulation.replace(section, **changes))
         study.agglomerate_plan()
         return study
 
