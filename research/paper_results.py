@@ -9,6 +9,10 @@ studies it is comes from its study.json (``table2``, ``homogeneous``, ``anisotro
 (committed, one row per run); without ``--study`` the page is rebuilt from those tables, so
 it can grow over several sessions as the resumable studies grow.
 
+``--impact FOLDER`` (repeatable): an impact study (the shipped ``impact``,
+``impact_homogeneous``); its runs go to ``docs/results/impact/`` and the page gains the
+section "Beyond the paper: impact" (``results_impact``).
+
 ``--variant NAME=FOLDER`` (repeatable): a paper study run again with some settings changed
 (``--set``, usually on a ``--select``-ed part of it); its table goes to
 ``docs/results/variants/NAME.csv`` and the page compares it run by run (same agglomerate,
@@ -39,6 +43,7 @@ import pandas as pd
 from results_anisotropy import anisotropy_section
 from results_core_shell import mixing_sections
 from results_gradient import gradient_section
+from results_impact import collect_impact, impact_section
 from results_damage import damage_section, moment_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
 from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_of, set_variant_base  # noqa: F401 (API)
@@ -91,6 +96,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     detail += damage_section(tables)
     detail += variants_section(tables, data, infos, resamples)
     detail += gradient_section(data, images)
+    detail += impact_section(tables, images)
 
     if findings:
         sections += ["## The paper's findings and ours", "",
@@ -125,12 +131,16 @@ def main() -> None:
     p.add_argument("--variant-base", action="append", default=[], metavar="NAME=BASE",
                    help="compare variant NAME with the variant table BASE instead of its paper study "
                         "(e.g. a variant of the study as run in another profile; repeatable)")
+    p.add_argument("--impact", type=Path, action="append", default=[],
+                   help="an impact study folder (repeatable): its table goes to docs/results/impact/")
     p.add_argument("--tables", type=Path, default=Path("docs/results"))
     p.add_argument("--notes", type=Path, help="Markdown discussion to put after the header")
     p.add_argument("--out", type=Path, default=Path("docs/results.md"))
     args = p.parse_args()
     if args.study:
         collect(args.study, args.tables)
+    for folder in args.impact:
+        collect_impact(folder, args.tables)
     for item in args.variant:
         name, sep, folder = item.partition("=")
         if not sep:
