@@ -101,8 +101,10 @@ def profile_of(info: dict) -> str:
     """The compression profile a run table's settings (``<name>.json``) were run in; tables
     from before profiles existed ran in the LAMMPS-native model, which was called
     ``default`` until the compiled MUSEN models became the default (those tables name no
-    ``bond_model``): ``lammps`` now."""
+    ``bond_model``): ``lammps`` now. Runs of MUSEN itself (``engine = "musen"``) say so."""
     simulation = info["study"]["simulation"]
+    if simulation["compression"].get("engine", "lammps") == "musen":
+        return "MUSEN itself (CMUSEN)"
     profile = simulation["compression"].get("profile", "default")
     if profile == "default" and "bond_model" not in simulation.get("binder", {}):
         return "lammps"
