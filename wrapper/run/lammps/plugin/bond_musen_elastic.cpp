@@ -213,11 +213,12 @@ void BondMusenElastic::break_bond(int n, int left, int right)
   if (broken && (force->newton_bond || left < nlocal)) broken->add(update->ntimestep, tag[left], tag[right]);
 }
 
-// The arithmetic of one batch of bonds, lane by lane: MUSEN's CalculateSB exactly as
-// the scalar form above it in the history of this file, in the same operation order (so
-// the same bits), written over arrays so that the compiler computes several bonds at once
-// (SSE2, and AVX2 where the processor has it: no FMA, which would round differently).
-// A bond whose state must not advance (its first evaluation, or a setup) keeps its state.
+// The arithmetic of one batch of bonds, lane by lane: MUSEN's CModelSBElastic::CalculateSB
+// (README.md), every operation in the order of MUSEN's code (so a bond gets the same bits
+// as in a plain loop over bonds), written over columns so that the compiler computes
+// several bonds at once (SSE2, and AVX2 where the processor has it; no FMA, which would
+// round differently). A bond whose state must not advance (its first evaluation, or a
+// setup) keeps its state.
 namespace {
 // STEADY: every bond of the batch advances (no first evaluation, no setup), which leaves
 // the loop free of branches, so that the compiler vectorises it. RULE: MUSEN's breakage
