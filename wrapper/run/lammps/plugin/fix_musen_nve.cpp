@@ -38,10 +38,10 @@ void FixMusenNVE::reset_dt()
   dtf = 0.5 * update->dt * force->ftm2v;
 }
 
-// fix nve/bpm/sphere's initial_integrate without MathExtra::richardson_sphere
-void FixMusenNVE::initial_integrate(int /*vflag*/)
+// Half a step of velocity and spin from the force and torque (nve/bpm/sphere's arithmetic;
+// it updates x between the two, which changes nothing: x does not enter the spin update).
+void FixMusenNVE::kick()
 {
-  double **x = atom->x;
   double **v = atom->v;
   double **f = atom->f;
   double **omega = atom->omega;
@@ -58,9 +58,6 @@ void FixMusenNVE::initial_integrate(int /*vflag*/)
       v[i][0] += dtfm * f[i][0];
       v[i][1] += dtfm * f[i][1];
       v[i][2] += dtfm * f[i][2];
-      x[i][0] += dtv * v[i][0];
-      x[i][1] += dtv * v[i][1];
-      x[i][2] += dtv * v[i][2];
       const double particle_inertia = INERTIA * (radius[i] * radius[i] * rmass[i]);
       const double dtirotate = dtf / particle_inertia;
       omega[i][0] += dtirotate * torque[i][0];
@@ -70,29 +67,25 @@ void FixMusenNVE::initial_integrate(int /*vflag*/)
   }
 }
 
-void FixMusenNVE::final_integrate()
+// fix nve/bpm/sphere's initial_integrate without MathExtra::richardson_sphere
+void FixMusenNVE::initial_integrate(int /*vflag*/)
 {
+  kick();
+  double **x = atom->x;
   double **v = atom->v;
-  double **f = atom->f;
-  double **omega = atom->omega;
-  double **torque = atom->torque;
-  double *radius = atom->radius;
-  double *rmass = atom->rmass;
   int *mask = atom->mask;
   int nlocal = atom->nlocal;
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
-
   for (int i = 0; i < nlocal; i++) {
     if (mask[i] & groupbit) {
-      const double dtfm = dtf / rmass[i];
-      v[i][0] += dtfm * f[i][0];
-      v[i][1] += dtfm * f[i][1];
-      v[i][2] += dtfm * f[i][2];
-      const double particle_inertia = INERTIA * (radius[i] * radius[i] * rmass[i]);
-      const double dtirotate = dtf / particle_inertia;
-      omega[i][0] += dtirotate * torque[i][0];
-      omega[i][1] += dtirotate * torque[i][1];
-      omega[i][2] += dtirotate * torque[i][2];
+      x[i][0] += dtv * v[i][0];
+      x[i][1] += dtv * v[i][1];
+      x[i][2] += dtv * v[i][2];
     }
   }
+}
+
+void FixMusenNVE::final_integrate()
+{
+  kick();
 }

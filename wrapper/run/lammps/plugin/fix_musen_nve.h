@@ -21,6 +21,7 @@ class FixMusenNVE : public Fix {
 
  private:
   double dtv, dtf;
+  void kick();
   static constexpr double INERTIA = 0.4;    // solid sphere: I = 0.4 m r^2
 };
 
