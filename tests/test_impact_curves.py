@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wrapper.statistics.impact_curves import fit_master_curve, vogel_peukert
+from wrapper.statistics.impact_curves import fit_master_curve, vogel_peukert, why_not_fitted
 
 
 def test_curve_form():
@@ -41,3 +41,18 @@ def test_no_fit_where_the_runs_do_not_determine_it():
         assert fit_master_curve(w, np.array(broken), 8e-3) is None
         assert reason in why_not_fitted(w, np.array(broken))
     assert why_not_fitted(w, np.array([False, True, False, True])) is None
+
+
+def test_outcomes_overlapping_at_one_energy_do_not_determine_the_curve():
+    # None broken at 100 J/kg, half at 200, all at 300: the likelihood grows without bound
+    # as W_m,min -> 200 from below and f_Mat -> infinity, so no fit is reported.
+    w = np.repeat([100.0, 200.0, 300.0], 4)
+    broken = np.array([False] * 4 + [True, False, True, False] + [True] * 4)
+    reason = why_not_fitted(w, broken)
+    assert reason is not None and "overlap only at 200 J/kg" in reason and "above 100 J/kg" in reason
+    assert fit_master_curve(w, broken, 8e-3) is None
+    # one more mixed level determines it again
+    w2 = np.repeat([100.0, 200.0, 250.0, 300.0], 4)
+    broken2 = np.concatenate([broken[:8], [True, True, True, False], broken[8:]])
+    assert why_not_fitted(w2, broken2) is None
+    assert fit_master_curve(w2, broken2, 8e-3, resamples=50) is not None

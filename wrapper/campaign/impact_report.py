@@ -56,7 +56,7 @@ def master_curves(ok: pd.DataFrame, keys: list[str], rng: np.random.Generator) -
         else:
             row.update(runs=len(group), f_mat=curve.f_mat, f_mat_low=curve.f_mat_interval[0],
                        f_mat_high=curve.f_mat_interval[1], w_min=curve.w_min, w_min_low=curve.w_min_interval[0],
-                       w_min_high=curve.w_min_interval[1], note="")
+                       w_min_high=curve.w_min_interval[1], resamples=curve.converged_resamples, note="")
         fits.append((row, curve, group))
     return fits
 
@@ -99,7 +99,9 @@ def impact_sections(study, ok: pd.DataFrame, out: Path, folder: Path) -> list[st
 
 MASTER_CURVE_TEXT = ("S = 1 - exp(-f_Mat x k (W_m - W_m,min)) fitted by maximum likelihood to the runs' outcomes "
                      "(x = the agglomerate's diameter, k = 1 impact); f_Mat [kg/(J m)] and W_m,min [J/kg] with 95 % "
-                     "percentile bootstrap intervals (runs resampled within each velocity).")
+                     "percentile bootstrap intervals (runs resampled within each velocity; `resamples`: of 500, those "
+                     "whose outcomes do not separate at an energy: a resample that does has no finite f_Mat "
+                     "and is left out).")
 
 
 def _label(keys, row) -> str:

@@ -88,6 +88,14 @@ def why_not_fitted(w_m: np.ndarray, broken: np.ndarray) -> str | None:
     if w[~b].max() < w[b].min():
         return (f"the outcomes separate (none broken up to {w[~b].max():.4g} J/kg, all from {w[b].min():.4g} J/kg): "
                 "W_m,min lies between, f_Mat is not determined; more velocities in between")
+    if w[~b].max() == w[b].min():
+        # Quasi-separation: both outcomes only at one energy. The likelihood then grows
+        # without bound as W_m,min approaches that energy from below and f_Mat grows.
+        level = w[b].min()
+        below = w[w < level]
+        return (f"the outcomes overlap only at {level:.4g} J/kg (none broken below, all broken above): W_m,min "
+                f"lies just below it{f' (above {below.max():.4g} J/kg)' if below.size else ''}, f_Mat is not "
+                "determined (steeper than any value); more velocities around it")
     return None
 
 
@@ -108,6 +116,11 @@ def fit_master_curve(w_m: np.ndarray, broken: np.ndarray, size: float, *, impact
     f_values, w_values = [], []
     for _ in range(resamples):
         pick = np.concatenate([rng.choice(g, size=len(g), replace=True) for g in groups])
+        if why_not_fitted(w[pick], b[pick]) is not None:
+            # The resample's outcomes separate (or are all alike): its likelihood grows
+            # without bound as f_Mat does, so the optimiser would stop anywhere; such a
+            # resample says "steeper than any finite f_Mat" and is left out (counted).
+            continue
         again = _fit(w[pick], b[pick], size, impacts, start=fitted)
         if again is not None:
             f_values.append(again[0])
