@@ -322,3 +322,39 @@ def test_setting_changes_read_missing_settings_as_their_default_then():
     assert changes == {"binder.damping_ratio": (0.1, 0.0),
                        "contact.rolling_model": (unrecorded({"rolling_model": "sds"}, "rolling_model"), "musen")}
     assert repr(changes["contact.rolling_model"][0]) == "'sds' (unrecorded: the value then)"
+
+
+def test_impact_section_from_committed_tables(tmp_path):
+    """The impact section rebuilds from docs/results/impact/ alone: per-velocity table,
+    the master-curve rule (quasi-separated outcomes are not fitted), the figures."""
+    import results_impact
+
+    study = Study.from_toml("impact").scaled(agglomerates=1, directions=1)
+    rows, sizes = [], []
+    for run in study.run_plan():
+        v = run.settings_values["impact.velocity"]
+        m_c = run.agglomerate.values["core_mixing"]
+        # m_C = 1 breaks from 40 m/s on, the others from 60 m/s on (one run per velocity)
+        broken = v >= (40.0 if m_c == 1.0 else 60.0)
+        rows.append({"run_id": run.run_id, "agglomerate": run.agglomerate.key, "agglomerate_seed": 1,
+                     "radius": 4e-3, "mixing": 0.5, "core_mixing": m_c, "direction_index": 0, "status": "ok",
+                     "velocity": v, "mass": 3.75e-4, "mass_specific_energy": v * v / 2, "broken": broken,
+                     "damage_ratio": min(1.0, (v / 100.0) ** 2), "largest_share": 0.3 if broken else 0.99,
+                     "debris_share": 0.1, "rebound_ratio": 0.5, "wall_time": 10.0})
+        sizes += [{"run_id": run.run_id, "velocity": v, "diameter": d, "q3": q}
+                  for d, q in ((5e-4, 0.2), (2e-3, 0.6), (6e-3, 1.0))]
+    folder = tmp_path / "results" / results_impact.IMPACT
+    folder.mkdir(parents=True)
+    pd.DataFrame(rows).to_csv(folder / "impact.csv", index=False)
+    pd.DataFrame(sizes).to_csv(folder / "impact_sizes.csv", index=False)
+    (folder / "impact.json").write_text(json.dumps({"study": study.to_dict(), "planned_runs": len(rows),
+                                                    "full_study_runs": 336}))
+    images = tmp_path / "images"
+    images.mkdir()
+    text = "\n".join(results_impact.impact_section(tmp_path / "results", images))
+    assert "## Beyond the paper: impact" in text and "21 finished runs (0 failed)" in text
+    assert "| 1 | 40 | 1 | 1 | 800 |" in text  # m_C = 1 broken at 40 m/s, W_m = 800 J/kg
+    # every group's outcomes separate cleanly at one energy step: no curve is claimed
+    assert text.count("not fitted") == 3 and "W_m,min lies between" in text
+    for name in ("probability", "damage", "sizes"):
+        assert (images / f"results_impact_{name}.png").stat().st_size > 1000
