@@ -49,8 +49,8 @@ constexpr int PB = FixMusenBondState::PREV_BOND;
 
 BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
-    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), packed(nullptr), listcoef(nullptr), nmax_listcoef(0), listcoef_stamp(-1),
-    breakage(1),
+    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), nmax_listcoef(0),
+    listcoef_stamp(-1), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch)
 {
@@ -75,7 +75,6 @@ BondMusenElastic::~BondMusenElastic()
     memory->destroy(tau);
     memory->destroy(area);
     memory->destroy(inertia);
-    memory->destroy(packed);
   }
   memory->destroy(listcoef);
 }
@@ -92,7 +91,6 @@ void BondMusenElastic::allocate()
   memory->create(tau, np1, "bond:tau");
   memory->create(area, np1, "bond:area");
   memory->create(inertia, np1, "bond:inertia");
-  memory->create(packed, np1, NPACKED, "bond:packed");
   memory->create(setflag, np1, "bond:setflag");
   for (int i = 1; i < np1; i++) setflag[i] = 0;
 }
@@ -167,12 +165,6 @@ void BondMusenElastic::coeff(int narg, char **arg)
 
 void BondMusenElastic::init_style()
 {
-  // Each bond is its own type (its own L0): the coefficients of a type side by side, so
-  // that the bond loop reads one cache line per bond instead of eight.
-  for (int i = 1; i <= atom->nbondtypes; i++) {
-    const double c[NPACKED] = {youngs[i], shear[i], diameter[i], length0[i], area[i], inertia[i], sigma[i], tau[i]};
-    for (int k = 0; k < NPACKED; k++) packed[i][k] = c[k];
-  }
   listcoef_stamp = -1;    // coefficients may have changed: copy them to the bond list again
   if (!atom->omega_flag || !atom->torque_flag || !atom->radius_flag)
     error->all(FLERR, "Bond style musen/elastic needs atoms with radius, omega and torque (atom_style bpm/sphere)");
@@ -392,17 +384,27 @@ void BondMusenElastic::compute(int eflag, int vflag)
   const int advance = !update->setupflag;
   BondBatch &B = *batch;
 
-  // The coefficients of each bond in bond list order, copied once per list: the bond
-  // loop then reads them in sequence (by type they lie all over memory, a cache miss per bond).
+  // The coefficients of each bond in bond list order (E, G, D, L0, A, I, sigma, tau),
+  // copied once per list: the bond loop then reads them in sequence (each bond is its
+  // own type, and by type they lie all over memory: a cache miss per bond).
   if (listcoef_stamp != state->list_stamp || nbondlist > nmax_listcoef) {
     if (nbondlist > nmax_listcoef) {
       nmax_listcoef = nbondlist + 1024;
       memory->destroy(listcoef);
-      memory->create(listcoef, nmax_listcoef, NPACKED, "bond:listcoef");
+      memory->create(listcoef, nmax_listcoef, NCOEF, "bond:listcoef");
     }
     for (int n = 0; n < nbondlist; n++) {
       const int type = bondlist[n][2];
-      if (type > 0) memcpy(listcoef[n], packed[type], NPACKED * sizeof(double));
+      if (type <= 0) continue;
+      double *c = listcoef[n];
+      c[0] = youngs[type];
+      c[1] = shear[type];
+      c[2] = diameter[type];
+      c[3] = length0[type];
+      c[4] = area[type];
+      c[5] = inertia[type];
+      c[6] = sigma[type];
+      c[7] = tau[type];
     }
     listcoef_stamp = state->list_stamp;
   }

@@ -25,9 +25,8 @@ class BondMusenElastic : public Bond {
   // length [m], normal and tangential strength [Pa]; cross-section area [m^2] and
   // second moment of area [m^4] derived from the diameter
   double *youngs, *shear, *diameter, *length0, *sigma, *tau, *area, *inertia;
-  static constexpr int NPACKED = 8;
-  double **packed;    // per type: E, G, D, L0, A, I, sigma, tau (filled by init_style)
-  double **listcoef;    // packed[type] of each bond, in bond list order
+  static constexpr int NCOEF = 8;
+  double **listcoef;    // per bond list entry: E, G, D, L0, A, I, sigma, tau of its type
   int nmax_listcoef;
   long listcoef_stamp;    // the state fix's list_stamp when listcoef was filled
   int breakage;    // MUSEN's CONSIDER_BREAKAGE: 0 none, 1 standard, 2 alternative
