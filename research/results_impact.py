@@ -19,17 +19,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from wrapper.campaign.impact_report import (MASTER_CURVE_TEXT, SEED, master_curves, per_velocity, plot_damage,
-                                            plot_probability, plot_sizes, size_distributions)
+from wrapper.campaign.impact_report import (MASTER_CURVE_TEXT, SEED, group_keys, master_curves, per_velocity,
+                                            plot_damage, plot_probability, plot_sizes, size_distributions)
 from wrapper.campaign.runner import load_study
-from wrapper.campaign.study import Study
+from wrapper.campaign.study import Study, shipped_studies
 from wrapper.campaign.table import study_table
 from wrapper.fileio import write_text_atomic
 from wrapper.statistics.summary import table_markdown
 
 IMPACT = "impact"  # the sub-folder of docs/results/ with the impact tables
-#: The group key of each shipped impact study (the swept agglomerate parameter).
-GROUP = {"impact": "core_mixing", "impact_homogeneous": "mixing"}
 KEEP = ["run_id", "agglomerate", "agglomerate_seed", "radius", "mixing", "core_mixing", "direction_index",
         "status", "velocity", "angle", "mass", "mass_specific_energy", "impact_energy", "peak_force",
         "contact_duration", "rebound_ratio", "rebound_speed_ratio", "broken", "n_fragments", "largest_share",
@@ -51,7 +49,7 @@ def collect_impact(folder: Path, tables: Path) -> None:
         frame.to_csv(tmp, index=False)
         tmp.replace(path)
     info = {"study": study.to_dict(), "planned_runs": len(study.run_plan()),
-            "full_study_runs": len(Study.from_toml(study.name).run_plan()) if study.name in GROUP else None}
+            "full_study_runs": len(Study.from_toml(study.name).run_plan()) if study.name in shipped_studies() else None}
     write_text_atomic(out / f"{study.name}.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
 
 
@@ -66,15 +64,13 @@ def impact_section(tables: Path, images: Path) -> list[str]:
              "into LAMMPS); the outcome when the spheres have left the target and no bond has broken for 0.1 ms. "
              "Broken: the paper's criterion on the fragments at the end (at least 2 fragments of 4 spheres or "
              "more, the largest at most 90 % of the volume). W_m = v^2/2 is the mass-specific impact energy.", ""]
-    fits_all = {}
     for name in names:
         info = json.loads((folder / f"{name}.json").read_text(encoding="utf-8"))
         runs = pd.read_csv(folder / f"{name}.csv")
         ok = runs[runs.status == "ok"].copy()
         ok["broken"] = ok.broken.astype(bool)
-        key = GROUP.get(name, "core_mixing")
-        keys = [key] if ok[key].nunique() > 1 else []
         study = info["study"]
+        keys = group_keys(study["sweep"], ok)
         wall = float(ok.wall_time.sum())
         full = info.get("full_study_runs")
         lines += [f"### `{name}`", "",
@@ -90,7 +86,6 @@ def impact_section(tables: Path, images: Path) -> list[str]:
         per = per_velocity(ok, keys)
         lines += [table_markdown(per, ".4g"), ""]
         fits = master_curves(ok, keys, np.random.default_rng(SEED))
-        fits_all[name] = (fits, keys)
         table = pd.DataFrame([f[0] for f in fits])
         lines += [MASTER_CURVE_TEXT, "", table_markdown(table, ".4g"), ""]
         plot_probability(fits, keys, images / f"results_{name}_probability.png")

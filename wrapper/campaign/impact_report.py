@@ -26,8 +26,10 @@ from wrapper.statistics.summary import table_markdown
 SEED = 20261218  # bootstrap resampling of the master-curve fits
 
 
-def _groups(study, ok: pd.DataFrame) -> list[str]:
-    return [k for k, v in study.sweep.items() if len(v) > 1 and k in ok]
+def group_keys(sweep: dict[str, list[Any]], ok: pd.DataFrame) -> list[str]:
+    """The agglomerate parameters a study really sweeps (``sweep``: its ``Study.sweep``),
+    which group its impacts."""
+    return [k for k, v in sweep.items() if len(v) > 1 and k in ok]
 
 
 def per_velocity(ok: pd.DataFrame, keys: list[str]) -> pd.DataFrame:
@@ -77,7 +79,7 @@ def size_distributions(study, ok: pd.DataFrame, out: Path) -> pd.DataFrame:
 
 def impact_sections(study, ok: pd.DataFrame, out: Path, folder: Path) -> list[str]:
     """Markdown lines of the impact study's sections; writes the figures and CSVs."""
-    keys = _groups(study, ok)
+    keys = group_keys(study.sweep, ok)
     per = per_velocity(ok, keys)
     per.to_csv(folder / "impact_per_velocity.csv", index=False)
     lines = ["## Breakage probability, damage and rebound per impact velocity", "",

@@ -85,22 +85,20 @@ def study_rows(study: "Study", out: Path) -> list[dict[str, Any]]:
             for key in IMPACT_COLUMNS:
                 row[key] = summary.get(key)
             row["broken"] = bool(summary.get("broken", False))
-            row.update(steps=result.get("steps"), stop_reason=result.get("stop_reason"),
-                       wall_time=result.get("wall_time"), error=(result.get("error") or "").splitlines()[:1] or [""])
-            row["error"] = row["error"][0]
-            rows.append(row)
-            continue
-        breakage = result.get("breakage") or {}
-        for key in BREAKAGE_KEYS:
-            row[key] = breakage.get(key)
-        row["broken"] = bool(breakage.get("broken", False))
-        mass = _agglomerate_mass(out / agg.folder, density, masses)
-        row["agglomerate_mass"] = mass
-        energy = breakage.get("breakage_energy")
-        row["breakage_energy_per_mass"] = energy / mass if energy is not None and mass else None
-        row.update(steps=result.get("steps"), stopped_early=result.get("stopped_early"),
-                   wall_time=result.get("wall_time"), error=(result.get("error") or "").splitlines()[0:1] or [""])
-        row["error"] = row["error"][0]
+            how_it_ended = "stop_reason"
+        else:
+            breakage = result.get("breakage") or {}
+            for key in BREAKAGE_KEYS:
+                row[key] = breakage.get(key)
+            row["broken"] = bool(breakage.get("broken", False))
+            mass = _agglomerate_mass(out / agg.folder, density, masses)
+            row["agglomerate_mass"] = mass
+            energy = breakage.get("breakage_energy")
+            row["breakage_energy_per_mass"] = energy / mass if energy is not None and mass else None
+            how_it_ended = "stopped_early"
+        row.update({"steps": result.get("steps"), how_it_ended: result.get(how_it_ended),
+                    "wall_time": result.get("wall_time"),
+                    "error": ((result.get("error") or "").splitlines() or [""])[0]})
         rows.append(row)
     return rows
 
