@@ -30,7 +30,7 @@ namespace LAMMPS_NS {
 struct BondBatch {
   static constexpr int SIZE = 64;
   static constexpr int NDATA = FixMusenBondState::NDATA;
-  int n[SIZE], left[SIZE], right[SIZE], fresh[SIZE], breaks[SIZE];
+  int live[SIZE], fresh[SIZE], breaks[SIZE];
   alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
   alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
   alignas(64) double wl[3][SIZE];    // spin of L [1/s]
@@ -49,7 +49,8 @@ constexpr int PB = FixMusenBondState::PREV_BOND;
 
 BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
-    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), nmax_listcoef(0),
+    sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), listends(nullptr),
+    nmax_listcoef(0),
     listcoef_stamp(-1), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch)
@@ -77,6 +78,7 @@ BondMusenElastic::~BondMusenElastic()
     memory->destroy(inertia);
   }
   memory->destroy(listcoef);
+  memory->destroy(listends);
 }
 
 void BondMusenElastic::allocate()
@@ -367,109 +369,114 @@ void BondMusenElastic::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
 
-  double **x = atom->x;
-  double **v = atom->v;
-  double **omega = atom->omega;
-  double **f = atom->f;
-  double **torque = atom->torque;
+  // atom arrays are contiguous: x[i][k] is x[0][3 i + k]
+  const double *x = atom->x[0];
+  const double *v = atom->v[0];
+  const double *omega = atom->omega[0];
+  double *f = atom->f[0];
+  double *torque = atom->torque[0];
   tagint *tag = atom->tag;
   const int nlocal = atom->nlocal;
   const int newton_bond = force->newton_bond;
   int **bondlist = neighbor->bondlist;
   const int nbondlist = neighbor->nbondlist;
-  double **store = state->bondstore;
+  double **store = state->bondstore;    // [k][n]: columns in bond list order
   const double dt = update->dt;
   // LAMMPS's setup (each `run`) evaluates the forces again at the same positions: the
   // state is then used as it is, not advanced, so a run cut into pieces is the same run.
   const int advance = !update->setupflag;
   BondBatch &B = *batch;
 
-  // The coefficients of each bond in bond list order (E, G, D, L0, A, I, sigma, tau),
-  // copied once per list: the bond loop then reads them in sequence (each bond is its
-  // own type, and by type they lie all over memory: a cache miss per bond).
+  // Once per bond list: each entry's ends (left = the lower atom id, so that every rank
+  // and every list order sees a bond the same way round: MUSEN's left sphere is the
+  // bond's first) and its coefficients (E, G, D, L0, A, I, sigma, tau), in columns in
+  // list order, so that the bond loop reads them in sequence (each bond is its own type,
+  // and by type they lie all over memory).
   if (listcoef_stamp != state->list_stamp || nbondlist > nmax_listcoef) {
     if (nbondlist > nmax_listcoef) {
       nmax_listcoef = nbondlist + 1024;
       memory->destroy(listcoef);
-      memory->create(listcoef, nmax_listcoef, NCOEF, "bond:listcoef");
+      memory->destroy(listends);
+      memory->create(listcoef, NCOEF, nmax_listcoef, "bond:listcoef");
+      memory->create(listends, 2, nmax_listcoef, "bond:listends");
     }
+    double *const *c = listcoef;
     for (int n = 0; n < nbondlist; n++) {
-      const int type = bondlist[n][2];
-      if (type <= 0) continue;
-      double *c = listcoef[n];
-      c[0] = youngs[type];
-      c[1] = shear[type];
-      c[2] = diameter[type];
-      c[3] = length0[type];
-      c[4] = area[type];
-      c[5] = inertia[type];
-      c[6] = sigma[type];
-      c[7] = tau[type];
-    }
-    listcoef_stamp = state->list_stamp;
-  }
-
-  for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
-    // gather: the batch's bonds (broken ones left out), each seen from its lower atom id
-    int nb = 0, any_fresh = 0;
-    for (int n = first; n < nbondlist && n < first + BondBatch::SIZE; n++) {
-      const int type = bondlist[n][2];
-      if (type <= 0) continue;
-      // MUSEN's left sphere is the bond's first; here the one with the lower atom id, so
-      // that every rank and every bond list order sees the bond the same way round.
       int left = bondlist[n][0], right = bondlist[n][1];
       if (tag[left] > tag[right]) {
         const int t = left;
         left = right;
         right = t;
       }
-      B.n[nb] = n;
-      B.left[nb] = left;
-      B.right[nb] = right;
-      const double *s = store[n];
-      for (int k = 0; k < 3; k++) {
-        B.cb[k][nb] = x[left][k] - x[right][k];    // the bond, from right to left
-        B.dv[k][nb] = v[left][k] - v[right][k];
-        B.wl[k][nb] = omega[left][k];
-        B.wr[k][nb] = omega[right][k];
+      listends[0][n] = left;
+      listends[1][n] = right;
+      const int type = bondlist[n][2];
+      if (type <= 0) {
+        for (int k = 0; k < NCOEF; k++) c[k][n] = 1.0;    // inert numbers for a lane not used
+        continue;
       }
-      for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k][nb] = s[k];
-      // First evaluation (t = 0): MUSEN starts from a zero state.
-      B.fresh[nb] = s[PB] == 0.0 && s[PB + 1] == 0.0 && s[PB + 2] == 0.0;
-      any_fresh |= B.fresh[nb];
-      const double *c = listcoef[n];
-      B.E[nb] = c[0];
-      B.G[nb] = c[1];
-      B.D[nb] = c[2];
-      B.L0[nb] = c[3];
-      B.A[nb] = c[4];
-      B.I[nb] = c[5];
-      B.sigma[nb] = c[6];
-      B.tau[nb] = c[7];
-      nb++;
+      c[0][n] = youngs[type];
+      c[1][n] = shear[type];
+      c[2][n] = diameter[type];
+      c[3][n] = length0[type];
+      c[4][n] = area[type];
+      c[5][n] = inertia[type];
+      c[6][n] = sigma[type];
+      c[7][n] = tau[type];
     }
+    listcoef_stamp = state->list_stamp;
+  }
+  double *const coefcol[NCOEF] = {B.E, B.G, B.D, B.L0, B.A, B.I, B.sigma, B.tau};
+
+  for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
+    const int nb = nbondlist - first < BondBatch::SIZE ? nbondlist - first : BondBatch::SIZE;
+    // gather: the batch's ends' positions, velocities and spins; its state and
+    // coefficients are contiguous columns. A bond broken since the list was built
+    // (type 0) is computed with the others and then ignored.
+    int any_fresh = 0;
+    for (int b = 0; b < nb; b++) {
+      const int n = first + b;
+      const int left = listends[0][n], right = listends[1][n];
+      B.live[b] = bondlist[n][2] > 0;
+      const double *xl = x + 3 * left, *xr = x + 3 * right;
+      const double *vl = v + 3 * left, *vr = v + 3 * right;
+      const double *wl = omega + 3 * left, *wr = omega + 3 * right;
+      for (int k = 0; k < 3; k++) {
+        B.cb[k][b] = xl[k] - xr[k];    // the bond, from right to left
+        B.dv[k][b] = vl[k] - vr[k];
+        B.wl[k][b] = wl[k];
+        B.wr[k][b] = wr[k];
+      }
+      // First evaluation (t = 0): MUSEN starts from a zero state.
+      B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
+      any_fresh |= B.fresh[b] & B.live[b];
+    }
+    for (int k = 0; k < FixMusenBondState::NDATA; k++) memcpy(B.s[k], store[k] + first, nb * sizeof(double));
+    for (int k = 0; k < NCOEF; k++) memcpy(coefcol[k], listcoef[k] + first, nb * sizeof(double));
 
     compute_batch(B, nb, dt, breakage, advance, advance && !any_fresh);
 
     // scatter, in bond list order: the state, then a break or the forces
+    for (int k = 0; k < FixMusenBondState::NDATA; k++) memcpy(store[k] + first, B.s[k], nb * sizeof(double));
     for (int b = 0; b < nb; b++) {
-      const int n = B.n[b], left = B.left[b], right = B.right[b];
-      double *s = store[n];
-      for (int k = 0; k < FixMusenBondState::NDATA; k++) s[k] = B.s[k][b];
+      if (!B.live[b]) continue;
+      const int n = first + b, left = listends[0][n], right = listends[1][n];
       if (B.breaks[b]) {
         break_bond(n, left, right);
         continue;    // a bond that breaks acts no more, already in this step
       }
       if (newton_bond || left < nlocal) {
+        double *fl = f + 3 * left, *tl = torque + 3 * left;
         for (int k = 0; k < 3; k++) {
-          f[left][k] += B.F[k][b];
-          torque[left][k] += B.TL[k][b];
+          fl[k] += B.F[k][b];
+          tl[k] += B.TL[k][b];
         }
       }
       if (newton_bond || right < nlocal) {
+        double *fr = f + 3 * right, *tr = torque + 3 * right;
         for (int k = 0; k < 3; k++) {
-          f[right][k] -= B.F[k][b];
-          torque[right][k] -= B.TR[k][b];
+          fr[k] -= B.F[k][b];
+          tr[k] -= B.TR[k][b];
         }
       }
       if (evflag)

@@ -26,7 +26,8 @@ class BondMusenElastic : public Bond {
   // second moment of area [m^4] derived from the diameter
   double *youngs, *shear, *diameter, *length0, *sigma, *tau, *area, *inertia;
   static constexpr int NCOEF = 8;
-  double **listcoef;    // per bond list entry: E, G, D, L0, A, I, sigma, tau of its type
+  double **listcoef;    // [NCOEF][bond list entry]: E, G, D, L0, A, I, sigma, tau of its type
+  int **listends;       // [2][bond list entry]: its left (lower atom id) and right atom
   int nmax_listcoef;
   long listcoef_stamp;    // the state fix's list_stamp when listcoef was filled
   int breakage;    // MUSEN's CONSIDER_BREAKAGE: 0 none, 1 standard, 2 alternative

@@ -57,7 +57,8 @@ void FixMusenBondState::store_to_atoms()
       if (i >= nlocal) continue;
       int m = slot(i, tag[ends[1 - e]]);
       if (m < 0) continue;
-      memcpy(&atomstate[i][m * NDATA], bondstore[n], NDATA * sizeof(double));
+      double *a = &atomstate[i][m * NDATA];
+      for (int k = 0; k < NDATA; k++) a[k] = bondstore[k][n];
     }
   }
 }
@@ -68,7 +69,7 @@ void FixMusenBondState::load_from_atoms()
   if (nbondlist > nmax_list) {
     nmax_list = nbondlist + 1024;
     memory->destroy(bondstore);
-    memory->create(bondstore, nmax_list, NDATA, "musen/bond/state:bondstore");
+    memory->create(bondstore, NDATA, nmax_list, "musen/bond/state:bondstore");
   }
   int nlocal = atom->nlocal;
   tagint *tag = atom->tag;
@@ -85,7 +86,8 @@ void FixMusenBondState::load_from_atoms()
       m = slot(i2, tag[i1]);
     }
     if (m < 0) error->one(FLERR, "musen/elastic: bond {}-{} has no stored state", tag[i1], tag[i2]);
-    memcpy(bondstore[n], &atomstate[i][m * NDATA], NDATA * sizeof(double));
+    const double *a = &atomstate[i][m * NDATA];
+    for (int k = 0; k < NDATA; k++) bondstore[k][n] = a[k];
   }
   list_valid = 1;
   list_stamp++;

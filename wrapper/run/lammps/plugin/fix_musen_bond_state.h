@@ -4,8 +4,9 @@
    torsion and bending moments and the bond vector of the previous step (12 numbers).
    This internal fix (style MUSEN/BOND/STATE, created by the bond style) holds them twice:
    per atom and bond slot, so they migrate with the atoms between MPI ranks (grow, copy,
-   pack/unpack exchange), and aligned with LAMMPS's bond list (`bondstore`), where the
-   bond style reads and updates them every step. Before atoms move between ranks
+   pack/unpack exchange), and aligned with LAMMPS's bond list (`bondstore`, in columns:
+   bondstore[k][n] is number k of list entry n), where the bond style reads and updates
+   them every step. Before atoms move between ranks
    (pre_exchange) the list copy is written back to the atoms; after the bond list is
    rebuilt (post_neighbor) it is read again. Restart files do not carry the state. */
 #ifndef CORESHELL_FIX_MUSEN_BOND_STATE_H
@@ -37,7 +38,8 @@ class FixMusenBondState : public Fix {
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
 
-  double **bondstore;    // [neighbor->nbondlist][NDATA]
+  double **bondstore;    // [NDATA][neighbor->nbondlist]: columns, so the bond style reads
+                         // a batch of bonds' state as contiguous vectors
   long list_stamp;       // counts the bond lists bondstore was aligned with
 
  private:
