@@ -2,8 +2,10 @@
 #include "fix_musen_rolling.h"
 
 #include "atom.h"
+#include "comm.h"
 #include "domain.h"
 #include "error.h"
+#include "force.h"
 #include "memory.h"
 #include "neigh_list.h"
 #include "neighbor.h"
@@ -28,9 +30,10 @@ inline double hertz_elastic(double estar, double rstar, double overlap)
 }    // namespace
 
 FixMusenRolling::FixMusenRolling(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), nmax(0), last_torque(nullptr), last_tag(nullptr), last_step(-1),
+    Fix(lmp, narg, arg), list(nullptr), nmax_load(0), load(nullptr), nmax(0), last_torque(nullptr), last_tag(nullptr), last_step(-1),
     last_nlocal(-1)
 {
+  comm_reverse = 1;    // loads of ghost spheres go back to their owners
   if (narg < 5) error->all(FLERR, "Illegal fix musen/rolling command: fix ID group musen/rolling mu_r E_pp ...");
   friction = utils::numeric(FLERR, arg[3], false, lmp);
   estar_pp = utils::numeric(FLERR, arg[4], false, lmp);
@@ -66,6 +69,7 @@ FixMusenRolling::~FixMusenRolling()
 {
   memory->destroy(last_torque);
   memory->destroy(last_tag);
+  memory->destroy(load);
 }
 
 int FixMusenRolling::setmask()
@@ -81,8 +85,9 @@ void FixMusenRolling::init()
     w.region = domain->get_region_by_id(w.id);
     if (!w.region) error->all(FLERR, "Fix musen/rolling: region {} does not exist", w.id);
   }
-  // every sphere sees all its neighbours (owned and ghost): torques go to owned spheres only
-  neighbor->add_request(this, NeighConst::REQ_FULL | NeighConst::REQ_SIZE);
+  // each pair once (the granular pair style's list): the Hertz force of a contact is
+  // the same number seen from either sphere, so it is computed once and added to both
+  neighbor->add_request(this, NeighConst::REQ_SIZE);
 }
 
 void FixMusenRolling::init_list(int /*id*/, NeighList *ptr)
@@ -133,39 +138,53 @@ void FixMusenRolling::apply(bool store)
   }
   for (auto &w : regions) w.region->prematch();
 
-  const int inum = list->inum;
-  int *ilist = list->ilist;
-  int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
-
   if (store)
     for (int i = 0; i < nlocal; i++) {
       last_torque[i][0] = last_torque[i][1] = last_torque[i][2] = 0.0;
       last_tag[i] = tag[i];
     }
 
+  // the sphere pairs' part of each sphere's load, over the half list
+  const int nall = nlocal + atom->nghost;
+  if (nall > nmax_load) {
+    nmax_load = atom->nmax > nall ? atom->nmax : nall;
+    memory->destroy(load);
+    memory->create(load, nmax_load, "musen/rolling:load");
+  }
+  for (int i = 0; i < nall; i++) load[i] = 0.0;
+  const int inum = list->inum;
+  int *ilist = list->ilist;
+  int *numneigh = list->numneigh;
+  int **firstneigh = list->firstneigh;
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
-    if (i >= nlocal || !(mask[i] & groupbit)) continue;
-    const double *w = omega[i];
-    if (!(fabs(w[0]) > MIN_SIGNIFICANT || fabs(w[1]) > MIN_SIGNIFICANT || fabs(w[2]) > MIN_SIGNIFICANT)) continue;
-    const double ri = radius[i];
-    double load = 0.0;    // sum of the elastic normal forces of the sphere's contacts [N]
-
+    const double xi = x[i][0], yi = x[i][1], zi = x[i][2], ri = radius[i];
     int *jlist = firstneigh[i];
     for (int jj = 0; jj < numneigh[i]; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
-      const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
+      const double dx = xi - x[j][0], dy = yi - x[j][1], dz = zi - x[j][2];
       const double rsq = dx * dx + dy * dy + dz * dz;
       const double radsum = ri + radius[j];
       if (rsq >= radsum * radsum) continue;
       const double overlap = radsum - sqrt(rsq);
-      load += hertz_elastic(estar_pp, ri * radius[j] / radsum, overlap);
+      const double fn = hertz_elastic(estar_pp, ri * radius[j] / radsum, overlap);
+      load[i] += fn;
+      load[j] += fn;
     }
+  }
+  // with newton_pair on a pair with a ghost sphere is in one rank's list only
+  if (force->newton_pair) comm->reverse_comm(this);
+
+  for (int i = 0; i < nlocal; i++) {
+    if (!(mask[i] & groupbit)) continue;
+    const double *w = omega[i];
+    if (!(fabs(w[0]) > MIN_SIGNIFICANT || fabs(w[1]) > MIN_SIGNIFICANT || fabs(w[2]) > MIN_SIGNIFICANT)) continue;
+    const double ri = radius[i];
+    double sum = load[i];
     for (const auto &p : planes) {
       const double gap = p.sign * (x[i][2] - p.z);
       const double overlap = ri - fabs(gap);
-      if (gap >= 0.0 && overlap > 0.0) load += hertz_elastic(p.estar, ri, overlap);
+      if (gap >= 0.0 && overlap > 0.0) sum += hertz_elastic(p.estar, ri, overlap);
     }
     for (const auto &wall : regions) {
       Region *region = wall.region;
@@ -173,12 +192,12 @@ void FixMusenRolling::apply(bool store)
       const int n = region->surface(x[i][0], x[i][1], x[i][2], ri);
       for (int c = 0; c < n; c++) {
         const double overlap = ri - region->contact[c].r;
-        if (overlap > 0.0) load += hertz_elastic(wall.estar, ri, overlap);
+        if (overlap > 0.0) sum += hertz_elastic(wall.estar, ri, overlap);
       }
     }
-    if (load == 0.0) continue;
+    if (sum == 0.0) continue;
     const double wlen = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-    const double scale = -friction * load * ri / wlen;
+    const double scale = -friction * sum * ri / wlen;
     for (int k = 0; k < 3; k++) {
       const double t = w[k] * scale;
       torque[i][k] += t;
@@ -191,7 +210,18 @@ void FixMusenRolling::apply(bool store)
   }
 }
 
+int FixMusenRolling::pack_reverse_comm(int n, int first, double *buf)
+{
+  for (int i = 0; i < n; i++) buf[i] = load[first + i];
+  return n;
+}
+
+void FixMusenRolling::unpack_reverse_comm(int n, int *list, double *buf)
+{
+  for (int i = 0; i < n; i++) load[list[i]] += buf[i];
+}
+
 double FixMusenRolling::memory_usage()
 {
-  return (double) nmax * (3 * sizeof(double) + sizeof(tagint));
+  return (double) nmax * (3 * sizeof(double) + sizeof(tagint)) + (double) nmax_load * sizeof(double);
 }

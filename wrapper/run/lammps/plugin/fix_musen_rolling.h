@@ -28,6 +28,8 @@ class FixMusenRolling : public Fix {
   void setup(int) override;
   void post_force(int) override;
   double memory_usage() override;
+  int pack_reverse_comm(int, int, double *) override;
+  void unpack_reverse_comm(int, int *, double *) override;
 
  private:
   struct Plane {
@@ -44,7 +46,9 @@ class FixMusenRolling : public Fix {
   double estar_pp;
   std::vector<Plane> planes;
   std::vector<Wall> regions;
-  class NeighList *list;
+  class NeighList *list;    // half list (the pair style's kind): each pair once
+  int nmax_load;
+  double *load;    // [nall] sum of the elastic normal forces of each sphere's contacts [N]
 
   // The torques of the last step, reused by the setup of a following run at the same
   // step (MUSEN's torque uses the half-step spin, which a setup no longer has).
