@@ -35,8 +35,8 @@ struct BondBatch {
   alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
   alignas(64) double wl[3][SIZE];    // spin of L [1/s]
   alignas(64) double wr[3][SIZE];    // spin of R [1/s]
-  alignas(64) double s[NDATA][SIZE];    // the bond's state, in and out
-  alignas(64) double E[SIZE], G[SIZE], D[SIZE], L0[SIZE], A[SIZE], I[SIZE], sigma[SIZE], tau[SIZE];
+  double *s[NDATA];    // the batch's state, in and out: its part of the state fix's columns
+  const double *E, *G, *D, *L0, *A, *I, *sigma, *tau;    // its part of the coefficient columns
   alignas(64) double F[3][SIZE];     // force on L [N]
   alignas(64) double TL[3][SIZE];    // torque on L [N m]
   alignas(64) double TR[3][SIZE];    // minus the torque on R [N m]
@@ -221,6 +221,12 @@ template <bool STEADY, int RULE>
 inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb, const double dt,
                                                       const int advance)
 {
+  // the state and coefficient columns are distinct arrays, and each lane touches only
+  // its own element of each: no dependence between iterations
+  double *__restrict const *S = B.s;
+  const double *__restrict E_ = B.E, *__restrict G_ = B.G, *__restrict D_ = B.D, *__restrict L0_ = B.L0;
+  const double *__restrict A_ = B.A, *__restrict I_ = B.I, *__restrict sigma_ = B.sigma, *__restrict tau_ = B.tau;
+#pragma GCC ivdep
   for (int b = 0; b < nb; b++) {
     const double cb0 = B.cb[0][b], cb1 = B.cb[1][b], cb2 = B.cb[2][b];
     const double distance = sqrt(cb0 * cb0 + cb1 * cb1 + cb2 * cb2);
@@ -229,7 +235,7 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     // (no && or ||, which are branches: the loop must be free of control flow to vectorise)
     const int fresh = STEADY ? 0 : B.fresh[b];
     const int use = STEADY ? 1 : advance & (1 - fresh);
-    const double E = B.E[b], G = B.G[b], L0 = B.L0[b], A = B.A[b], I = B.I[b];
+    const double E = E_[b], G = G_[b], L0 = L0_[b], A = A_[b], I = I_[b];
 
     // --- the incremental state (MUSEN's advance of the carried vectors) ---
     const double wl0 = B.wl[0][b], wl1 = B.wl[1][b], wl2 = B.wl[2][b];
@@ -239,7 +245,7 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     // tmp = sumAngleVel x rAC; relativeVelocity = v_L - v_R - tmp
     const double t0 = sa1 * r2 - sa2 * r1, t1 = sa2 * r0 - sa0 * r2, t2 = sa0 * r1 - sa1 * r0;
     const double rv0 = B.dv[0][b] - t0, rv1 = B.dv[1][b] - t1, rv2 = B.dv[2][b] - t2;
-    const double p0 = B.s[PB + 0][b], p1 = B.s[PB + 1][b], p2 = B.s[PB + 2][b];    // PrevBond
+    const double p0 = S[PB + 0][b], p1 = S[PB + 1][b], p2 = S[PB + 2][b];    // PrevBond
     // tempVector = PrevBond x currentBond
     const double tv0 = p1 * cb2 - p2 * cb1, tv1 = p2 * cb0 - p0 * cb2, tv2 = p0 * cb1 - p1 * cb0;
     const double phiScale = (sa0 * c0 + sa1 * c1 + sa2 * c2) * dt * 0.5;
@@ -260,30 +266,30 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     (void) p0;
 #define MUSEN_ROTATE(q, i0, i1, i2)                                                              \
   {                                                                                              \
-    const double x0 = B.s[q][b], x1 = B.s[q + 1][b], x2 = B.s[q + 2][b];                         \
+    const double x0 = S[q][b], x1 = S[q + 1][b], x2 = S[q + 2][b];                         \
     const double y0 = m00 * x0 + m01 * x1 + m02 * x2 - (i0);                                     \
     const double y1 = m10 * x0 + m11 * x1 + m12 * x2 - (i1);                                     \
     const double y2 = m20 * x0 + m21 * x1 + m22 * x2 - (i2);                                     \
     st[q] = STEADY ? y0 : (use ? y0 : x0);                                                       \
     st[q + 1] = STEADY ? y1 : (use ? y1 : x1);                                                   \
     st[q + 2] = STEADY ? y2 : (use ? y2 : x2);                                                   \
-    B.s[q][b] = st[q];                                                                           \
-    B.s[q + 1][b] = st[q + 1];                                                                   \
-    B.s[q + 2][b] = st[q + 2];                                                                   \
+    S[q][b] = st[q];                                                                           \
+    S[q + 1][b] = st[q + 1];                                                                   \
+    S[q + 2][b] = st[q + 2];                                                                   \
   }
     MUSEN_ROTATE(0, tvl0 * dt, tvl1 * dt, tvl2 * dt)
     MUSEN_ROTATE(3, na0 * kTorsion, na1 * kTorsion, na2 * kTorsion)
     MUSEN_ROTATE(6, ta0 * kBending, ta1 * kBending, ta2 * kBending)
 #undef MUSEN_ROTATE
     if (STEADY) {
-      B.s[PB + 0][b] = cb0;
-      B.s[PB + 1][b] = cb1;
-      B.s[PB + 2][b] = cb2;
+      S[PB + 0][b] = cb0;
+      S[PB + 1][b] = cb1;
+      S[PB + 2][b] = cb2;
     } else {
       const int newPrev = fresh | advance;
-      B.s[PB + 0][b] = newPrev ? cb0 : p0;
-      B.s[PB + 1][b] = newPrev ? cb1 : p1;
-      B.s[PB + 2][b] = newPrev ? cb2 : p2;
+      S[PB + 0][b] = newPrev ? cb0 : p0;
+      S[PB + 1][b] = newPrev ? cb1 : p1;
+      S[PB + 2][b] = newPrev ? cb2 : p2;
     }
 
     // --- forces and moments ---
@@ -309,12 +315,12 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     {
       const double fl = sqrt(n0 * n0 + n1 * n1 + n2 * n2);
       const double forceLength = strain <= 0 ? -fl : fl;    // negative in compression
-      const double D = B.D[b];
+      const double D = D_[b];
       const double maxStress1 = forceLength / A;
       const double maxStress2 = sqrt(st[6] * st[6] + st[7] * st[7] + st[8] * st[8]) * D / (2.0 * I);
       const double maxTorque1 = sqrt(g0 * g0 + g1 * g1 + g2 * g2) / A;
       const double maxTorque2 = sqrt(st[3] * st[3] + st[4] * st[4] + st[5] * st[5]) * D / (4.0 * I);
-      const double sigma = B.sigma[b], tau = B.tau[b];
+      const double sigma = sigma_[b], tau = tau_[b];
       const int standard = (maxStress1 + maxStress2 >= sigma) | (maxTorque1 + maxTorque2 >= tau);
       const int alternative = (maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0)) |
           (maxTorque1 >= tau) | (maxTorque2 >= tau);
@@ -426,7 +432,6 @@ void BondMusenElastic::compute(int eflag, int vflag)
     }
     listcoef_stamp = state->list_stamp;
   }
-  double *const coefcol[NCOEF] = {B.E, B.G, B.D, B.L0, B.A, B.I, B.sigma, B.tau};
 
   for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
     const int nb = nbondlist - first < BondBatch::SIZE ? nbondlist - first : BondBatch::SIZE;
@@ -451,13 +456,19 @@ void BondMusenElastic::compute(int eflag, int vflag)
       B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
       any_fresh |= B.fresh[b] & B.live[b];
     }
-    for (int k = 0; k < FixMusenBondState::NDATA; k++) memcpy(B.s[k], store[k] + first, nb * sizeof(double));
-    for (int k = 0; k < NCOEF; k++) memcpy(coefcol[k], listcoef[k] + first, nb * sizeof(double));
+    for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k] = store[k] + first;
+    B.E = listcoef[0] + first;
+    B.G = listcoef[1] + first;
+    B.D = listcoef[2] + first;
+    B.L0 = listcoef[3] + first;
+    B.A = listcoef[4] + first;
+    B.I = listcoef[5] + first;
+    B.sigma = listcoef[6] + first;
+    B.tau = listcoef[7] + first;
 
     compute_batch(B, nb, dt, breakage, advance, advance && !any_fresh);
 
-    // scatter, in bond list order: the state, then a break or the forces
-    for (int k = 0; k < FixMusenBondState::NDATA; k++) memcpy(store[k] + first, B.s[k], nb * sizeof(double));
+    // scatter, in bond list order (the state is already in place): a break or the forces
     for (int b = 0; b < nb; b++) {
       if (!B.live[b]) continue;
       const int n = first + b, left = listends[0][n], right = listends[1][n];
