@@ -178,13 +178,17 @@ def step_limits(agg: Agglomerate, settings: SimulationSettings):
 def neighbour_geometry(agg: Agglomerate, positions: np.ndarray, z_low: float,
                        z_high: float) -> tuple[float, float, np.ndarray]:
     """(neighbour skin [m], communication cutoff [m], box [[lo, hi]] x 3 [m]) of a deck:
-    the skin a fifth of the smallest radius, the cutoff the longest bond's 1.5 (or two
+    the skin 0.6 of the smallest radius, the cutoff the longest bond's 1.5 (or two
     largest radii) plus the skin, the box the spheres' lateral reach and ``z_low``..
     ``z_high`` (platens or target) with two largest radii to spare (``boundary m``
     grows it as spheres move)."""
     radii = agg.radii
     r_small, r_max = float(radii.min()), float(radii.max())
-    skin = 0.2 * r_small
+    # The skin only sets how often the neighbour lists are rebuilt (check yes: whenever a
+    # sphere moved half of it), not the physics. Spheres knocked loose fly off at 10-20 m/s
+    # and force a rebuild every few dozen steps; 0.6 r_small was the fastest of 0.2-0.8
+    # (a rebuild costs more than the longer lists: 1.04x over 0.2 on a 4 mm compression).
+    skin = 0.6 * r_small
     max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
     comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
     reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
