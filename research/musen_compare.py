@@ -84,8 +84,9 @@ def case_settings(case: dict[str, Any], tables: dict[str, Any]) -> SimulationSet
     return SimulationSettings.from_mapping(tables)
 
 
-def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict[str, Any]:
-    """Compress one case in one mode (or reuse its finished run) and compare it with MUSEN."""
+def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str, ranks: int = 1) -> dict[str, Any]:
+    """Compress one case in one mode on ``ranks`` MPI ranks (or reuse its finished run) and
+    compare it with MUSEN."""
     from wrapper.run.compress import compress
     from wrapper.run.folder import read_run_record
 
@@ -96,8 +97,10 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict
     record = read_run_record(run_dir) if done else None
     # A finished run counts if its settings read back as these (keys added since take their defaults).
     same = record is not None and SimulationSettings.from_record(record["settings"]) == settings
+    same = same and record.get("ranks", 1) == ranks
     if record is None or record.get("status") != "ok" or not same:
-        record = compress(case_dir / "agglomerate", run_dir, settings, case["direction"], progress=False)
+        record = compress(case_dir / "agglomerate", run_dir, settings, case["direction"], ranks=ranks,
+                          progress=False)
         analyze_run(run_dir)
     ours = read_run_curves(run_dir)
     musen = read_run_curves(case_dir / "run")
@@ -110,6 +113,7 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str) -> dict
         "ours": {k: ours.breakage.get(k) for k in BREAKAGE_KEYS} | {"broken_at_breakage": ours.broken_at_breakage},
         "musen": {k: musen.breakage.get(k) for k in BREAKAGE_KEYS} | {"broken_at_breakage": musen.broken_at_breakage},
         "steps": steps,
+        "ranks": ranks,
         "ms_per_step": 1e3 * record["wall_time"] / steps,
         "shear_check_share": record.get("shear_check_time", 0.0) / record["wall_time"],
         "shear_breaks": record.get("shear_breaks", 0),
@@ -225,6 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--markdown", help="write the Markdown table here (e.g. docs/musen.md)")
     parser.add_argument("--notes", help="a Markdown file of findings to put under the tables")
     parser.add_argument("--earlier", help="JSON output of an earlier run: rows of modes not run now are added")
+    parser.add_argument("--ranks", type=int, default=1,
+                        help="MPI ranks per run (another summation order: another round-off realisation of a mode)")
     args = parser.parse_args(argv)
     specs = args.mode or list(DEFAULT_MODES)
     modes = dict(parse_mode(m) for m in specs)
@@ -235,7 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         cases = [c for c in cases if c.name in keep]
     if not cases:
         raise SystemExit(f"no case folders (with case.json) under {args.cases}")
-    jobs = [(str(c), mode, tables, str(Path(args.out) / c.name / mode)) for c in cases for mode, tables in modes.items()]
+    jobs = [(str(c), mode, tables, str(Path(args.out) / c.name / mode), args.ranks)
+            for c in cases for mode, tables in modes.items()]
     rows = []
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         futures = [pool.submit(run_case, *job) for job in jobs]
@@ -252,7 +259,7 @@ def main(argv: list[str] | None = None) -> int:
             spec_text[mode] = spec
             rows += [{**r, "earlier": True} for r in earlier["rows"] if r["mode"] == mode and r["case"] in names]
     summary = summarise(rows, list(spec_text))
-    result = {"benchmark": "musen_compare", "cases": [c.name for c in cases], "modes": spec_text,
+    result = {"benchmark": "musen_compare", "cases": [c.name for c in cases], "modes": spec_text, "ranks": args.ranks,
               "rows": sorted(rows, key=lambda r: (r["case"], r["mode"])), "summary": summary}
     print(json.dumps(result, indent=2))
     if args.markdown:

@@ -346,3 +346,28 @@ def test_musen_compare_modes_and_summary():
     assert summary["musen"]["cost_per_step_vs_default"] == pytest.approx(2.4 / 2.1)
     text = musen_compare.markdown(rows, summary, {"default": "default", "musen": "musen"})
     assert "| a | musen |" in text and "ratio" in text
+
+
+def test_musen_realisations_means_and_spread(tmp_path):
+    # Two realisations of one mode: per characteristic the six-case mean of each, the mean
+    # of those and their spread; cases missing from one realisation are left out of all.
+    import musen_realisations
+
+    def output(name, mode, ratios):
+        rows = [{"case": case, "mode": mode, "comparison": {"energy_at_peak": e, "peak_force": 1.0}}
+                for case, e in ratios.items()]
+        path = tmp_path / name
+        path.write_text(json.dumps({"rows": rows}))
+        return f"{path}:{mode}"
+
+    a = output("a.json", "default", {"c1": 1.2, "c2": 1.0, "c3": 0.5})
+    b = output("b.json", "default_r2", {"c1": 1.0, "c2": 0.9})
+    summary = musen_realisations.summarise([musen_realisations.load(a), musen_realisations.load(b)])
+    assert summary["cases"] == ["c1", "c2"]
+    energy = summary["means"]["energy_at_peak"]
+    assert energy["per_realisation"] == pytest.approx([1.1, 0.95])
+    assert energy["mean"] == pytest.approx(1.025) and energy["spread"] == pytest.approx(0.15)
+    assert summary["per_case"]["energy_at_peak"]["c1"] == [1.2, 1.0]
+    assert summary["means"]["breakage_energy"]["mean"] is None
+    with pytest.raises(SystemExit, match="no rows"):
+        musen_realisations.load(f"{tmp_path / 'a.json'}:musen")
