@@ -62,8 +62,10 @@ def main() -> None:
             ours.append(record["wall_time"])
             rerun = work / f"lmp{k}"
             rerun.mkdir()
-            for name in ("in.compress", "agglomerate.data"):
-                shutil.copy(work / f"run{k}" / name, rerun / name)
+            # the deck, its data and (default model) the plugin library it loads
+            for name in ("in.compress", "agglomerate.data", "musen_plugin.so"):
+                if (work / f"run{k}" / name).is_file():
+                    shutil.copy(work / f"run{k}" / name, rerun / name)
             t0 = time.perf_counter()
             subprocess.run([lmp_executable(), "-in", "in.compress", "-log", "log.lammps", "-screen", "none"],
                            cwd=rerun, check=True)
