@@ -340,3 +340,13 @@ def test_reanalyze_rewrites_only_changed_results_and_the_table(local_run, tmp_pa
     assert main(["study", "reanalyze", str(out), "--quiet"]) == 0
     line = capsys.readouterr().out.splitlines()[0]
     assert "4 finished runs re-analysed: 0 changed, 4 unchanged" in line
+
+
+def test_study_run_help_names_every_shipped_study(capsys):
+    from wrapper.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["study", "run", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for name in shipped_studies():
+        assert name in text
