@@ -59,6 +59,7 @@ def markdown(summary: dict[str, Any]) -> str:
     labels = summary["realisations"]
     lines = ["| mean over the cases | " + " | ".join(labels) + " | mean | spread |",
              "|---|" + "---|" * (len(labels) + 2)]
+
     def cell(v):
         return "" if v is None else f"{v:.3f}"
 

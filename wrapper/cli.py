@@ -574,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     study = sub.add_parser("study", help="run, inspect and report studies (campaigns of runs)")
     ssub = study.add_subparsers(dest="study_command", required=True, parser_class=_Parser)
     srun = ssub.add_parser("run", help="run (or resume) a study")
-    from wrapper.campaign.study import shipped_studies
+    from wrapper.campaign.shipped import shipped_studies
 
     srun.add_argument("study", help="study TOML file, or a shipped study: " + ", ".join(shipped_studies()))
     srun.add_argument("--out", required=True, help="study folder")

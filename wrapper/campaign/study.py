@@ -58,13 +58,13 @@ import json
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from wrapper.deck.settings import SimulationSettings
+from wrapper.campaign.shipped import shipped_studies, shipped_study  # noqa: F401 (re-exported)
 from wrapper.errors import ParameterError
 from wrapper.microstructure.model import MicrostructureModel
 from wrapper.microstructure.models import Model, model_from_mapping
@@ -505,14 +505,3 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
         return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-15)
     return a == b
-
-
-def shipped_studies() -> list[str]:
-    folder = resources.files("wrapper.campaign") / "studies"
-    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
-
-
-def shipped_study(name: str) -> Path | None:
-    """Path of a shipped study by name (``table2``, ``homogeneous``, ...), or None."""
-    candidate = resources.files("wrapper.campaign") / "studies" / f"{Path(name).stem}.toml"
-    return Path(str(candidate)) if candidate.is_file() and Path(name).suffix in ("", ".toml") and not Path(name).parent.parts else None
