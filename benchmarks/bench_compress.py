@@ -37,6 +37,10 @@ from wrapper.microstructure.io import write_agglomerate  # noqa: E402
 from wrapper.run import compress  # noqa: E402
 from wrapper.run.lammps.loader import lmp_executable  # noqa: E402
 
+#: what a run folder's deck reads besides itself: the data, the plugin library the default
+#: model loads, the musen profile's shear rule (each copied where present)
+DECK_INPUTS = ("agglomerate.data", "musen_plugin.so", "shear_rule.csv")
+
 
 def main() -> None:
     parser = argparse.ArgumentParser()
@@ -62,8 +66,7 @@ def main() -> None:
             ours.append(record["wall_time"])
             rerun = work / f"lmp{k}"
             rerun.mkdir()
-            # the deck, its data and (default model) the plugin library it loads
-            for name in ("in.compress", "agglomerate.data", "musen_plugin.so"):
+            for name in ("in.compress", *DECK_INPUTS):
                 if (work / f"run{k}" / name).is_file():
                     shutil.copy(work / f"run{k}" / name, rerun / name)
             t0 = time.perf_counter()
@@ -110,7 +113,7 @@ def lammps_breakdown(run_dir: Path, steps: int, bonds: int) -> dict:
     work = run_dir.with_name(run_dir.name + "_lmp")
     work.mkdir()
     for item in run_dir.iterdir():
-        if item.name in ("agglomerate.data", "musen_plugin.so", "shear_rule.csv"):
+        if item.name in DECK_INPUTS:
             shutil.copy(item, work / item.name)
     deck = setup_part((run_dir / "in.compress").read_text()) + f"timer full\nrun {steps}\n"
     (work / "in.bench").write_text(deck)
