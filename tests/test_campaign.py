@@ -179,8 +179,9 @@ def test_leftovers_of_a_task_killed_late_go_with_the_next_task(tmp_path):
 
 
 def test_failed_runs_are_recorded_and_others_go_on(tiny_toml):
-    # A time step far too large makes LAMMPS fail; an impossible packing fails generation.
-    text = TINY.replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.3]") + "timestep = 1e-5\n"
+    # Platens 1 km away make LAMMPS fail ("Too many neighbor bins"; a time step above the
+    # stability limit, used here before, is refused before LAMMPS now).
+    text = TINY.replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.3]") + "platen_gap = 1e3\n"
     study = Study.from_mapping(__import__("tomllib").loads(text))
     out = tiny_toml.parent / "failing"
     counts = run_study(study, out, workers=2, progress=False)
@@ -192,6 +193,13 @@ def test_failed_runs_are_recorded_and_others_go_on(tiny_toml):
     proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "status", str(out)],
                           capture_output=True, text=True)
     assert "failed 2" in proc.stdout and proc.returncode == 0
+    # `study run` on it says so: exit 1 (not 0, which a script would take for success) and
+    # a line on stderr that points to the list.
+    (out.parent / "failing.toml").write_text(text)
+    proc = subprocess.run([sys.executable, "-m", "wrapper.cli", "study", "run", str(out.parent / "failing.toml"),
+                           "--out", str(out), "--quiet"], capture_output=True, text=True)
+    assert proc.returncode == 1 and "2 failed, 0 missing of 2 runs (0 run now)" in proc.stdout
+    assert "2 runs failed" in proc.stderr and "study status" in proc.stderr
 
 
 def test_agglomerate_failure_fails_its_runs_only(tmp_path):
@@ -275,8 +283,9 @@ def test_fewer_directions_are_runs_of_the_full_study():
     again = Study.from_dict(full.scaled(directions=4).to_dict())
     assert [r.run_id for r in again.run_plan()] == [r.run_id for r in full.scaled(directions=4).run_plan()]
     assert len(full.scaled(directions=20).run_plan()) == 20
-    bigger = full.scaled(directions=30)  # more than the study has: a new, larger set
-    assert len(bigger.run_plan()) == 30 and bigger.direction_subset is None
+    # More than the study has would be a new set sharing none of them: refused.
+    with pytest.raises(ParameterError, match="has 20 directions"):
+        full.scaled(directions=30)
 
 
 @pytest.mark.parametrize(

@@ -170,7 +170,9 @@ def test_two_mpi_ranks(agg_dir, tmp_path):
 
 
 def test_lammps_error_is_recorded(agg_dir, tmp_path):
-    bad = FAST.replace("compression", timestep=1e-5, max_deformation=0.05)
+    # A time step above the stability limit is refused before LAMMPS now; platens 1 km
+    # away make LAMMPS itself fail ("Too many neighbor bins").
+    bad = FAST.replace("compression", platen_gap=1e3, max_deformation=0.05)
     with pytest.raises(LammpsError) as info:
         compress(agg_dir, tmp_path / "bad", bad, progress=False)
     assert "ERROR" in info.value.log_tail

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 
 from wrapper.errors import CoreShellError, DataError, PackingError, ParameterError
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 #: public name -> the module that defines it
 _API = {

@@ -20,7 +20,7 @@ import numpy as np
 
 from wrapper.deck.profiles import PROFILES
 from wrapper.deck.settings import ENGINES
-from wrapper.errors import CoreShellError, ParameterError
+from wrapper.errors import CoreShellError, Interrupted, ParameterError
 from wrapper.microstructure.model import MicrostructureModel
 from wrapper.microstructure.models import model_from_mapping
 from wrapper.microstructure.parameters import (
@@ -253,12 +253,23 @@ def cmd_compress(args: argparse.Namespace) -> int:
         log = "log.lammps" if isinstance(exc, LammpsError) else "run.json"
         sys.stderr.write(f"coreshell: error: {message} (log: {args.out}/{log})\n")
         return 1
+    except Interrupted as exc:
+        raise _kept_run(exc, args.out) from None
     deck = record["deck"]
     print(
         f"{args.out}: {record['steps_done']} of {deck['steps']} steps, dt {deck['timestep']:.3e} s, "
         f"{record['wall_time']:.1f} s wall{' (stopped early)' if record['stopped_early'] else ''}"
     )
     return 0
+
+
+def _kept_run(exc: Interrupted, out: str) -> Interrupted:
+    """The stop of one run, saying where what it did is kept (a run folder marked
+    ``interrupted``, published by ``wrapper.run.folder.build_run_folder``)."""
+    record = Path(out) / "run.json"
+    kept = record.is_file() and '"interrupted"' in record.read_text(encoding="utf-8", errors="replace")
+    where = f"{out} keeps the run so far (status interrupted; analyze --partial reads it)" if kept else "nothing kept"
+    return Interrupted(exc.signum, f"stopped by {exc.signal_name}: {where}")
 
 
 def impact_inputs(args: argparse.Namespace):
@@ -288,6 +299,8 @@ def cmd_impact(args: argparse.Namespace) -> int:
     except LammpsError as exc:
         sys.stderr.write(f"coreshell: error: {' '.join(str(exc).split())} (log: {args.out}/log.lammps)\n")
         return 1
+    except Interrupted as exc:
+        raise _kept_run(exc, args.out) from None
     deck = record["deck"]
     print(f"{args.out}: {deck['velocity']:g} m/s at {deck['angle']:g} degree, {record['steps_done']} steps "
           f"({1e6 * record['simulated_time']:.1f} us, {record['stop_reason']}), dt {deck['timestep']:.3e} s, "
@@ -340,29 +353,33 @@ def cmd_import_musen(args: argparse.Namespace) -> int:
 
 
 def cmd_analyze(args: argparse.Namespace) -> int:
-    from wrapper.analysis.fragment_analysis import analyze_fragments
+    from wrapper.analysis.fragment_analysis import analyze_fragments, record_density
     from wrapper.analysis.run_analysis import analyze_run
+    from wrapper.analysis.run_state import check_finished, read_run_json
 
-    record_path = Path(args.run) / "run.json"
-    if record_path.is_file() and json.loads(record_path.read_text()).get("test") == "impact":
-        res = analyze_fragments(args.run, plot=not args.no_plot)
+    record = read_run_json(args.run)  # None: a kept deck run by plain lmp
+    note = " (partial: the run did not finish)" if check_finished(args.run, record, args.partial) else ""
+    if record is not None and record.get("test") == "impact":
+        res = analyze_fragments(args.run, plot=not args.no_plot, partial=args.partial)
         end = res["end"]
         print(f"{args.run}: impact at {res['velocity']:g} m/s (W_m {res['mass_specific_energy']:.4g} J/kg): "
               f"{'broken' if end['broken'] else 'not broken'}, {end['n_fragments']} fragments (largest "
               f"{end['largest_share']:.3f}, debris {end['debris_share']:.3f}), damage ratio {end['damage_ratio']:.3f}, "
-              f"rebound {res['rebound_ratio']:.3f} of the impact velocity")
+              f"rebound {res['rebound_ratio']:.3f} of the impact velocity{note}")
         return 0
-    result = analyze_run(args.run, platen=args.platen, plot=not args.no_plot)
-    if record_path.is_file():
-        analyze_fragments(args.run, plot=not args.no_plot)
+    if record is not None:
+        record_density(args.run, record)  # what fragments.json needs, before breakage.json is written
+    result = analyze_run(args.run, platen=args.platen, plot=not args.no_plot, partial=args.partial)
+    if record is not None:
+        analyze_fragments(args.run, plot=not args.no_plot, partial=args.partial)
     if result.broken:
         print(
             f"{args.run}: broken at deformation {result.deformation_at_breakage:.4f}, "
             f"force {result.breakage_force:.4g} N, energy {result.breakage_energy:.4g} J, "
-            f"{result.n_fragments} fragments (largest {result.largest_fragment_fraction:.3f})"
+            f"{result.n_fragments} fragments (largest {result.largest_fragment_fraction:.3f}){note}"
         )
     else:
-        print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}")
+        print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}{note}")
     return 0
 
 
@@ -376,7 +393,7 @@ def _parse_value(text: str) -> Any:
 
 def cmd_study_run(args: argparse.Namespace) -> int:
     from wrapper.campaign.runner import run_study
-    from wrapper.campaign.study import Study
+    from wrapper.campaign.study import MAX_RUNS, Study
 
     select = {}
     for item in args.select or []:
@@ -396,20 +413,37 @@ def cmd_study_run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers must be >= 1")
     counts = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler,
-                       retry_failed=args.retry_failed, progress=False if args.quiet else None)
+                       retry_failed=args.retry_failed, rerun_stale=args.rerun_stale, accept_stale=args.accept_stale,
+                       run_timeout=args.run_timeout,
+                       max_runs=MAX_RUNS if args.max_runs is None else args.max_runs, progress=False if args.quiet else None)
     ran = counts["ran_now"]["finished"] + counts["ran_now"]["failed"]
     elsewhere = f", {counts['done_elsewhere']} by another process" if counts["done_elsewhere"] else ""
+    stale = f"; {counts['stale_kept']} made by other code kept" if counts["stale_kept"] else ""
     print(f"{args.out}: {counts['finished']} finished, {counts['failed']} failed, "
-          f"{counts['missing']} missing of {counts['planned']} runs ({ran} run now{elsewhere})")
-    return 0 if counts["missing"] == 0 else 1
+          f"{counts['missing']} missing of {counts['planned']} runs ({ran} run now{elsewhere}{stale})")
+    if counts["failed"]:
+        sys.stderr.write(f"coreshell: {counts['failed']} runs failed; `coreshell study status {args.out}` lists them "
+                         "(--retry-failed runs them again)\n")
+    # 0: every run finished; 1: some failed or are missing (a script must not take this for success)
+    return 0 if counts["missing"] == 0 and counts["failed"] == 0 else 1
 
 
 def cmd_study_status(args: argparse.Namespace) -> int:
-    from wrapper.campaign.runner import load_study, study_counts
+    from wrapper.campaign.runner import load_study, stale_items, study_counts
+    from wrapper.identity import code_identity, describe
 
-    counts = study_counts(load_study(args.folder), Path(args.folder))
+    study = load_study(args.folder)
+    counts = study_counts(study, Path(args.folder))
     print(f"planned {counts['planned']}, finished {counts['finished']}, failed {counts['failed']}, "
           f"missing {counts['missing']}")
+    stale = stale_items(study, Path(args.folder))
+    print(f"model of this code: {describe(code_identity())}")
+    if stale["runs"] or stale["agglomerates"]:
+        parts = ", ".join(f"{n} {part}" for part, n in sorted(stale["by_part"].items()))
+        print(f"made by other code: {len(stale['runs'])} runs ({parts or 'none'}), "
+              f"{len(stale['agglomerates'])} agglomerates (study run --rerun-stale runs them again)")
+    else:
+        print("made by other code: none")
     for run_id, err in counts["failed_runs"]:
         print(f"failed {run_id}: {err[0] if err else ''}")
     return 0
@@ -569,6 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--platen", choices=("top", "bottom", "mean"), default="top",
                      help="whose force gives breakage force and energy (default: the moving top)")
     ana.add_argument("--no-plot", action="store_true", help="skip force.png")
+    ana.add_argument("--partial", action="store_true",
+                     help="analyse an unfinished, failed or interrupted run as far as it got")
     ana.set_defaults(func=cmd_analyze)
 
     study = sub.add_parser("study", help="run, inspect and report studies (campaigns of runs)")
@@ -587,6 +623,15 @@ def build_parser() -> argparse.ArgumentParser:
     srun.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",
                       help="override a setting, e.g. compression.speed=0.5 (repeatable)")
     srun.add_argument("--retry-failed", action="store_true", help="run failed runs again")
+    srun.add_argument("--rerun-stale", action="store_true",
+                      help="run again the runs (and regenerate the agglomerates) made by other code than this; "
+                           "without it or --accept-stale such a folder is refused")
+    srun.add_argument("--accept-stale", action="store_true",
+                      help="keep runs made by other code than this in the table (their model is in result.json)")
+    srun.add_argument("--run-timeout", type=float, metavar="SECONDS",
+                      help="wall-time limit of one run; a run past it is stopped and recorded as failed")
+    srun.add_argument("--max-runs", type=int, default=None,
+                      help="refuse a study of more runs than this (default 100,000), counted before planning")
     srun.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     srun.set_defaults(func=cmd_study_run)
     sstat = ssub.add_parser("status", help="finished, failed and missing runs of a study folder")
@@ -610,9 +655,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from wrapper.signals import stop_signals_raise
+
     args = build_parser().parse_args(argv)
     try:
-        return int(args.func(args))
+        # SIGINT, SIGTERM, SIGHUP: a clean stop (what was done kept), one line, 128 + N.
+        with stop_signals_raise():
+            return int(args.func(args))
+    except Interrupted as exc:
+        sys.stderr.write(f"coreshell: {exc}\n")
+        return exc.exit_code
+    except KeyboardInterrupt:  # (Ctrl-C before the handlers were in place)
+        sys.stderr.write("coreshell: interrupted by SIGINT\n")
+        return 130
     except CoreShellError as exc:
         sys.stderr.write(f"coreshell: error: {exc}\n")
         return EXIT_USAGE

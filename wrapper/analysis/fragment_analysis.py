@@ -26,12 +26,12 @@ import numpy as np
 import pandas as pd
 
 from wrapper.analysis.fragment_sizes import FragmentReport, fragment_report, fragment_velocity
-from wrapper.errors import DataError
+from wrapper.analysis.run_state import RUN_JSON, check_finished, read_run_json
+from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
-from wrapper.run.folder import read_run_record
 from wrapper.run.lammps.deck import DATA_NAME
-from wrapper.run.outputs import BROKEN_CSV, read_data_file
+from wrapper.run.outputs import BROKEN_COLUMNS, FORCE_CSV, read_broken_csv, read_data_file, read_force_csv, read_table
 
 FRAGMENTS_JSON = "fragments.json"
 FRAGMENTS_PNG = "fragments.png"
@@ -44,20 +44,52 @@ def _intact_at(bonds: np.ndarray, broken: pd.DataFrame, time: float | None) -> n
     return np.array([(int(a), int(b)) not in lost for a, b in bonds], dtype=bool)
 
 
-def analyze_fragments(run_dir: str | Path, *, plot: bool = True) -> dict[str, Any]:
-    """Write ``fragments.json`` (and ``fragments.png``) of a run folder; return the dict."""
+def _number(record: dict, path: Path, *keys: str) -> float:
+    """A finite number of ``record`` (read from ``path``) at ``record[keys[0]][keys[1]]...``,
+    else DataError."""
+    value: Any = record
+    for key in keys:
+        value = value.get(key) if isinstance(value, dict) else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+        raise DataError(f"{path} is corrupt: {'.'.join(keys)} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def record_density(run_dir: str | Path, record: dict) -> float:
+    """The particles' density [kg/m^3] a run's ``run.json`` records (DataError if none)."""
+    path = Path(run_dir) / RUN_JSON
+    density = _number(record, path, "settings", "particles", "density")
+    if density <= 0:
+        raise DataError(f"{path} is corrupt: settings.particles.density must be > 0, got {density!r}")
+    return density
+
+
+def _frame(array: np.ndarray, columns: tuple[str, ...]) -> pd.DataFrame:
+    return pd.DataFrame(array, columns=list(columns))
+
+
+def analyze_fragments(run_dir: str | Path, *, plot: bool = True, partial: bool = False) -> dict[str, Any]:
+    """Write ``fragments.json`` (and ``fragments.png``) of a run folder; return the dict.
+
+    A stage folder or a run whose status is not ``ok`` raises
+    :class:`~wrapper.errors.DataError` unless ``partial``: then it is analysed as far as
+    it got and fragments.json says ``"partial": true``. Corrupt or empty outputs raise
+    DataError before anything is written."""
     run_dir = Path(run_dir)
-    record = read_run_record(run_dir)
-    if record.get("status") != "ok":
-        raise DataError(f"{run_dir} holds a failed run: nothing to analyse")
+    record = read_run_json(run_dir)
+    if record is None:
+        raise ParameterError(f"{run_dir / RUN_JSON} is missing: not a run folder")
+    is_partial = check_finished(run_dir, record, partial)
     data = read_data_file(run_dir / DATA_NAME)
-    density = float(record["settings"]["particles"]["density"])
-    broken = pd.read_csv(run_dir / BROKEN_CSV)
+    density = record_density(run_dir, record)
+    broken = _frame(read_broken_csv(run_dir), BROKEN_COLUMNS)
     mass = float(density * np.sum(4.0 / 3.0 * np.pi * data.radii**3))
     if record.get("test") == "impact":
         result, positions, report = _impact(run_dir, record, data, broken, density, mass)
     else:
-        result, positions, report = _compression(run_dir, record, data, broken, density, mass)
+        result, positions, report = _compression(run_dir, record, data, broken, density, mass, partial)
+    if is_partial:
+        result["partial"] = True
     write_text_atomic(run_dir / FRAGMENTS_JSON, json_text(result))
     if plot:
         plot_fragments(report, positions, data.radii, run_dir / FRAGMENTS_PNG, title=_title(result))
@@ -65,27 +97,35 @@ def analyze_fragments(run_dir: str | Path, *, plot: bool = True) -> dict[str, An
 
 
 def _impact(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: float, mass: float):
-    from wrapper.run.lammps.impact import FINAL_CSV, IMPACT_CSV
+    from wrapper.run.lammps.impact import FINAL_COLUMNS, FINAL_CSV, IMPACT_COLUMNS, IMPACT_CSV
 
-    meta = record["deck"]
-    final = pd.read_csv(run_dir / FINAL_CSV)
-    load = pd.read_csv(run_dir / IMPACT_CSV)
-    report = fragment_report("end", float(record["simulated_time"]), data.bonds,
-                             _intact_at(data.bonds, broken, None), data.radii, density)
+    source = run_dir / RUN_JSON
+    velocity, angle = _number(record, source, "deck", "velocity"), _number(record, source, "deck", "angle")
+    if velocity <= 0:
+        raise DataError(f"{source} is corrupt: deck.velocity must be > 0, got {velocity!r}")
+    final = _frame(read_table(run_dir / FINAL_CSV, FINAL_COLUMNS, what="sphere"), FINAL_COLUMNS)
+    if not np.array_equal(final.id.to_numpy(), np.arange(len(data.radii))):
+        raise DataError(f"{run_dir / FINAL_CSV}: ids must run 0 to {len(data.radii) - 1}, one row per sphere of "
+                        f"{DATA_NAME}")
+    load = _frame(read_table(run_dir / IMPACT_CSV, IMPACT_COLUMNS, what="sample"), IMPACT_COLUMNS)
+    # A run that did not finish records no simulated time: its last sample's.
+    end_time = (_number(record, source, "simulated_time") if record.get("status") == "ok"
+                else float(load.time.iloc[-1]))
+    report = fragment_report("end", end_time, data.bonds, _intact_at(data.bonds, broken, None), data.radii, density)
     v_largest = fragment_velocity(report, 0, final.mass.to_numpy(), final[["vx", "vy", "vz"]].to_numpy())
     touching = load.target_contacts > 0
     contact = float(load.time[touching].max() - load.time[touching].min()) if touching.any() else 0.0
     result = {
         "test": "impact",
-        "velocity": meta["velocity"],
-        "angle": meta["angle"],
+        "velocity": velocity,
+        "angle": angle,
         "mass": mass,
-        "mass_specific_energy": 0.5 * meta["velocity"] ** 2,
-        "impact_energy": 0.5 * mass * meta["velocity"] ** 2,
+        "mass_specific_energy": 0.5 * velocity ** 2,
+        "impact_energy": 0.5 * mass * velocity ** 2,
         "peak_force": float(load.force_target.max()),
         "contact_duration": contact,
-        "rebound_ratio": float(v_largest[2] / meta["velocity"]),
-        "rebound_speed_ratio": float(np.linalg.norm(v_largest) / meta["velocity"]),
+        "rebound_ratio": float(v_largest[2] / velocity),
+        "rebound_speed_ratio": float(np.linalg.norm(v_largest) / velocity),
         "largest_fragment_velocity": v_largest.tolist(),
         "stop_reason": record.get("stop_reason"),
         "end": report.to_dict(),
@@ -95,20 +135,32 @@ def _impact(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: fl
     return result, positions, report
 
 
-def _compression(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: float, mass: float):
+def _compression(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: float, mass: float,
+                 partial: bool = False):
     from wrapper.analysis.run_analysis import BREAKAGE_JSON, analyze_run
 
+    end_time = float(read_force_csv(run_dir)[-1, 0]) if (run_dir / FORCE_CSV).is_file() else None
     path = run_dir / BREAKAGE_JSON
-    breakage = json.loads(path.read_text()) if path.is_file() else analyze_run(run_dir, plot=False).to_dict()
-    end_time = float(pd.read_csv(run_dir / "force.csv").time.iloc[-1])
+    if path.is_file():
+        try:
+            breakage = json.loads(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            raise DataError(f"{path} is corrupt: not valid JSON (run `coreshell analyze` again after "
+                            f"removing it)") from None
+        if not isinstance(breakage, dict):
+            raise DataError(f"{path} is corrupt: a JSON object was expected")
+    else:
+        breakage = analyze_run(run_dir, plot=False, partial=partial).to_dict()
+    if end_time is None:  # force.csv written just now, by the analysis
+        end_time = float(read_force_csv(run_dir)[-1, 0])
     end = fragment_report("end", end_time, data.bonds, _intact_at(data.bonds, broken, None), data.radii, density)
     result: dict[str, Any] = {"test": "compression", "mass": mass, "end": end.to_dict()}
     report = end
     if breakage.get("broken"):
-        t = float(breakage["time_at_breakage"])
+        t = _number(breakage, path, "time_at_breakage")
         at = fragment_report("breakage", t, data.bonds, _intact_at(data.bonds, broken, t), data.radii, density)
         result["breakage"] = at.to_dict()
-        result["breakage_energy_per_mass"] = float(breakage["breakage_energy"]) / mass
+        result["breakage_energy_per_mass"] = _number(breakage, path, "breakage_energy") / mass
         report = at
     result["units"] = "SI: mass kg, energy per mass J/kg, time s"
     return result, data.positions, report

@@ -3,6 +3,8 @@
 Works on any folder the deck wrote, including a kept deck run by plain ``lmp`` or
 ``mpiexec -n N lmp``: it needs only ``agglomerate.data``, ``force.txt`` and
 ``broken_bonds.txt`` (and writes ``force.csv`` and ``broken_bonds.csv`` if they are missing).
+A stage folder or an unfinished run (``run.json`` status other than ``ok``) is refused
+unless ``partial`` (``wrapper.analysis.run_state``).
 """
 
 from __future__ import annotations
@@ -10,9 +12,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
-from wrapper.analysis.breakage import Breakage, FragmentHistory, analyze_breakage, platen_force, sphere_volumes
+from wrapper.analysis.breakage import (
+    PLATENS,
+    Breakage,
+    FragmentHistory,
+    analyze_breakage,
+    platen_force,
+    sphere_volumes,
+)
+from wrapper.analysis.run_state import check_finished, read_run_json
 from wrapper.run.lammps.deck import DATA_NAME
-from wrapper.errors import DataError
+from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
 from wrapper.run.outputs import (
@@ -21,8 +31,10 @@ from wrapper.run.outputs import (
     BrokenBonds,
     DataFileContents,
     ForceCurve,
+    read_broken_csv,
     read_broken_raw,
     read_data_file,
+    read_force_csv,
     read_force_raw,
     write_csvs,
 )
@@ -31,11 +43,19 @@ BREAKAGE_JSON = "breakage.json"
 FORCE_PNG = "force.png"
 
 
-def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True) -> Breakage:
-    """Analyse ``run_dir``; write ``breakage.json`` (and ``force.png`` when ``plot``)."""
+def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True, partial: bool = False) -> Breakage:
+    """Analyse ``run_dir``; write ``breakage.json`` (and ``force.png`` when ``plot``).
+
+    A stage folder or a run whose ``run.json`` status is not ``ok`` raises
+    :class:`~wrapper.errors.DataError` unless ``partial``: then it is analysed as far as
+    it got and breakage.json says ``"partial": true``. Corrupt or empty outputs raise
+    DataError before anything is written."""
     run_dir = Path(run_dir)
-    run = read_breakage(run_dir, platen=platen)
-    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(run.result.to_dict()))
+    run = read_breakage(run_dir, platen=platen, partial=partial)
+    data = run.result.to_dict()
+    if run.partial:
+        data["partial"] = True
+    write_text_atomic(run_dir / BREAKAGE_JSON, json_text(data))
     if plot:
         plot_force(run.curve, run.result, run.history, run_dir / FORCE_PNG)
     return run.result
@@ -49,22 +69,30 @@ class RunBreakage(NamedTuple):
     curve: ForceCurve
     broken: BrokenBonds
     data: DataFileContents
+    partial: bool = False  # an unfinished run analysed as far as it got
 
 
-def read_breakage(run_dir: str | Path, *, platen: str = "top") -> RunBreakage:
+def read_breakage(run_dir: str | Path, *, platen: str = "top", partial: bool = False) -> RunBreakage:
     """The breakage analysis of ``run_dir`` from its output files, writing nothing but the
-    CSV copies of LAMMPS's raw files where they are missing."""
+    CSV copies of LAMMPS's raw files where they are missing (``partial``: as
+    :func:`analyze_run`)."""
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise DataError(f"run folder {run_dir} does not exist")
+    is_partial = check_finished(run_dir, read_run_json(run_dir), partial)
+    if platen not in PLATENS:  # before any file is written
+        raise ParameterError(f"platen must be one of {', '.join(PLATENS)}, got {platen!r}")
     data = read_data_file(run_dir / DATA_NAME)
     if not (run_dir / FORCE_CSV).exists() or not (run_dir / BROKEN_CSV).exists():
         curve, broken = write_csvs(run_dir)
     else:
         curve = read_force_raw(run_dir)
         broken = read_broken_raw(run_dir, curve.timestep)
+        # What the fragment analysis reads (after breakage.json is written): checked now.
+        read_force_csv(run_dir)
+        read_broken_csv(run_dir)
     result, history = analyze_breakage(curve, broken, data.bonds, sphere_volumes(data.radii), platen=platen)
-    return RunBreakage(result, history, curve, broken, data)
+    return RunBreakage(result, history, curve, broken, data, is_partial)
 
 
 def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, path: Path) -> Path:

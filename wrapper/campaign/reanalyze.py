@@ -8,7 +8,9 @@ then rebuilds ``results.csv`` and ``results.parquet`` under the table's lock.
 
 Safe beside a running coordinator and resumable, like ``study run``: a run whose lock is
 held (a task works on it) is left alone and counted as busy; failed and missing runs are
-not touched; a killed re-analysis leaves every run either as it was or re-analysed, and
+not touched; a re-analysed result's model identity (``wrapper.identity``) gets this code's
+analysis part, so a study resumed after an analysis change counts it current; a killed
+re-analysis leaves every run either as it was or re-analysed, and
 run again it rewrites only what still differs. The report says how many results changed
 and by how much, per characteristic (SI units as in the table).
 """
@@ -24,6 +26,7 @@ from wrapper.campaign.runner import load_study
 from wrapper.campaign.store import RESULT_JSON, item_lock, read_result
 from wrapper.campaign.table import write_table
 from wrapper.fileio import json_text, write_text_atomic
+from wrapper.identity import code_identity
 from wrapper.progress import LineProgress, progress_mode
 
 #: Numeric characteristics whose change the report gives (keys of Breakage.to_dict()).
@@ -51,6 +54,7 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
 
     out = Path(out).resolve()
     study = load_study(out)
+    analysis = code_identity()["analysis"]
     plan = study.run_plan()
     counts = {"planned": len(plan), "finished": 0, "changed": 0, "unchanged": 0, "busy": 0, "failed": 0,
               "missing": 0}
@@ -78,8 +82,16 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
                 counts["finished"] += 1
                 new = read_breakage(folder).result.to_dict()
                 old = result.get("breakage", {})
+                # The result is now this code's analysis (wrapper.identity): its model says so,
+                # so that a study resumed after an analysis change does not count it stale.
+                model = result.get("model")
+                restamped = isinstance(model, dict) and model.get("analysis") != analysis
+                if isinstance(model, dict):
+                    result = {**result, "model": {**model, "analysis": analysis}}
                 if new == old:
                     counts["unchanged"] += 1
+                    if restamped:
+                        write_text_atomic(folder / RESULT_JSON, json_text(result))
                 else:
                     counts["changed"] += 1
                     for key in COMPARED:

@@ -42,7 +42,13 @@ lists gets the seed drawn from
 agglomerates or directions) therefore builds exactly the same agglomerates as the full one.
 Fewer directions are a nested, well spread subset of the full study's directions
 (``spread_order``), so a scaled-down study's runs are runs of the full study: running the
-full study (or more directions) later in the same folder only adds the missing runs.
+full study later in the same folder only adds the missing runs. More directions than the
+study's own ``directions`` are refused: a spread set of n directions shares no vector with
+one of another size, so they would be new runs, none of them reused (raise ``directions``
+in the study file and run it into a new folder instead).
+
+Size: a study is counted before it is planned (``size``), after ``--select`` and the
+scaling; one of more than :data:`MAX_RUNS` runs is refused (``study run --max-runs``).
 
 Every run is identified by the hash of everything that determines it (agglomerate
 parameters, packing, seed, simulation settings, direction, a schema version): a run whose
@@ -79,6 +85,9 @@ from wrapper.statistics.directions import directions as spread_directions
 from wrapper.statistics.directions import spread_order
 
 SCHEMA = 1
+#: The largest study planned without being asked (``study run --max-runs N``): 20x the
+#: paper's 4,800 compressions, about two weeks on two cores, and a plan of ~100 MB.
+MAX_RUNS = 100_000
 STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous", "test"}
 #: The stressing tests a study runs (``[study] test``).
 TESTS = ("compression", "impact")
@@ -212,8 +221,9 @@ class Study:
             test=test,
             settings_sweep=settings_sweep,
         )
-        study.agglomerate_plan()  # validates every parameter set now
-        study.settings_sets()  # and every swept setting
+        if study.size() <= MAX_RUNS:  # (a larger one is refused by the run before it is planned)
+            study.agglomerate_plan()  # validates every parameter set now
+            study.settings_sets()  # and every swept setting
         return study
 
     @classmethod
@@ -244,13 +254,18 @@ class Study:
             study = dataclasses.replace(study, agglomerates=check_integer("agglomerates", agglomerates, 1))
         if directions is not None:
             k = check_integer("directions", directions, 1)
+            if k > study.directions:
+                raise ParameterError(
+                    f"--directions {k}: study {study.name!r} has {study.directions} directions, and a larger set "
+                    f"shares none of their vectors (its runs would all be new); give fewer, or raise [study] "
+                    f"directions in the study file and run it into a new folder")
             if k < study.directions:
                 # A nested, well spread subset of the study's own directions: the same runs
                 # as the full study, so a later, larger run of the study reuses them.
                 order = spread_order(spread_directions(study.directions))
                 study = dataclasses.replace(study, direction_subset=tuple(sorted(int(i) for i in order[:k])))
             else:
-                study = dataclasses.replace(study, directions=k, direction_subset=None)
+                study = dataclasses.replace(study, direction_subset=None)
         if select:
             kept = dict(study.selected)
             for key, values in select.items():
@@ -289,8 +304,29 @@ class Study:
                 study = dataclasses.replace(study, network=NetworkSettings.from_mapping({**study.network.to_dict(), **changes}))
             else:
                 study = dataclasses.replace(study, simulation=study.simulation.replace(section, **changes))
-        study.agglomerate_plan()
+        if study.size() <= MAX_RUNS:
+            study.agglomerate_plan()
         return study
+
+    # ---------------------------------------------------------------- size
+    def size(self) -> int:
+        """The number of runs the study plans, counted without planning them."""
+        n = self.agglomerates * len(self.direction_indices)
+        for key, values in (*self.sweep.items(), *self.settings_sweep.items()):
+            n *= len(self.selected.get(key, values))
+        return n
+
+    def check_size(self, max_runs: int = MAX_RUNS) -> None:
+        """Refuse (ParameterError) a study of more than ``max_runs`` runs, then validate every
+        parameter set and setting of it (deferred by :meth:`from_mapping` for large ones)."""
+        max_runs = check_integer("max_runs", max_runs, 1)
+        n = self.size()
+        if n > max_runs:
+            raise ParameterError(
+                f"study {self.name!r} plans {n:,} runs, more than the limit of {max_runs:,}: scale it down "
+                f"(--agglomerates, --directions, --select) or raise the limit (--max-runs)")
+        self.agglomerate_plan()
+        self.settings_sets()
 
     # ---------------------------------------------------------------- planning
     def parameter_sets(self) -> list[tuple[tuple[int, ...], dict[str, Any]]]:

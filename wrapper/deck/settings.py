@@ -505,7 +505,12 @@ def unit_direction(direction: Any) -> tuple[float, float, float]:
     if isinstance(direction, (str, bytes)) or not hasattr(direction, "__len__") or len(direction) != 3:
         raise ParameterError(f"direction must be three numbers, got {direction!r}")
     d = [check_number("direction", v) for v in direction]
-    norm = math.sqrt(sum(v * v for v in d))
-    if norm == 0.0:
+    scale = max(abs(v) for v in d)
+    if scale == 0.0:
         raise ParameterError("direction must not be the zero vector")
+    if not 1e-150 < scale < 1e150:
+        # Scaled by the largest component first: the squares of 1e308 (1e-200) overflow
+        # (underflow). Only there, so that every other direction keeps its bits (run ids).
+        d = [v / scale for v in d]
+    norm = math.sqrt(sum(v * v for v in d))
     return (d[0] / norm, d[1] / norm, d[2] / norm)

@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from wrapper.errors import CoreShellError, DataError
 from wrapper.fileio import fmt, json_text, staged_directory
@@ -31,6 +32,16 @@ BOND_COLUMNS = ("i", "j", "radius", "length")
 FILES = ("particles.csv", "bonds.csv", "summary.json", "agglomerate.dump")
 #: Files that may sit in an agglomerate folder besides FILES (made by `coreshell plot`).
 EXTRA_FILES = ("cut.png", "profile.png")
+#: The deepest overlap of two spheres an agglomerate folder may hold, as a fraction of the
+#: smaller radius (centre distance >= r_i + r_j - DEEP_OVERLAP min(r_i, r_j)). The
+#: generator's packings have no overlap at all (|x_i - x_j| >= r_i + r_j); two spheres
+#: this deep in each other are a copy or a typo, and LAMMPS would give zero or NaN forces.
+DEEP_OVERLAP = 0.5
+#: How far a sphere's centre may lie from the agglomerate's centre (the origin): this many
+#: agglomerate radii plus the largest sphere radius. The generator's spheres all lie within
+#: the radius (|x| + r <= R); one far beyond it is no part of the agglomerate, and would
+#: blow up LAMMPS's simulation box.
+FAR_OUTSIDE = 1.5
 
 
 def particles_csv(agg: Agglomerate) -> str:
@@ -104,11 +115,68 @@ def _floats(path: Path, rows: list[list[str]], cols: slice) -> np.ndarray:
     return values
 
 
+def _check_placement(path: Path, positions: np.ndarray, radii: np.ndarray, radius: float) -> None:
+    """Refuse a sphere far outside the agglomerate (:data:`FAR_OUTSIDE`) and two spheres
+    that coincide or overlap by more than :data:`DEEP_OVERLAP` of the smaller radius."""
+    r_max = float(radii.max())
+    # Scaled by the largest coordinate first, so that no square overflows.
+    scale = float(np.max(np.abs(positions)))
+    distance = np.linalg.norm(positions / scale, axis=1) * scale if scale > 0 else np.zeros(len(radii))
+    limit = FAR_OUTSIDE * radius + r_max
+    far = int(np.argmax(distance))
+    if distance[far] > limit:
+        raise DataError(f"{path}: sphere {far} lies {distance[far]:.4g} m from the agglomerate's centre, beyond "
+                        f"{FAR_OUTSIDE:g} x its radius ({radius:.4g} m) plus the largest sphere radius "
+                        f"({r_max:.4g} m): no part of the agglomerate")
+    if len(radii) < 2:
+        return
+    tree = cKDTree(positions)
+
+    def refuse(i: np.ndarray, j: np.ndarray, d: np.ndarray) -> None:
+        small = np.minimum(radii[i], radii[j])
+        overlap = radii[i] + radii[j] - d
+        deep = np.flatnonzero(overlap > DEEP_OVERLAP * small)
+        if not len(deep):
+            return
+        k = deep[np.lexsort((np.maximum(i, j)[deep], np.minimum(i, j)[deep], -(overlap / small)[deep]))[0]]
+        a, b = sorted((int(i[k]), int(j[k])))
+        if d[k] == 0.0:
+            raise DataError(f"{path}: spheres {a} and {b} sit at the same position")
+        raise DataError(f"{path}: spheres {a} and {b} overlap by {overlap[k]:.4g} m, more than "
+                        f"{DEEP_OVERLAP:g} x the smaller radius ({small[k]:.4g} m); a packing's spheres "
+                        f"may touch, not sit this deep in each other")
+
+    # Each sphere's nearest neighbour first: cheap, and it finds a pile of coincident
+    # spheres before the pair search below would list all their pairs.
+    d1, j1 = tree.query(positions, k=2)
+    own = np.arange(len(radii))
+    other = np.where(j1[:, 0] == own, j1[:, 1], j1[:, 0])  # (coincident points come in either order)
+    refuse(own, other, np.linalg.norm(positions - positions[other], axis=1))
+    pairs = tree.query_pairs(2.0 * r_max, output_type="ndarray")
+    if len(pairs):
+        refuse(pairs[:, 0], pairs[:, 1], np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1))
+
+
+def _check_unique_bonds(path: Path, pairs: np.ndarray) -> None:
+    """Refuse a bond listed twice (i-j twice, or i-j and j-i)."""
+    if len(pairs) < 2:
+        return
+    key = np.sort(pairs, axis=1)
+    order = np.lexsort((key[:, 1], key[:, 0]))
+    same = np.flatnonzero(np.all(key[order[1:]] == key[order[:-1]], axis=1))
+    if len(same):
+        first, second = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+        a, b = key[first]
+        raise DataError(f"{path}: the bond {a}-{b} is listed twice (lines {first + 2} and {second + 2})")
+
+
 def read_agglomerate(folder: str | Path) -> Agglomerate:
     """Read an agglomerate folder written by :func:`write_agglomerate`.
 
     Raises :class:`~wrapper.errors.DataError` for a missing folder or file, a bad header,
-    a malformed number, ids out of order or bonds that name unknown spheres.
+    a malformed number, ids out of order, no spheres, coincident or deeply overlapping
+    spheres (:data:`DEEP_OVERLAP`), a sphere far outside the agglomerate's radius
+    (:data:`FAR_OUTSIDE`), bonds that name unknown spheres or a bond listed twice.
     """
     folder = Path(folder)
     if not folder.is_dir():
@@ -130,6 +198,8 @@ def read_agglomerate(folder: str | Path) -> Agglomerate:
         raise DataError(f"{summary_path} is corrupt: {exc}") from None
 
     prows = _read_csv(folder / "particles.csv", PARTICLE_COLUMNS)
+    if not prows:
+        raise DataError(f"{folder / 'particles.csv'} holds no spheres (only its header)")
     ids = [row[0] for row in prows]
     if ids != [str(k) for k in range(len(prows))]:
         raise DataError(f"{folder / 'particles.csv'}: ids must run 0, 1, 2, ... in order")
@@ -143,6 +213,7 @@ def read_agglomerate(folder: str | Path) -> Agglomerate:
                         f"{len(model.bounds())} regions")
     if np.any(pvals[:, 3] <= 0):
         raise DataError(f"{folder / 'particles.csv'}: radii must be positive")
+    _check_placement(folder / "particles.csv", pvals[:, :3], pvals[:, 3], model.radius)
 
     brows = _read_csv(folder / "bonds.csv", BOND_COLUMNS)
     try:
@@ -152,6 +223,7 @@ def read_agglomerate(folder: str | Path) -> Agglomerate:
     pairs = pairs.reshape(-1, 2)
     if pairs.size and (pairs.min() < 0 or pairs.max() >= len(prows) or np.any(pairs[:, 0] == pairs[:, 1])):
         raise DataError(f"{folder / 'bonds.csv'}: bond ids must name two different particles")
+    _check_unique_bonds(folder / "bonds.csv", pairs)
     bvals = _floats(folder / "bonds.csv", brows, slice(2, 4)).reshape(-1, 2)
     if np.any(bvals <= 0):
         raise DataError(f"{folder / 'bonds.csv'}: bond radius and length must be positive")

@@ -11,8 +11,11 @@ stage reads any engine's runs alike.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import socket
 import time
+import traceback
 from pathlib import Path
 from typing import Any, Callable
 
@@ -20,7 +23,7 @@ from wrapper.errors import ParameterError
 from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
 from wrapper.run.lammps.bond_rule import RULE_CSV
 from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
-from wrapper.run.lammps.driver import LOG_NAME, LammpsError
+from wrapper.run.lammps.driver import LOG_NAME, LammpsError, log_tail
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW
 
@@ -55,22 +58,77 @@ def read_run_record(run_dir: str | Path) -> dict[str, Any]:
     return json.loads(path.read_text(encoding="utf-8"))
 
 
+def _stage_owner_gone(stage: Path) -> bool:
+    """Whether the stage folder's builder (``run.json``: ``pid``, ``host``) is a process of
+    this machine that no longer runs. A stage of another machine, or one without a record,
+    is left alone (it may be at work)."""
+    try:
+        record = json.loads((stage / RUN_JSON).read_text(encoding="utf-8"))
+        pid, host = int(record["stage_pid"]), record["stage_host"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    if host != socket.gethostname():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # a process of another user runs under that id
+        return False
+    return False
+
+
+def remove_dead_stages(out_dir: Path) -> list[Path]:
+    """Remove the stage folders beside ``out_dir`` (``.NAME.xxxxxxxx.tmp``) whose builder
+    was killed (SIGKILL, a crash, a power cut): they hold half a run that nothing will
+    finish. Returns what was removed."""
+    out_dir = Path(out_dir)
+    parent = out_dir.resolve().parent
+    removed = []
+    if not parent.is_dir():
+        return removed
+    for stage in parent.glob(f".{out_dir.name}.*.tmp"):
+        if stage.is_dir() and len(stage.name) == len(out_dir.name) + 14 and _stage_owner_gone(stage):
+            shutil.rmtree(stage, ignore_errors=True)
+            removed.append(stage)
+    return removed
+
+
 def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Path], None],
                      run: Callable[[Path], dict[str, Any]]) -> dict[str, Any]:
     """Make the run folder ``out_dir`` in a stage beside it and publish it by rename, so it
     never holds half a run: ``write(stage)`` puts the inputs there, ``run(stage)`` runs them
     and returns the fields of the finished run for ``record`` (``status`` becomes
-    ``"ok"``). A LAMMPS failure is published too, ``run.json`` saying ``"status":
-    "failed"`` with the error and the log's last lines, and raised again. Returns
-    ``record`` as written to ``run.json``."""
+    ``"ok"``).
+
+    While it works the stage's ``run.json`` says ``"status": "running"`` (with the
+    builder's process id and host, so that a later run can tell a killed builder's stage
+    and remove it). A run that does not finish is published too, so its evidence (the
+    log, the curves so far) is kept: ``"status": "failed"`` with the error, the
+    traceback's or the log's last lines for an error, ``"status": "interrupted"`` for a
+    stop signal (Ctrl-C, SIGTERM); the exception is raised again. Returns ``record`` as
+    written to ``run.json``."""
+    remove_dead_stages(out_dir)
     stage = new_stage(out_dir)
     try:
+        # First: a stage killed while its inputs are written is known for a killed one too.
+        write_text_atomic(stage / RUN_JSON, json_text({**record, "status": "running", "stage_pid": os.getpid(),
+                                                       "stage_host": socket.gethostname()}))
         write(stage)
         started = time.time()
         try:
             record.update(status="ok", **run(stage))
-        except LammpsError as exc:
-            record.update(status="failed", error=str(exc), log_tail=exc.log_tail, wall_time=time.time() - started)
+        except BaseException as exc:
+            if isinstance(exc, KeyboardInterrupt):
+                record.update(status="interrupted", error=str(exc) or "interrupted by SIGINT")
+            else:
+                tail = getattr(exc, "log_tail", None)
+                if tail is None:
+                    tail = "".join(traceback.format_exc().splitlines(keepends=True)[-15:]) + "\n" + \
+                        log_tail(stage / LOG_NAME)
+                error = str(exc) if isinstance(exc, LammpsError) else f"{type(exc).__name__}: {exc}"
+                record.update(status="failed", error=error, log_tail=tail)
+            record["wall_time"] = time.time() - started
             write_text_atomic(stage / RUN_JSON, json_text(record))
             publish(stage, out_dir)
             raise

@@ -16,6 +16,7 @@ broken bond once (its first record).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,11 +70,30 @@ class BrokenBonds:
         return len(self.step)
 
 
-def _load_rows(path: Path, ncols: int) -> np.ndarray:
+FORCE_RAW_COLUMNS = ("step", "time", "displacement", "deformation", "force_top", "force_bottom", "bonds_intact")
+BROKEN_RAW_COLUMNS = ("step", "id1", "id2")
+
+
+def _check_finite(path: Path, number: int, names: tuple[str, ...], values: list[float]) -> None:
+    """Refuse a NaN or an infinity in line ``number`` of ``path`` (columns ``names``),
+    naming the line, the sample's time where it has one and the column."""
+    for name, value in zip(names, values):
+        if not math.isfinite(value):
+            time = dict(zip(names, values)).get("time")
+            at = f" (time {time:.6g} s)" if time is not None and math.isfinite(time) else ""
+            raise DataError(f"{path}: line {number}{at} holds a non-finite number: {name} = {value}")
+
+
+def _load_rows(path: Path, names: tuple[str, ...]) -> np.ndarray:
     if not path.is_file():
         raise DataError(f"{path} is missing")
+    ncols = len(names)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
     rows = []
-    for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    for number, line in enumerate(text.splitlines(), start=1):
         line = line.strip()
         if not line or line.startswith("#"):
             continue
@@ -81,14 +101,58 @@ def _load_rows(path: Path, ncols: int) -> np.ndarray:
         if len(parts) != ncols:
             raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {ncols}")
         try:
-            rows.append([float(p) for p in parts])
+            values = [float(p) for p in parts]
         except ValueError:
             raise DataError(f"{path}: line {number} is not numeric") from None
+        _check_finite(path, number, names, values)
+        rows.append(values)
     return np.array(rows, dtype=float).reshape(-1, ncols)
 
 
+def read_table(path: Path, columns: tuple[str, ...], *, what: str = "row") -> np.ndarray:
+    """A CSV file this tool wrote (header ``columns``, numbers only) as an (n, k) array;
+    a missing file, another header, no row, a malformed or a non-finite number raise
+    :class:`~wrapper.errors.DataError` naming the line (and the sample's time)."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(f"{path} is missing")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
+    if not lines or tuple(c.strip() for c in lines[0].split(",")) != columns:
+        raise DataError(f"{path}: header must be {','.join(columns)}")
+    rows = []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split(",")
+        if len(parts) != len(columns):
+            raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {len(columns)}")
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            raise DataError(f"{path}: line {number} is not numeric") from None
+        _check_finite(path, number, columns, values)
+        rows.append(values)
+    if not rows and what:
+        raise DataError(f"{path} holds no {what} (only its header)")
+    return np.array(rows, dtype=float).reshape(-1, len(columns))
+
+
+def read_force_csv(folder: Path) -> np.ndarray:
+    """``force.csv`` of ``folder`` as an (n, 6) array of FORCE_COLUMNS, checked."""
+    return read_table(Path(folder) / FORCE_CSV, FORCE_COLUMNS, what="sample")
+
+
+def read_broken_csv(folder: Path) -> np.ndarray:
+    """``broken_bonds.csv`` of ``folder`` as an (n, 3) array of BROKEN_COLUMNS (no row:
+    no bond broke), checked."""
+    return read_table(Path(folder) / BROKEN_CSV, BROKEN_COLUMNS, what="")
+
+
 def read_force_raw(folder: Path) -> ForceCurve:
-    data = _load_rows(Path(folder) / FORCE_RAW, 7)
+    data = _load_rows(Path(folder) / FORCE_RAW, FORCE_RAW_COLUMNS)
     if len(data) == 0:
         raise DataError(f"{Path(folder) / FORCE_RAW} holds no sample")
     # Keep the last print of each step, in step order.
@@ -110,7 +174,7 @@ def read_force_raw(folder: Path) -> ForceCurve:
 
 def read_broken_raw(folder: Path, timestep: float) -> BrokenBonds:
     path = Path(folder) / BROKEN_RAW
-    data = _load_rows(path, 3) if path.exists() else np.empty((0, 3))
+    data = _load_rows(path, BROKEN_RAW_COLUMNS) if path.exists() else np.empty((0, 3))
     step = data[:, 0].astype(np.int64)
     a, b = data[:, 1].astype(np.int64) - 1, data[:, 2].astype(np.int64) - 1
     i, j = np.minimum(a, b), np.maximum(a, b)

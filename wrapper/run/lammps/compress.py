@@ -20,6 +20,7 @@ from typing import Any
 from wrapper import __version__
 from wrapper.deck.settings import SimulationSettings
 from wrapper.fileio import check_replaceable, json_text, write_text_atomic
+from wrapper.identity import code_identity
 from wrapper.microstructure.io import read_agglomerate
 from wrapper.microstructure.parameters import check_integer
 from wrapper.run.folder import OUTCOME_JSON, PLAN_JSON, RUN_FILES, agglomerate_record, build_run_folder
@@ -85,6 +86,7 @@ def compress_lammps(
         "deck": deck.meta,
         "ranks": ranks,
         "coreshell_version": __version__,
+        "model": code_identity(),  # which code made it (wrapper.identity)
         "units": "SI (m, s, N)",
     }
 

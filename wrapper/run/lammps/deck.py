@@ -26,6 +26,7 @@ from wrapper.deck.physics import (
     sphere_mass,
 )
 from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
+from wrapper.errors import ParameterError
 from wrapper.fileio import fmt
 from wrapper.microstructure.agglomerate import Agglomerate
 
@@ -105,6 +106,35 @@ class Deck:
     def setup_text(self) -> str:
         """Everything before the run section (the driver issues its chunks itself)."""
         return setup_part(self.text)
+
+
+#: The fewest time steps a run may have: fewer (a time step longer than the compression or
+#: the impact's max_time) resolve nothing.
+MIN_STEPS = 10
+#: The fastest platen a compression accepts [m/s]: a quasi-static test (the default is
+#: 0.5 m/s, docs/convergence.md measures 0.02-1 m/s); a faster platen is an impact.
+MAX_PLATEN_SPEED = 100.0
+
+
+def check_timestep(timestep: float | None, dt_rayleigh: float, dt_bonds: float, dt_auto: float,
+                   factor: float) -> None:
+    """Refuse a given time step [s] above the stability limit the automatic one is made
+    of: the smaller of the smallest sphere's Rayleigh time step and the bonds' shortest
+    oscillation time sqrt(m*/K) (the automatic step is ``factor`` x it, or shorter)."""
+    limit = min(dt_rayleigh, dt_bonds)
+    if timestep is not None and timestep > limit:
+        bonds = f"{dt_bonds:.3g} s" if math.isfinite(dt_bonds) else "none: no bonds"
+        raise ParameterError(
+            f"timestep {timestep:.3g} s is above the stability limit {limit:.3g} s (the smaller of the smallest "
+            f"sphere's Rayleigh time step, {dt_rayleigh:.3g} s, and the bonds' shortest oscillation time sqrt(m/k), "
+            f"{bonds}); the automatic time step is {factor:g} x that limit or less ({dt_auto:.3g} s here)")
+
+
+def check_platen_speed(speed: float) -> None:
+    if speed > MAX_PLATEN_SPEED:
+        raise ParameterError(f"platen speed {speed:.4g} m/s is above the {MAX_PLATEN_SPEED:g} m/s a compression "
+                             f"supports (a quasi-static test: 0.5 m/s by default; faster is an impact, "
+                             f"`coreshell impact`)")
 
 
 RUN_MARKER = "# --- run ---"
@@ -301,6 +331,7 @@ def render_deck(
     """
     d = unit_direction(direction)
     comp, part, binder, contact = settings.compression, settings.particles, settings.binder, settings.contact
+    check_platen_speed(comp.speed)
     rotation = rotation_to_z(d)
     positions = agg.positions @ rotation.T
     radii = agg.radii
@@ -311,10 +342,16 @@ def render_deck(
 
     coeffs, dt_rayleigh, dt_bonds = step_limits(agg, settings)
     dt_auto = comp.timestep_factor * min(dt_rayleigh, dt_bonds)
+    check_timestep(comp.timestep, dt_rayleigh, dt_bonds, dt_auto, comp.timestep_factor)
     timestep = comp.timestep if comp.timestep is not None else dt_auto
 
     travel = comp.max_deformation * height + 2.0 * gap
     if steps is None:
+        if travel / (comp.speed * timestep) < MIN_STEPS:
+            raise ParameterError(
+                f"the compression would last {travel / (comp.speed * timestep):.3g} time steps of {timestep:.3g} s "
+                f"({travel:.3g} m of platen travel at {comp.speed:g} m/s), fewer than {MIN_STEPS}: give a "
+                f"shorter timestep, a slower speed or a larger max_deformation")
         steps = int(math.ceil(travel / (comp.speed * timestep)))
     if sample_every is None:
         sample_every = max(1, int(round(comp.sample_deformation * height / (comp.speed * timestep))))

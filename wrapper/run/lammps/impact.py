@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
+from wrapper.identity import code_identity
 from wrapper.deck.physics import rotation_to_z, sphere_mass
 from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
@@ -35,7 +36,9 @@ from wrapper.microstructure.io import read_agglomerate
 from wrapper.run.folder import RUN_JSON, agglomerate_record, build_run_folder
 from wrapper.run.lammps.deck import (  # (SAMPLES_PER_CHUNK: the stop rule is checked between chunks)
     DATA_NAME,
+    MIN_STEPS,
     SAMPLES_PER_CHUNK,
+    check_timestep,
     data_file,
     environment,
     hertz_estar,
@@ -61,6 +64,10 @@ FINAL_COLUMNS = ("id", "radius", "mass", "x", "y", "z", "vx", "vy", "vz", "wx", 
 IMPACT_FILES = {IMPACT_DECK, DATA_NAME, LOG_NAME, RUN_JSON, IMPACT_RAW, IMPACT_CSV, BROKEN_RAW, BROKEN_CSV,
                 FINAL_DUMP, FINAL_CSV, PLUGIN_NAME, "spheres.dump", "fragments.json", "fragments.png", "result.json"}
 CHECK_START, CHECK_END, FINAL_MARKER = "# --- check ---", "# --- end check ---", "# --- final ---"
+#: The fastest impact accepted [m/s]: elastic Hertz contacts and bonds of rigid spheres
+#: hold well below the particles' speed of sound (sqrt(E/rho), 4.9 km/s for glass); the
+#: studies go to 80 m/s.
+MAX_IMPACT_VELOCITY = 1000.0
 
 
 class ImpactError(LammpsError):
@@ -119,6 +126,11 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
     check_impact_model(settings)
     d = unit_direction(direction)
     imp, part, binder = settings.impact, settings.particles, settings.binder
+    if imp.velocity > MAX_IMPACT_VELOCITY:
+        sound = math.sqrt(part.youngs_modulus / part.density)
+        raise ParameterError(f"impact velocity {imp.velocity:.4g} m/s is above the {MAX_IMPACT_VELOCITY:g} m/s this "
+                             f"model supports (elastic contacts of rigid spheres: far below the particles' speed of "
+                             f"sound, {sound:.0f} m/s)")
     # The direction becomes -z (towards the target below).
     rotation = rotation_to_z(tuple(-c for c in d))
     positions = agg.positions @ rotation.T
@@ -133,7 +145,11 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
                              settings.wall.poisson_ratio)
     contact_time = hertz_contact_time(float(sphere_mass(r_min, part.density)), r_min, wall_estar, imp.velocity)
     dt_auto = min(imp.timestep_factor * min(dt_rayleigh, dt_bonds), contact_time / imp.contact_steps)
+    check_timestep(imp.timestep, dt_rayleigh, dt_bonds, dt_auto, imp.timestep_factor)
     timestep = imp.timestep if imp.timestep is not None else dt_auto
+    if imp.max_time / timestep < MIN_STEPS:
+        raise ParameterError(f"max_time {imp.max_time:.3g} s is {imp.max_time / timestep:.3g} time steps of "
+                             f"{timestep:.3g} s, fewer than {MIN_STEPS}: give a longer max_time or a shorter timestep")
 
     sample_every = max(1, int(round(imp.sample_time / timestep)))
     chunk = sample_every * SAMPLES_PER_CHUNK
@@ -280,6 +296,7 @@ def impact_lammps(agglomerate_dir: str | Path, out_dir: str | Path,
         "settings": settings.to_dict(),
         "deck": deck.meta,
         "coreshell_version": __version__,
+        "model": code_identity(),  # which code made it (wrapper.identity)
         "units": "SI (m, s, N, J)",
     }
 

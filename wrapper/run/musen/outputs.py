@@ -44,6 +44,7 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
+from wrapper.identity import code_identity
 from wrapper.run.musen.scene import (
     ACTIVITY_END,
     BONDMAP_NAME,
@@ -374,6 +375,7 @@ def import_musen(
             **(extra or {}),
         },
         "coreshell_version": __version__,
+        "model": code_identity(),  # which code made it (wrapper.identity)
         "units": "SI (m, s, N)",
     }
     stage = new_stage(out_dir)
