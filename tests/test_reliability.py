@@ -226,6 +226,8 @@ def test_results_of_other_code_are_refused_named_and_rerun_on_request(tiny_done,
     assert main(["study", "status", str(out)]) == 0
     status = capsys.readouterr().out
     assert "made by other code: 2 runs" in status and code_identity()["simulation"] in status
+    assert f"other code {results[0].parent.name}: simulation" in status
+    assert f"other code {results[1].parent.name}: unrecorded" in status
     # Kept on request: nothing runs, the table keeps them.
     assert main(["study", "run", str(base / "tiny.toml"), "--out", str(out), "--quiet", "--accept-stale"]) == 0
     assert "2 made by other code kept" in capsys.readouterr().out
@@ -439,3 +441,19 @@ def test_a_failure_after_lammps_keeps_the_folder_and_the_traceback(tiny_done, tm
     assert record["status"] == "failed" and record["error"].startswith("DataError: ")
     assert "Traceback" in record["log_tail"] and "broken_csvs" in record["log_tail"]
     assert (tmp_path / "run" / "log.lammps").is_file()
+
+
+def test_an_empty_force_file_on_a_full_disk_says_the_disk_is_full(tmp_path, monkeypatch):
+    import shutil
+    from collections import namedtuple
+
+    from wrapper.errors import DataError
+    from wrapper.run.outputs import FORCE_RAW, read_force_raw
+
+    (tmp_path / FORCE_RAW).write_text("# step time displacement deformation force_top force_bottom bonds\n")
+    with pytest.raises(DataError, match="holds no sample$"):
+        read_force_raw(tmp_path)
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil, "disk_usage", lambda path: usage(10**9, 10**9 - 4096, 4096))
+    with pytest.raises(DataError, match=r"is full \(4,096 bytes free\)"):
+        read_force_raw(tmp_path)

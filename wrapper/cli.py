@@ -442,6 +442,10 @@ def cmd_study_status(args: argparse.Namespace) -> int:
         parts = ", ".join(f"{n} {part}" for part, n in sorted(stale["by_part"].items()))
         print(f"made by other code: {len(stale['runs'])} runs ({parts or 'none'}), "
               f"{len(stale['agglomerates'])} agglomerates (study run --rerun-stale runs them again)")
+        for run_id, differing in stale["runs"].items():
+            print(f"other code {run_id}: {', '.join(differing)}")
+        for key, differing in stale["agglomerates"].items():
+            print(f"other code agglomerate {key}: {', '.join(differing)}")
     else:
         print("made by other code: none")
     for run_id, err in counts["failed_runs"]:

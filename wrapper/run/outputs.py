@@ -140,6 +140,25 @@ def read_table(path: Path, columns: tuple[str, ...], *, what: str = "row") -> np
     return np.array(rows, dtype=float).reshape(-1, len(columns))
 
 
+#: Below this many free bytes a file system counts as full (a sample line is ~100 bytes,
+#: but LAMMPS buffers its output and a nearly full disk loses whole blocks).
+DISK_FULL_BYTES = 1 << 20
+
+
+def disk_full_hint(folder: Path) -> str:
+    """``": the disk holding F is full (N bytes free)"`` when it is: what an empty output
+    of LAMMPS means then (LAMMPS does not report a failed write), else ``""``."""
+    import shutil
+
+    try:
+        free = shutil.disk_usage(Path(folder)).free
+    except OSError:
+        return ""
+    if free >= DISK_FULL_BYTES:
+        return ""
+    return f": the disk holding {Path(folder).resolve().parent} is full ({free:,} bytes free), so LAMMPS could not write it"
+
+
 def read_force_csv(folder: Path) -> np.ndarray:
     """``force.csv`` of ``folder`` as an (n, 6) array of FORCE_COLUMNS, checked."""
     return read_table(Path(folder) / FORCE_CSV, FORCE_COLUMNS, what="sample")
@@ -154,7 +173,7 @@ def read_broken_csv(folder: Path) -> np.ndarray:
 def read_force_raw(folder: Path) -> ForceCurve:
     data = _load_rows(Path(folder) / FORCE_RAW, FORCE_RAW_COLUMNS)
     if len(data) == 0:
-        raise DataError(f"{Path(folder) / FORCE_RAW} holds no sample")
+        raise DataError(f"{Path(folder) / FORCE_RAW} holds no sample{disk_full_hint(folder)}")
     # Keep the last print of each step, in step order.
     step = data[:, 0].astype(np.int64)
     order = np.lexsort((np.arange(len(step)), step))
