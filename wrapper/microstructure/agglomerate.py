@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from wrapper.errors import ParameterError
+from wrapper.microstructure import portable
 from wrapper.microstructure.bonds import BondNetwork, bond_network
 from wrapper.microstructure.initial import ball_volume
 from wrapper.microstructure.gradient import GradientModel
@@ -114,7 +115,7 @@ def _seed_record(seed: SeedLike) -> Any:
 
 def mixing_ratio(radii: np.ndarray, r_large: float) -> float | None:
     """Volume fraction of large spheres in a set of spheres (None for an empty set)."""
-    volume = radii**3
+    volume = portable.cube(radii)  # not radii**3: the same summary on every CPU (portable.py)
     total = float(volume.sum())
     if total == 0.0:
         return None
@@ -156,7 +157,7 @@ def _packing_and_network(positions: np.ndarray, radii: np.ndarray, network: Bond
                          radius: float) -> dict[str, Any]:
     """The properties every agglomerate reports: counts, packing density, binder,
     threshold and inner ratio (SI units)."""
-    particle_volume = float(np.sum(4.0 / 3.0 * math.pi * radii**3))
+    particle_volume = float(np.sum(4.0 / 3.0 * math.pi * portable.cube(radii)))  # CPU-independent
     ratio = inner_ratio(positions, radii, radius)
     return {
         "n_particles": len(radii),
@@ -181,7 +182,7 @@ def measure_model(
     """Measured properties of an agglomerate of a general model (SI units): counts, the
     packing density overall and per region or stage (the spheres generated in it over its
     volume), binder and threshold."""
-    volume = 4.0 / 3.0 * math.pi * radii**3
+    volume = 4.0 / 3.0 * math.pi * portable.cube(radii)  # not radii**3: CPU-independent
     regions = []
     bounds = model.bounds()
     for k, (inner, outer) in enumerate(bounds):

@@ -39,6 +39,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
+from wrapper.microstructure import portable
 from wrapper.microstructure.neighbours import close_pairs
 from wrapper.microstructure.parameters import NetworkSettings
 
@@ -128,7 +129,8 @@ def bond_network(
         tree weights, rule for l*); the defaults are those of the module docstring.
     """
     n = len(radii)
-    target = binder * float(np.sum(4.0 / 3.0 * math.pi * radii**3))
+    # portable.cube(), not radii**3: the target, and so l*, the same on every CPU (portable.py).
+    target = binder * float(np.sum(4.0 / 3.0 * math.pi * portable.cube(radii)))
     empty = np.empty(0)
     if n < 2:
         return BondNetwork(np.empty((0, 2), dtype=np.int64), empty, empty, empty, None, target, 0)

@@ -26,6 +26,7 @@ import numpy as np
 from scipy import special
 
 from wrapper.errors import ParameterError
+from wrapper.microstructure import portable
 from wrapper.microstructure.parameters import check_number
 
 __all__ = [
@@ -101,7 +102,7 @@ class DiscreteSizes:
             a = num / (num + m2 * r1**3)
             return np.array([a, 1.0 - a])
         scale = max(self.radii)
-        w = np.asarray(self.volume_fractions) / (np.asarray(self.radii) / scale) ** 3
+        w = np.asarray(self.volume_fractions) / portable.cube(np.asarray(self.radii) / scale)  # CPU-independent
         p = w / w.sum()
         p[-1] = 1.0 - p[:-1].sum()
         return p
@@ -182,7 +183,8 @@ class LognormalSizes:
     def radii_from_uniform(self, u: np.ndarray) -> np.ndarray:
         lo, hi = self._cdf_bounds()
         z = special.ndtri(lo + np.asarray(u, dtype=float) * (hi - lo))
-        return np.clip(self.median * np.exp(self.sigma * z), self.r_min, self.r_max)
+        # portable.exp, not np.exp: the same radii on every CPU.
+        return np.clip(self.median * portable.exp(self.sigma * z), self.r_min, self.r_max)
 
     def quantile(self, q: np.ndarray) -> np.ndarray:
         return self.radii_from_uniform(q)
@@ -191,7 +193,7 @@ class LognormalSizes:
         """Number fraction of radii <= r."""
         lo, hi = self._cdf_bounds()
         r = np.clip(np.asarray(r, dtype=float), self.r_min, self.r_max)
-        z = (np.log(r) - math.log(self.median)) / self.sigma
+        z = (portable.log(r) - math.log(self.median)) / self.sigma  # not np.log: CPU-independent
         return (special.ndtr(z) - lo) / (hi - lo)
 
     def mean_sphere_volume(self) -> float:

@@ -46,6 +46,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from wrapper.errors import ParameterError
+from wrapper.microstructure import portable
 from wrapper.microstructure.distributions import DiscreteSizes, LognormalSizes, check_numbers, size_distribution
 from wrapper.microstructure.model import check_scalars, mixture_median
 from wrapper.microstructure.parameters import MAX_PACKING_DENSITY, check_integer, check_number, reject_unknown_keys
@@ -241,13 +242,13 @@ class GradientModel:
     def _number_fractions(self, rho: np.ndarray) -> np.ndarray:
         """(len(rho), classes): number fractions of the discrete classes at rho."""
         phi = np.clip(self.volume_fractions(rho), 0.0, None)  # type: ignore[misc]
-        w = phi / np.asarray(self.radii) ** 3
+        w = phi / portable.cube(np.asarray(self.radii))  # not **3: CPU-independent (portable.py)
         return w / w.sum(axis=1, keepdims=True)
 
     def mean_sphere_volume(self, rho: np.ndarray) -> np.ndarray:
         """Local number-weighted mean sphere volume [m^3]."""
         if self.radii is not None:
-            return 4.0 / 3.0 * math.pi * (self._number_fractions(rho) * np.asarray(self.radii) ** 3).sum(axis=1)
+            return 4.0 / 3.0 * math.pi * (self._number_fractions(rho) * portable.cube(np.asarray(self.radii))).sum(axis=1)
         s = self.sizes
         assert s is not None
         med = self.median(rho)[:, 0]  # type: ignore[misc]
@@ -297,7 +298,9 @@ class GradientModel:
         radii_chunks, pos_chunks = [], []
         total = 0.0
         while True:
-            rho = self.radius * rng.random(batch) ** (1.0 / 3.0)
+            # portable.power/cube/exp/log (here and in _radii_at), not numpy's: numpy's kernels
+            # round by the CPU's SIMD extensions, these give the same spheres on every CPU.
+            rho = self.radius * portable.power(rng.random(batch), 1.0 / 3.0)
             lam = self.number_density(rho)
             if np.any(lam > lam_max):  # the thinning would no longer be exact: never silently
                 raise RuntimeError(f"thinning bound {lam_max:g} below the number density {lam.max():g}")
@@ -307,7 +310,7 @@ class GradientModel:
             u = rng.random(batch)
             rho, direction, u = rho[keep], direction[keep], u[keep]
             radii = self._radii_at(rho, u)
-            cumulative = total + np.cumsum(4.0 / 3.0 * math.pi * radii**3)
+            cumulative = total + np.cumsum(4.0 / 3.0 * math.pi * portable.cube(radii))
             over = np.flatnonzero(cumulative > budget)
             stop = over[0] if len(over) else len(radii)
             radii_chunks.append(radii[:stop])
@@ -333,11 +336,12 @@ class GradientModel:
         med = self.median(rho)[:, 0]  # type: ignore[misc]
         from scipy import special
 
-        z_lo = (np.log(s.r_min) - np.log(med)) / s.sigma
-        z_hi = (np.log(s.r_max) - np.log(med)) / s.sigma
+        log_med = portable.log(med)
+        z_lo = (math.log(s.r_min) - log_med) / s.sigma
+        z_hi = (math.log(s.r_max) - log_med) / s.sigma
         lo, hi = special.ndtr(z_lo), special.ndtr(z_hi)
         z = special.ndtri(lo + u * (hi - lo))
-        return np.clip(med * np.exp(s.sigma * z), s.r_min, s.r_max)
+        return np.clip(med * portable.exp(s.sigma * z), s.r_min, s.r_max)
 
     # ------------------------------------------------------------- targets
     def target_density(self, edges: np.ndarray) -> np.ndarray:
@@ -363,7 +367,7 @@ class GradientModel:
         for a, b in zip(edges[:-1], edges[1:]):
             mids = np.linspace(a, b, 25)
             rho = 0.5 * (mids[:-1] + mids[1:])
-            weights = self.number_density(rho) * (mids[1:] ** 3 - mids[:-1] ** 3)
+            weights = self.number_density(rho) * (portable.cube(mids[1:]) - portable.cube(mids[:-1]))
             out.append(mixture_median(list(weights), [self.local_sizes(float(r)) for r in rho]))
         return np.array(out)
 

@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from wrapper.microstructure import portable
+
 if TYPE_CHECKING:
     from wrapper.microstructure.distributions import SizeDistribution
 
@@ -34,7 +36,9 @@ def draw_radii(rng: np.random.Generator, region_volume: float, density: float, s
     total = 0.0
     while True:
         radii = sizes.radii_from_uniform(rng.random(batch))
-        cumulative = total + np.cumsum(4.0 / 3.0 * math.pi * radii**3)
+        # portable.cube(), not radii**3: numpy's power kernel rounds by the CPU's SIMD extensions
+        # (portable.py); the cut below must not move from one CPU to another.
+        cumulative = total + np.cumsum(4.0 / 3.0 * math.pi * portable.cube(radii))
         over = np.flatnonzero(cumulative > budget)
         if len(over):
             chunks.append(radii[: over[0]])
@@ -53,7 +57,8 @@ def uniform_in_shell(
     direction = rng.standard_normal((n, 3))
     direction /= np.linalg.norm(direction, axis=1)[:, None]
     u = rng.random(n)
-    radius = (inner_radius**3 + u * (outer_radius**3 - inner_radius**3)) ** (1.0 / 3.0)
+    # portable.power(), not ** on the array: the same centres on every CPU (portable.py).
+    radius = portable.power(inner_radius**3 + u * (outer_radius**3 - inner_radius**3), 1.0 / 3.0)
     return direction * radius[:, None]
 
 

@@ -41,6 +41,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from wrapper.errors import ParameterError
+from wrapper.microstructure import portable
 from wrapper.microstructure.distributions import DiscreteSizes, SizeDistribution, size_distribution
 from wrapper.microstructure.initial import ball_volume, draw_radii, uniform_in_shell
 from wrapper.microstructure.parameters import (
@@ -318,7 +319,7 @@ class MicrostructureModel:
         """Target packing density in each shell between ``edges`` [m]: the regions'
         densities weighted by their volume in the shell."""
         densities = np.array([r.density for r in self.regions])
-        return (self._overlaps(edges) * densities).sum(axis=1) / np.diff(4.0 / 3.0 * math.pi * edges**3)
+        return (self._overlaps(edges) * densities).sum(axis=1) / np.diff(4.0 / 3.0 * math.pi * portable.cube(edges))
 
     def target_median(self, edges: np.ndarray) -> np.ndarray:
         """Target median radius [m] per shell: the regions' number distributions mixed by

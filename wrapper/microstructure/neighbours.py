@@ -12,8 +12,12 @@ to N log N.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import cKDTree
+
+from wrapper.microstructure import portable
 
 SPLIT_RATIO = 3.0
 CLASS_FACTOR = 2.0
@@ -29,8 +33,11 @@ def close_pairs(x: np.ndarray, radii: np.ndarray, scale: float, extra: float) ->
         pairs = cKDTree(x).query_pairs(scale * 2.0 * r_max + extra, output_type="ndarray")
         i, j = pairs[:, 0], pairs[:, 1]
     else:
-        n_classes = int(np.floor(np.log(r_max / r_min) / np.log(CLASS_FACTOR))) + 1
-        label = np.minimum((np.log(radii / r_min) / np.log(CLASS_FACTOR)).astype(int), n_classes - 1)
+        # The C library's log (math, portable.log), not np.log, whose kernel rounds by the
+        # CPU's SIMD extensions: a class boundary, and so the order of the pairs (and the
+        # packing's sums over them), must not move from one CPU to another.
+        n_classes = int(math.floor(math.log(r_max / r_min) / math.log(CLASS_FACTOR))) + 1
+        label = np.minimum((portable.log(radii / r_min) / math.log(CLASS_FACTOR)).astype(int), n_classes - 1)
         members = [np.flatnonzero(label == c) for c in range(n_classes)]
         top = [float(radii[m].max()) if len(m) else 0.0 for m in members]
         trees = [cKDTree(x[m]) if len(m) else None for m in members]

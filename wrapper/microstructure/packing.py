@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from wrapper.errors import PackingError
+from wrapper.microstructure import portable
 from wrapper.microstructure.neighbours import SPLIT_RATIO, close_pairs
 from wrapper.microstructure.parameters import PackingSettings
 
@@ -142,7 +143,7 @@ def force_biased_packing(
     centre_only = containment == "centre"
     if containment == "sphere" and r.max() > R:
         raise PackingError(f"a sphere of radius {r.max():g} m does not fit a container of {R:g} m")
-    volume_fraction = float(np.sum(r**3)) / R**3
+    volume_fraction = float(np.sum(portable.cube(r))) / R**3  # not r**3: CPU-independent bits
     d = 2.0 * r
     eps = settings.step
     s0 = settings.initial_excess ** (1.0 / 3.0)

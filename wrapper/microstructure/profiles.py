@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from wrapper.microstructure import portable
 from wrapper.microstructure.distributions import DiscreteSizes
 from wrapper.microstructure.model import region_name
 
@@ -43,7 +44,7 @@ def sphere_in_ball(d: np.ndarray, r: np.ndarray, R: float) -> np.ndarray:
     the ball of radius ``R`` centred at the origin (the lens of two spheres)."""
     d = np.asarray(d, dtype=float)
     r = np.asarray(r, dtype=float)
-    full = 4.0 / 3.0 * math.pi * r**3
+    full = 4.0 / 3.0 * math.pi * portable.cube(r)  # not r**3: CPU-independent (portable.py)
     out = np.where(d + r <= R, full, 0.0)
     ball = (d + R <= r)
     out = np.where(ball, 4.0 / 3.0 * math.pi * R**3, out)
@@ -59,12 +60,13 @@ def sphere_in_ball(d: np.ndarray, r: np.ndarray, R: float) -> np.ndarray:
 def radial_profile(positions: np.ndarray, radii: np.ndarray, pairs: np.ndarray,
                    model: "Model", bins: int = PROFILE_BINS) -> dict[str, Any]:
     R = model.radius
-    edges = R * (np.arange(bins + 1) / bins) ** (1.0 / 3.0)
+    # portable.power/cube, not ** on arrays: the same summary on every CPU (portable.py).
+    edges = R * portable.power(np.arange(bins + 1) / bins, 1.0 / 3.0)
     d = np.linalg.norm(positions, axis=1)
     inside = np.stack([sphere_in_ball(d, radii, e) for e in edges[1:]])
     inside = np.vstack([np.zeros(len(radii)), inside])
     per_bin = np.diff(inside, axis=0)  # (bins, n): volume of each sphere in each shell
-    shell_volume = np.diff(4.0 / 3.0 * math.pi * edges**3)
+    shell_volume = np.diff(4.0 / 3.0 * math.pi * portable.cube(edges))
     which = np.clip(np.searchsorted(edges, d, side="right") - 1, 0, bins - 1)
     degree = np.bincount(pairs.ravel(), minlength=len(radii)) if len(pairs) else np.zeros(len(radii))
     medians, bonds = [], []
@@ -102,7 +104,7 @@ def size_distributions(radii: np.ndarray, region: np.ndarray, model: "Model") ->
         row: dict[str, Any] = {"region": region_name(k, n_regions), "kind": sizes.kind,
                                "n_particles": len(mine)}
         if isinstance(sizes, DiscreteSizes):
-            volume = mine**3
+            volume = portable.cube(mine)
             total = float(volume.sum())
             row["radii"] = list(sizes.radii)
             row["volume_fractions"] = [float(volume[mine == r].sum()) / total if total else None
