@@ -105,7 +105,7 @@ def test_a_worker_that_cannot_see_the_study_folder_fails_clearly(tmp_path):
 
 def test_worker_killed_mid_study_every_run_once(scheduler, tmp_path):
     study = Study.from_mapping(tomllib.loads(TINY))
-    study = study.scaled(directions=3)  # 6 runs
+    study = Study.from_mapping(tomllib.loads(TINY.replace("directions = 2", "directions = 3")))  # 6 runs
     out = tmp_path / "study"
     first = _worker(scheduler, tmp_path / "w1")
     second = None

@@ -25,6 +25,7 @@ from wrapper.microstructure.model import MicrostructureModel
 from wrapper.microstructure.models import model_from_mapping
 from wrapper.microstructure.parameters import (
     BINDER_VOLUMES,
+    BOND_RADIUS_RULES,
     CONNECTIVITY_METRICS,
     THRESHOLD_RULES,
     AgglomerateParameters,
@@ -82,6 +83,7 @@ _NETWORK_OPTIONS = {
     "binder_volume": ("--binder-volume", BINDER_VOLUMES, "what a bond's binder volume is"),
     "connectivity": ("--connectivity", CONNECTIVITY_METRICS, "length the connectivity bonds keep minimal"),
     "threshold": ("--threshold-rule", THRESHOLD_RULES, "how l* is chosen"),
+    "bond_radius": ("--bond-radius", BOND_RADIUS_RULES, "whose radius r_B multiplies: the smaller sphere's or the mean"),
 }
 
 

@@ -55,12 +55,19 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
         "",
     ]
     ok = table[table["status"] == "ok"] if len(table) else table
-    if len(ok) == 0:
+    if len(ok) == 0 and study.sensitivity is None:
         lines.append("No finished run yet.")
         report = out / REPORT_MD
         write_text_atomic(report, "\n".join(lines) + "\n")
         return report
 
+    if study.sensitivity is not None:
+        # Its runs are those of many mini-studies: means over all of them mean nothing;
+        # the screen's outputs per point and the estimates per factor do.
+        from wrapper.campaign.sensitivity_report import sensitivity_sections
+
+        lines += sensitivity_sections(study, table, out, folder)
+        return _finish(pd.DataFrame(), counts, lines, out, title="")
     if study.test == "impact":
         from wrapper.campaign.impact_report import impact_sections
 
@@ -153,7 +160,8 @@ def _model_report(study, ok: pd.DataFrame, counts: dict[str, Any], folder: Path,
 def _finish(shown: pd.DataFrame, counts: dict[str, Any], lines: list[str], out: Path,
             title: str = "Means per agglomerate (SI units: J, N, -)") -> Path:
     """The means table and the failed runs at the end of REPORT.md, written atomically."""
-    lines += [f"## {title}", "", table_markdown(shown, ".4g"), ""]
+    if title:
+        lines += [f"## {title}", "", table_markdown(shown, ".4g"), ""]
     if counts["failed_runs"]:
         lines += ["## Failed runs", ""]
         lines += [f"- `{run_id}`: {err[0] if err else ''}" for run_id, err in counts["failed_runs"][:50]]

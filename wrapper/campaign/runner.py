@@ -224,8 +224,10 @@ def _signal_name(signum: int) -> str:
 
 def _agglomerate_job(out: Path, agg: PlannedAgglomerate, study: Study, regenerate: bool = False) -> dict[str, Any]:
     kind = "model" if study.model is not None else "parameters"
+    packing = agg.packing if agg.packing is not None else study.packing
+    network = agg.network if agg.network is not None else study.network
     return {"kind": "agglomerate", "folder": str(out / agg.folder), kind: agg.parameters.to_dict(),
-            "packing": study.packing.to_dict(), "network": study.network.to_dict(), "seed": agg.seed,
+            "packing": packing.to_dict(), "network": network.to_dict(), "seed": agg.seed,
             **({"regenerate": True} if regenerate else {})}
 
 

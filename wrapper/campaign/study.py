@@ -65,7 +65,7 @@ import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -84,6 +84,9 @@ from wrapper.microstructure.parameters import (
 from wrapper.statistics.directions import directions as spread_directions
 from wrapper.statistics.directions import spread_order
 
+if TYPE_CHECKING:
+    from wrapper.campaign.sensitivity import SensitivitySpec
+
 SCHEMA = 1
 #: The largest study planned without being asked (``study run --max-runs N``): 20x the
 #: paper's 4,800 compressions, about two weeks on two cores, and a plan of ~100 MB.
@@ -91,7 +94,8 @@ MAX_RUNS = 100_000
 STUDY_KEYS = {"name", "seed", "agglomerates", "directions", "homogeneous", "test"}
 #: The stressing tests a study runs (``[study] test``).
 TESTS = ("compression", "impact")
-SECTIONS = {"study", "agglomerate", "model", "sweep", "packing", "network", *SimulationSettings._SECTIONS}
+SECTIONS = {"study", "agglomerate", "model", "sweep", "packing", "network", "sensitivity",
+            *SimulationSettings._SECTIONS}
 AGGLOMERATE_KEYS = {f.name for f in dataclasses.fields(AgglomerateParameters)}
 
 
@@ -108,6 +112,9 @@ class PlannedAgglomerate:
     values: dict[str, Any]  # the swept values of its parameter set
     parameters: "AgglomerateParameters | Model"  # the paper's parameters, or a general model
     seed: int
+    # How it is packed and bonded (a sensitivity study's points may differ; None: the study's).
+    packing: PackingSettings | None = None
+    network: NetworkSettings | None = None
 
     @property
     def folder(self) -> str:
@@ -152,6 +159,17 @@ class Study:
     # values (a list in a simulation section, e.g. [impact] velocity = [10, 20, 40]).
     test: str = "compression"
     settings_sweep: dict[str, list[Any]] = field(default_factory=dict)
+    # A sensitivity screen ([sensitivity], wrapper.campaign.sensitivity): the runs are those
+    # of its design points, each this study with the point's factor values. None: none.
+    sensitivity: dict[str, Any] | None = None
+
+    @property
+    def sensitivity_spec(self) -> "SensitivitySpec | None":
+        if self.sensitivity is None:
+            return None
+        from wrapper.campaign.sensitivity import SensitivitySpec
+
+        return SensitivitySpec.from_mapping(self.sensitivity, self.seed)
 
     @property
     def direction_indices(self) -> list[int]:
@@ -207,6 +225,12 @@ class Study:
                     settings_sweep[f"{section}.{key}"] = list(value)
                     value = value[0]
                 sim[section][key] = value
+        sensitivity = None
+        if "sensitivity" in data:
+            from wrapper.campaign.sensitivity import SensitivitySpec
+
+            seed = check_integer("[study] seed", head.get("seed", 0), 0)
+            sensitivity = SensitivitySpec.from_mapping(data["sensitivity"], seed).to_dict()
         study = cls(
             name=name,
             seed=check_integer("[study] seed", head.get("seed", 0), 0),
@@ -220,11 +244,20 @@ class Study:
             model=model,
             test=test,
             settings_sweep=settings_sweep,
+            sensitivity=sensitivity,
         )
         if study.size() <= MAX_RUNS:  # (a larger one is refused by the run before it is planned)
-            study.agglomerate_plan()  # validates every parameter set now
-            study.settings_sets()  # and every swept setting
+            study.validate()
         return study
+
+    def validate(self) -> None:
+        """Every parameter set, swept setting and sensitivity factor value must be valid."""
+        dataclasses.replace(self, sensitivity=None).agglomerate_plan()
+        self.settings_sets()
+        if self.sensitivity is not None:
+            from wrapper.campaign.sensitivity import validate
+
+            validate(self)
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Study":
@@ -281,6 +314,12 @@ class Study:
                 kept[key] = sorted(set(indices))
             study = dataclasses.replace(study, selected=kept)
         overrides = dict(overrides or {})
+        spec = study.sensitivity_spec
+        if spec is not None:
+            targets = {t: f.name for f in spec.factors for t in f.targets}
+            for dotted in overrides:
+                if dotted in targets:
+                    raise ParameterError(f"--set {dotted}: the sensitivity factor {targets[dotted]!r} sets it")
         if "compression.profile" in overrides:
             # First, so that the other --set values win over the new profile's.
             name = overrides.pop("compression.profile")
@@ -305,16 +344,18 @@ class Study:
             else:
                 study = dataclasses.replace(study, simulation=study.simulation.replace(section, **changes))
         if study.size() <= MAX_RUNS:
-            study.agglomerate_plan()
+            study.validate()
         return study
 
     # ---------------------------------------------------------------- size
     def size(self) -> int:
-        """The number of runs the study plans, counted without planning them."""
+        """The number of runs the study plans, counted without planning them (a sensitivity
+        study: per design point, runs two points share counted twice)."""
         n = self.agglomerates * len(self.direction_indices)
         for key, values in (*self.sweep.items(), *self.settings_sweep.items()):
             n *= len(self.selected.get(key, values))
-        return n
+        spec = self.sensitivity_spec
+        return n if spec is None else n * spec.n_points
 
     def check_size(self, max_runs: int = MAX_RUNS) -> None:
         """Refuse (ParameterError) a study of more than ``max_runs`` runs, then validate every
@@ -325,8 +366,7 @@ class Study:
             raise ParameterError(
                 f"study {self.name!r} plans {n:,} runs, more than the limit of {max_runs:,}: scale it down "
                 f"(--agglomerates, --directions, --select) or raise the limit (--max-runs)")
-        self.agglomerate_plan()
-        self.settings_sets()
+        self.validate()
 
     # ---------------------------------------------------------------- planning
     def parameter_sets(self) -> list[tuple[tuple[int, ...], dict[str, Any]]]:
@@ -369,6 +409,14 @@ class Study:
         return AgglomerateParameters.from_mapping(values)
 
     def agglomerate_plan(self) -> list[PlannedAgglomerate]:
+        if self.sensitivity is not None:  # the union of the design points' agglomerates
+            from wrapper.campaign.sensitivity import design_points
+
+            union: dict[str, PlannedAgglomerate] = {}
+            for _, _, point in design_points(self):
+                for agg in point.agglomerate_plan():
+                    union.setdefault(agg.key, agg)
+            return list(union.values())
         plan = []
         for index, values in self.parameter_sets():
             params = self._parameters(values)
@@ -383,7 +431,7 @@ class Study:
                     # before the network's choices were options stay as they were.
                     identity["network"] = self.network.to_dict()
                 key = digest(identity)
-                plan.append(PlannedAgglomerate(key, key_index, values, params, seed))
+                plan.append(PlannedAgglomerate(key, key_index, values, params, seed, self.packing, self.network))
         return plan
 
     def settings_sets(self) -> list[tuple[dict[str, Any], SimulationSettings]]:
@@ -401,6 +449,18 @@ class Study:
         return sets
 
     def run_plan(self) -> list[PlannedRun]:
+        if self.sensitivity is not None:
+            # The union of the design points' runs, each once (its first point's factor
+            # values in the table's factor columns).
+            from wrapper.campaign.sensitivity import design_points
+
+            union: dict[str, PlannedRun] = {}
+            for _, values, point in design_points(self):
+                for run in point.run_plan():
+                    if run.run_id not in union:
+                        union[run.run_id] = dataclasses.replace(run, settings_values={**run.settings_values,
+                                                                                      **values})
+            return list(union.values())
         dirs = spread_directions(self.directions)
         runs = []
         sets = [(values, settings, settings.identity()) for values, settings in self.settings_sets()]
@@ -432,6 +492,7 @@ class Study:
             **({"model": self.model} if self.model is not None else {}),
             **({"test": self.test} if self.test != "compression" else {}),
             **({"settings_sweep": self.settings_sweep} if self.settings_sweep else {}),
+            **({"sensitivity": self.sensitivity} if self.sensitivity is not None else {}),
         }
 
     @classmethod
@@ -447,6 +508,7 @@ class Study:
             model=data.get("model"),
             test=data.get("test", "compression"),
             settings_sweep={k: list(v) for k, v in data.get("settings_sweep", {}).items()},
+            sensitivity=data.get("sensitivity"),
         )
 
     def sweep_indexed(self, path: str) -> bool:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from wrapper.errors import ParameterError
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.bonds import BondNetwork, bond_network
 from wrapper.microstructure.initial import ball_volume
 from wrapper.microstructure.gradient import GradientModel

@@ -39,7 +39,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, minimum_spanning_tree
 from scipy.spatial import cKDTree
 
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.neighbours import close_pairs
 from wrapper.microstructure.parameters import NetworkSettings
 
@@ -124,7 +124,8 @@ def bond_network(
     positions : (n, 3) sphere centres [m] of a non-overlapping packing.
     radii : (n,) sphere radii [m].
     binder : relative binder volume b [-].
-    bond_radius_ratio : r_B [-]; bond radius = r_B x the smaller radius of the pair.
+    bond_radius_ratio : r_B [-]; bond radius = r_B x the smaller radius of the pair (or
+        their mean, ``settings.bond_radius = "mean"``).
     settings : the readings of the choices the paper leaves open (bond volume, spanning
         tree weights, rule for l*); the defaults are those of the module docstring.
     """
@@ -148,7 +149,10 @@ def bond_network(
         known = gap <= max_gap
         if not by_centre:
             i, j, length, gap, known = i[known], j[known], length[known], gap[known], known[known]
-        rb = bond_radius_ratio * np.minimum(radii[i], radii[j])
+        if settings.bond_radius == "mean":
+            rb = bond_radius_ratio * 0.5 * (radii[i] + radii[j])
+        else:
+            rb = bond_radius_ratio * np.minimum(radii[i], radii[j])
         volume = bond_volume(length, radii[i], radii[j], rb, settings.binder_volume)
         graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
         n_components, _ = connected_components(graph, directed=False)

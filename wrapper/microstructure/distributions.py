@@ -26,7 +26,7 @@ import numpy as np
 from scipy import special
 
 from wrapper.errors import ParameterError
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.parameters import check_number
 
 __all__ = [

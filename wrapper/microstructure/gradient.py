@@ -46,7 +46,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from wrapper.errors import ParameterError
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.distributions import DiscreteSizes, LognormalSizes, check_numbers, size_distribution
 from wrapper.microstructure.model import check_scalars, mixture_median
 from wrapper.microstructure.parameters import MAX_PACKING_DENSITY, check_integer, check_number, reject_unknown_keys

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 
 if TYPE_CHECKING:
     from wrapper.microstructure.distributions import SizeDistribution

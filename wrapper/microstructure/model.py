@@ -41,7 +41,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from wrapper.errors import ParameterError
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.distributions import DiscreteSizes, SizeDistribution, size_distribution
 from wrapper.microstructure.initial import ball_volume, draw_radii, uniform_in_shell
 from wrapper.microstructure.parameters import (

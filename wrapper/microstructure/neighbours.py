@@ -17,7 +17,7 @@ import math
 import numpy as np
 from scipy.spatial import cKDTree
 
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 
 SPLIT_RATIO = 3.0
 CLASS_FACTOR = 2.0

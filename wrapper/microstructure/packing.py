@@ -37,7 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from wrapper.errors import PackingError
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.neighbours import SPLIT_RATIO, close_pairs
 from wrapper.microstructure.parameters import PackingSettings
 

@@ -274,6 +274,8 @@ class PackingSettings:
 BINDER_VOLUMES = ("exact", "free_length", "gap")
 CONNECTIVITY_METRICS = ("surface", "centre")
 THRESHOLD_RULES = ("closest", "at_most")
+#: Whose radius the bond radius R_B = r_B x r is taken of (``NetworkSettings.bond_radius``).
+BOND_RADIUS_RULES = ("smaller", "mean")
 
 
 @dataclass(frozen=True)
@@ -294,15 +296,19 @@ class NetworkSettings:
     threshold : how l* is chosen among the steps of the binder volume V(l):
         ``"closest"`` (default) the one whose total is closest to the target,
         ``"at_most"`` the largest l whose total does not exceed it.
+    bond_radius : the radius R_B = r_B x r a bond takes r from: ``"smaller"`` (default,
+        the paper's "smaller particle radius") the smaller of its two spheres, ``"mean"``
+        their mean (a reading for two sizes where a large-small bond is then thicker).
     """
 
     binder_volume: str = "exact"
     connectivity: str = "surface"
     threshold: str = "closest"
+    bond_radius: str = "smaller"
 
     def __post_init__(self) -> None:
         for name, allowed in (("binder_volume", BINDER_VOLUMES), ("connectivity", CONNECTIVITY_METRICS),
-                              ("threshold", THRESHOLD_RULES)):
+                              ("threshold", THRESHOLD_RULES), ("bond_radius", BOND_RADIUS_RULES)):
             value = getattr(self, name)
             if not isinstance(value, str) or value not in allowed:
                 raise ParameterError(
@@ -314,7 +320,12 @@ class NetworkSettings:
         return self == NetworkSettings()
 
     def to_dict(self) -> dict[str, str]:
-        return dataclasses.asdict(self)
+        data = dataclasses.asdict(self)
+        # Added after the first studies with network choices: left out at its default, so
+        # their agglomerates keep their keys (and run ids).
+        if data["bond_radius"] == "smaller":
+            del data["bond_radius"]
+        return data
 
     @classmethod
     def from_mapping(cls, data: Mapping[str, Any]) -> "NetworkSettings":

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from wrapper.microstructure import portable
+import wrapper.microstructure.portable as portable
 from wrapper.microstructure.distributions import DiscreteSizes
 from wrapper.microstructure.model import region_name
 

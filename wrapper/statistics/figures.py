@@ -122,3 +122,30 @@ def write_table3(stats: pd.DataFrame, folder: str | Path, name: str = "table3") 
     write_text_atomic(csv_path, stats.to_csv(index=False))
     write_text_atomic(md_path, table_markdown(stats, formats=TABLE3_FORMATS))
     return csv_path, md_path
+
+
+def morris_figure(estimates: pd.DataFrame, output: str, unit: str, path: Path, title: str = "") -> Path:
+    """Morris's mu*-sigma plane of one output: a point per factor (mu* with its 95 %
+    bootstrap interval), labelled; the lines sigma = 0.1 mu* and sigma = mu* separate
+    nearly linear effects from interacting or non-linear ones (Morris 1991; Campolongo et
+    al. 2007). ``estimates``: the ``sensitivity.csv`` rows of that output."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), dpi=150)
+    rows = estimates[estimates["output"] == output]
+    ax.errorbar(rows["mu_star"], rows["sigma"], xerr=rows["mu_star_conf"], fmt="o", ms=5, color="tab:blue",
+                ecolor="tab:blue", elinewidth=0.8, capsize=2, alpha=0.85)
+    for _, row in rows.iterrows():
+        ax.annotate(str(row["factor"]), (row["mu_star"], row["sigma"]), textcoords="offset points",
+                    xytext=(4, 3), fontsize=7)
+    top = float(max(rows["mu_star"].max(), rows["sigma"].max(), 0.0)) * 1.15 or 1.0
+    line = np.linspace(0.0, top, 2)
+    ax.plot(line, line, ":", color="0.5", lw=0.8, label="sigma = mu*")
+    ax.plot(line, 0.1 * line, "--", color="0.7", lw=0.8, label="sigma = 0.1 mu*")
+    ax.set_xlim(0.0, top)
+    ax.set_ylim(0.0, top)
+    ax.set_xlabel(f"mu* (mean |elementary effect| over the factor's range) [{unit}]")
+    ax.set_ylabel(f"sigma [{unit}]")
+    ax.set_title(title or output, fontsize=9)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return save_png(fig, path)
