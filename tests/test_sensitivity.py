@@ -208,3 +208,19 @@ def test_the_shipped_screen_plans_what_its_docs_say():
     assert {"contact.restitution", "contact.friction", "contact.rolling_friction", "contact.twisting_model",
             "binder.poisson_ratio", "binder.youngs_modulus", "binder.strength", "compression.speed",
             "network.binder_volume", "network.bond_radius"} <= names
+
+
+def test_fewer_trajectories_are_the_first_of_the_full_design(tmp_path):
+    full = Study.from_toml("open_choices")
+    small = full.scaled(trajectories=2, agglomerates=1)
+    k = len(full.sensitivity_spec.factors) + 1
+    np.testing.assert_array_equal(small.sensitivity_spec.design(), full.sensitivity_spec.design()[:2 * k])
+    assert {r.run_id for r in small.run_plan()} <= {r.run_id for r in full.run_plan()}
+    assert small.size() == 2 * k * 2 * full.directions
+    with pytest.raises(ParameterError, match="has 6"):
+        full.scaled(trajectories=7)
+    with pytest.raises(ParameterError, match="no \\[sensitivity\\]"):
+        Study.from_toml("table2").scaled(trajectories=2)
+    from wrapper.campaign.runner import study_differences
+
+    assert study_differences(full, small) == []

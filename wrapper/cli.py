@@ -410,7 +410,8 @@ def cmd_study_run(args: argparse.Namespace) -> int:
             raise ParameterError(f"--set {item!r}: expected SECTION.KEY=VALUE")
         overrides[key] = _parse_value(value)
     study = Study.from_toml(args.study).scaled(
-        agglomerates=args.agglomerates, directions=args.directions, select=select, overrides=overrides
+        agglomerates=args.agglomerates, directions=args.directions, select=select, overrides=overrides,
+        trajectories=args.trajectories,
     )
     if args.workers is not None and args.workers < 1:
         raise ParameterError("--workers must be >= 1")
@@ -624,6 +625,8 @@ def build_parser() -> argparse.ArgumentParser:
     srun.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://head:8786")
     srun.add_argument("--agglomerates", type=int, help="agglomerates per parameter set (scale down)")
     srun.add_argument("--directions", type=int, help="directions per agglomerate (scale down)")
+    srun.add_argument("--trajectories", type=int,
+                      help="of a sensitivity study: its first N Morris trajectories (scale down)")
     srun.add_argument("--select", action="append", metavar="KEY=V1,V2",
                       help="keep only these values of a swept key (repeatable)")
     srun.add_argument("--set", action="append", metavar="SECTION.KEY=VALUE",

@@ -423,6 +423,9 @@ def study_differences(old: Study, new: Study) -> list[str]:
     beyond its scale (agglomerates, the subset of directions and of swept values)."""
     a = {k: v for k, v in old.to_dict().items() if k not in SCALE_KEYS}
     b = {k: v for k, v in new.to_dict().items() if k not in SCALE_KEYS}
+    for d in (a, b):  # a sensitivity study's trajectories are its scale too (nested designs)
+        if isinstance(d.get("sensitivity"), dict):
+            d["sensitivity"] = {k: v for k, v in d["sensitivity"].items() if k != "trajectories"}
     out: list[str] = []
 
     def walk(x: Any, y: Any, path: str) -> None:

@@ -280,9 +280,23 @@ class Study:
         directions: int | None = None,
         select: Mapping[str, list[Any]] | None = None,
         overrides: Mapping[str, Any] | None = None,
+        trajectories: int | None = None,
     ) -> "Study":
-        """A smaller (or changed) study for a quick look; seeds stay those of the full study."""
+        """A smaller (or changed) study for a quick look; seeds stay those of the full study.
+
+        ``trajectories``: of a sensitivity study, the first k of its Morris trajectories
+        (SALib's design with k trajectories is the first k of the design with more: the
+        same points and runs, so a larger run later in the same folder adds the rest)."""
         study = self
+        if trajectories is not None:
+            spec = study.sensitivity_spec
+            if spec is None:
+                raise ParameterError("--trajectories: the study has no [sensitivity] table")
+            k = check_integer("trajectories", trajectories, 2)
+            if k > spec.trajectories:
+                raise ParameterError(f"--trajectories {k}: study {study.name!r} has {spec.trajectories}; give "
+                                     "fewer, or raise [sensitivity] trajectories in the study file")
+            study = dataclasses.replace(study, sensitivity={**study.sensitivity, "trajectories": k})
         if agglomerates is not None:
             study = dataclasses.replace(study, agglomerates=check_integer("agglomerates", agglomerates, 1))
         if directions is not None:
