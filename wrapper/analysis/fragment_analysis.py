@@ -76,6 +76,25 @@ def analyze_fragments(run_dir: str | Path, *, plot: bool = True, partial: bool =
     it got and fragments.json says ``"partial": true``. Corrupt or empty outputs raise
     DataError before anything is written."""
     run_dir = Path(run_dir)
+    result, positions, report, data = _fragments(run_dir, partial)
+    write_text_atomic(run_dir / FRAGMENTS_JSON, json_text(result))
+    if plot:
+        plot_fragments(report, positions, data.radii, run_dir / FRAGMENTS_PNG, title=_title(result))
+    return result
+
+
+def read_impact_fragments(run_dir: str | Path) -> dict[str, Any]:
+    """The fragments of a finished impact run folder as :func:`analyze_fragments` finds
+    them, from its output files, writing nothing (``study reanalyze``). A folder that is
+    not an impact run raises :class:`~wrapper.errors.DataError`."""
+    run_dir = Path(run_dir)
+    record = read_run_json(run_dir)
+    if record is not None and record.get("test") != "impact":
+        raise DataError(f"{run_dir / RUN_JSON} is not that of an impact run")
+    return _fragments(run_dir, False)[0]
+
+
+def _fragments(run_dir: Path, partial: bool):
     record = read_run_json(run_dir)
     if record is None:
         raise ParameterError(f"{run_dir / RUN_JSON} is missing: not a run folder")
@@ -90,10 +109,7 @@ def analyze_fragments(run_dir: str | Path, *, plot: bool = True, partial: bool =
         result, positions, report = _compression(run_dir, record, data, broken, density, mass, partial)
     if is_partial:
         result["partial"] = True
-    write_text_atomic(run_dir / FRAGMENTS_JSON, json_text(result))
-    if plot:
-        plot_fragments(report, positions, data.radii, run_dir / FRAGMENTS_PNG, title=_title(result))
-    return result
+    return result, positions, report, data
 
 
 def _impact(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: float, mass: float):

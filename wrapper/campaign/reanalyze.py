@@ -25,6 +25,7 @@ from typing import Any
 from wrapper.campaign.runner import load_study
 from wrapper.campaign.store import RESULT_JSON, item_lock, read_result
 from wrapper.campaign.table import write_table
+from wrapper.errors import CoreShellError, DataError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.identity import code_identity
 from wrapper.progress import LineProgress, progress_mode
@@ -32,6 +33,9 @@ from wrapper.progress import LineProgress, progress_mode
 #: Numeric characteristics whose change the report gives (keys of Breakage.to_dict()).
 COMPARED = ("breakage_energy", "breakage_force", "deformation_at_breakage", "peak_force", "energy_at_peak",
             "deformation_at_peak", "largest_fragment_fraction", "n_broken_bonds", "n_fragments")
+#: Those of an impact study (keys of its results' "impact", ``task.impact_summary``).
+IMPACT_COMPARED = ("peak_force", "contact_duration", "rebound_ratio", "rebound_speed_ratio", "n_fragments",
+                   "largest_share", "debris_share", "damage_ratio", "n_broken_bonds")
 
 
 def _relative_change(old: Any, new: Any) -> float | None:
@@ -42,6 +46,45 @@ def _relative_change(old: Any, new: Any) -> float | None:
     return abs(new - old) / abs(old) if old != 0 else math.inf
 
 
+def _reanalyze_run(folder: Path, run_id: str, result: dict[str, Any], impact: bool, analysis: str, version: str,
+                   counts: dict[str, int], changes: dict[str, list[float]], flipped: list[str]) -> None:
+    """Re-analyse one finished run (its lock held) and rewrite what differs."""
+    from wrapper.analysis.fragment_analysis import FRAGMENTS_JSON, read_impact_fragments
+    from wrapper.analysis.run_analysis import BREAKAGE_JSON, read_breakage
+    from wrapper.campaign.task import impact_summary
+
+    if impact:  # an impact run: its fragments (fragments.json, the result's "impact")
+        fragments = read_impact_fragments(folder)
+        key, new, files = "impact", impact_summary(fragments), {FRAGMENTS_JSON: fragments}
+    else:
+        new = read_breakage(folder).result.to_dict()
+        key, files = "breakage", {BREAKAGE_JSON: new}
+    old = result.get(key, {})
+    # The result is now this code's analysis (wrapper.identity): its model says so,
+    # so that a study resumed after an analysis change does not count it stale.
+    model = result.get("model")
+    restamped = isinstance(model, dict) and model.get("analysis") != analysis
+    if isinstance(model, dict):
+        result = {**result, "model": {**model, "analysis": analysis}}
+    if new == old:
+        counts["unchanged"] += 1
+        if restamped:
+            write_text_atomic(folder / RESULT_JSON, json_text(result))
+        return
+    counts["changed"] += 1
+    for name in changes:
+        change = _relative_change(old.get(name), new.get(name))
+        if change:
+            changes[name].append(change)
+    if old.get("broken") != new.get("broken"):
+        flipped.append(run_id)
+    for name, content in files.items():
+        write_text_atomic(folder / name, json_text(content))
+    record = {**result, key: new,
+              "reanalyzed": {"coreshell_version": version, "time": time.time(), f"previous_{key}": old}}
+    write_text_atomic(folder / RESULT_JSON, json_text(record))
+
+
 def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> dict[str, Any]:
     """Re-analyse the finished runs of the study folder ``out`` (see the module docstring).
 
@@ -49,8 +92,7 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
     ``missing``), the runs whose breakage decision flipped, and per characteristic the
     number of runs it changed in and the largest and mean relative change among them.
     """
-    from wrapper import __version__
-    from wrapper.analysis.run_analysis import BREAKAGE_JSON, read_breakage
+    from wrapper import __version__ as version
 
     out = Path(out).resolve()
     study = load_study(out)
@@ -58,8 +100,10 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
     plan = study.run_plan()
     counts = {"planned": len(plan), "finished": 0, "changed": 0, "unchanged": 0, "busy": 0, "failed": 0,
               "missing": 0}
-    changes: dict[str, list[float]] = {key: [] for key in COMPARED}
+    impact = study.test == "impact"
+    changes: dict[str, list[float]] = {key: [] for key in (IMPACT_COMPARED if impact else COMPARED)}
     flipped: list[str] = []
+    unreadable: list[str] = []
     mode = progress_mode(progress)
     bar = lines = None
     if mode == "bar":
@@ -80,31 +124,11 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
                 counts["failed"] += 1
             else:
                 counts["finished"] += 1
-                new = read_breakage(folder).result.to_dict()
-                old = result.get("breakage", {})
-                # The result is now this code's analysis (wrapper.identity): its model says so,
-                # so that a study resumed after an analysis change does not count it stale.
-                model = result.get("model")
-                restamped = isinstance(model, dict) and model.get("analysis") != analysis
-                if isinstance(model, dict):
-                    result = {**result, "model": {**model, "analysis": analysis}}
-                if new == old:
-                    counts["unchanged"] += 1
-                    if restamped:
-                        write_text_atomic(folder / RESULT_JSON, json_text(result))
-                else:
-                    counts["changed"] += 1
-                    for key in COMPARED:
-                        change = _relative_change(old.get(key), new.get(key))
-                        if change:
-                            changes[key].append(change)
-                    if old.get("broken") != new.get("broken"):
-                        flipped.append(run.run_id)
-                    write_text_atomic(folder / BREAKAGE_JSON, json_text(new))
-                    record = {**result, "breakage": new,
-                              "reanalyzed": {"coreshell_version": __version__, "time": time.time(),
-                                             "previous_breakage": old}}
-                    write_text_atomic(folder / RESULT_JSON, json_text(record))
+                try:
+                    _reanalyze_run(folder, run.run_id, result, impact, analysis, version, counts, changes,
+                                   flipped)
+                except CoreShellError as exc:  # e.g. a file missing: left as it was, named below
+                    unreadable.append(f"{run.run_id}: {exc}")
         if bar is not None:
             bar.update(1)
         elif lines is not None:
@@ -112,6 +136,11 @@ def reanalyze_study(out: str | Path, *, progress: bool | str | None = None) -> d
     if bar is not None:
         bar.close()
     write_table(study, out)
+    if unreadable:
+        # The others are re-analysed and the table rebuilt; these stay as they were.
+        raise DataError(f"{len(unreadable)} of {counts['finished']} finished runs could not be re-analysed "
+                        f"and were left as they were (the others were re-analysed, the table rebuilt): "
+                        + "; ".join(unreadable))
     summary = {key: {"runs": len(v), "max_relative_change": max(v), "mean_relative_change": sum(v) / len(v)}
                for key, v in changes.items() if v}
     return {"folder": str(out), **counts, "broken_flipped": flipped, "changes": summary}

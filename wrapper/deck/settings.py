@@ -81,6 +81,14 @@ class _FromMapping:
         return dataclasses.asdict(self)  # type: ignore[call-overload]
 
 
+#: The fastest platen a LAMMPS compression accepts [m/s]: a quasi-static test (the default
+#: is 0.5 m/s, docs/convergence.md measures 0.02-1 m/s); a faster platen is an impact.
+MAX_PLATEN_SPEED = 100.0
+#: The fastest impact accepted [m/s]: elastic Hertz contacts and bonds of rigid spheres
+#: hold well below the particles' speed of sound (sqrt(E/rho), 4.9 km/s for glass); the
+#: studies go to 80 m/s.
+MAX_IMPACT_VELOCITY = 1000.0
+
 @dataclass(frozen=True)
 class ParticleMaterial(_FromMapping):
     """Primary particles: glass (paper, Table 1)."""
@@ -296,6 +304,10 @@ class CompressionSettings(_FromMapping):
                                  "max_deformation; set early_stop = false (or --set compression.early_stop=false "
                                  "for a study)")
         _choice("profile", self.profile, tuple(PROFILES))
+        if self.engine == "lammps" and self.speed > MAX_PLATEN_SPEED:  # (as the impact velocity)
+            raise ParameterError(f"platen speed {self.speed:.4g} m/s is above the {MAX_PLATEN_SPEED:g} m/s a "
+                                 f"compression supports (a quasi-static test: 0.5 m/s by default; faster is an "
+                                 f"impact, `coreshell impact`)")
         if self.platen_gap < 0:
             raise ParameterError(f"platen_gap must be >= 0 m, got {self.platen_gap:g}")
         if not 0.0 < self.max_deformation < 1.0:
@@ -358,6 +370,11 @@ class ImpactSettings(_FromMapping):
             raise ParameterError(f"contact_steps must be >= 1, got {self.contact_steps}")
         if self.sample_time >= self.max_time or self.settle_time >= self.max_time:
             raise ParameterError("sample_time and settle_time must be shorter than max_time")
+        if self.velocity > MAX_IMPACT_VELOCITY:  # (here, not only at render: a study's swept
+            # velocities are refused when it is planned, not run by run)
+            raise ParameterError(f"impact velocity {self.velocity:.4g} m/s is above the {MAX_IMPACT_VELOCITY:g} m/s "
+                                 f"this model supports (elastic contacts of rigid spheres: far below the particles' "
+                                 f"speed of sound, sqrt(E/rho), 4.9 km/s for glass)")
 
 
 @dataclass(frozen=True)

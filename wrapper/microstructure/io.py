@@ -180,7 +180,8 @@ def read_agglomerate(folder: str | Path) -> Agglomerate:
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise DataError(f"agglomerate folder {folder} does not exist")
+        raise DataError(f"agglomerate folder {folder} " + ("is a file, not a folder" if folder.exists()
+                                                           else "does not exist"))
     summary_path = folder / "summary.json"
     if not summary_path.is_file():
         raise DataError(f"{summary_path} is missing")

@@ -25,7 +25,7 @@ from wrapper.deck.physics import (
     rotation_to_z,
     sphere_mass,
 )
-from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
+from wrapper.deck.settings import MAX_PLATEN_SPEED, SimulationSettings, effective_wall_modulus, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import fmt
 from wrapper.microstructure.agglomerate import Agglomerate
@@ -111,9 +111,6 @@ class Deck:
 #: The fewest time steps a run may have: fewer (a time step longer than the compression or
 #: the impact's max_time) resolve nothing.
 MIN_STEPS = 10
-#: The fastest platen a compression accepts [m/s]: a quasi-static test (the default is
-#: 0.5 m/s, docs/convergence.md measures 0.02-1 m/s); a faster platen is an impact.
-MAX_PLATEN_SPEED = 100.0
 
 
 def check_timestep(timestep: float | None, dt_rayleigh: float, dt_bonds: float, dt_auto: float,

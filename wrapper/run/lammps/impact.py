@@ -28,7 +28,7 @@ import numpy as np
 from wrapper import __version__
 from wrapper.identity import code_identity
 from wrapper.deck.physics import rotation_to_z, sphere_mass
-from wrapper.deck.settings import SimulationSettings, unit_direction
+from wrapper.deck.settings import MAX_IMPACT_VELOCITY, SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, fmt, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
@@ -64,10 +64,6 @@ FINAL_COLUMNS = ("id", "radius", "mass", "x", "y", "z", "vx", "vy", "vz", "wx", 
 IMPACT_FILES = {IMPACT_DECK, DATA_NAME, LOG_NAME, RUN_JSON, IMPACT_RAW, IMPACT_CSV, BROKEN_RAW, BROKEN_CSV,
                 FINAL_DUMP, FINAL_CSV, PLUGIN_NAME, "spheres.dump", "fragments.json", "fragments.png", "result.json"}
 CHECK_START, CHECK_END, FINAL_MARKER = "# --- check ---", "# --- end check ---", "# --- final ---"
-#: The fastest impact accepted [m/s]: elastic Hertz contacts and bonds of rigid spheres
-#: hold well below the particles' speed of sound (sqrt(E/rho), 4.9 km/s for glass); the
-#: studies go to 80 m/s.
-MAX_IMPACT_VELOCITY = 1000.0
 
 
 class ImpactError(LammpsError):

@@ -239,8 +239,10 @@ def _build(cxx: str, target: Path) -> Path:
             raise PluginBuildError(f"the MUSEN plugin just built in {folder} does not match its manifest: "
                                    f"{problem or 'it is missing'}")
     except OSError as exc:
+        # A rename names the file it would replace, not the build's temporary file.
+        name = exc.filename2 or exc.filename
         raise PluginBuildError(f"building the MUSEN plugin in {folder} failed: {exc.strerror or exc}"
-                               + (f" ({exc.filename})" if exc.filename else "")) from None
+                               + (f" ({name})" if name else "")) from None
     finally:
         os.close(lock)  # releases the flock
     return target

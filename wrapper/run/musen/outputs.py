@@ -347,7 +347,8 @@ def import_musen(
     """
     musen_dir, agglomerate_dir, out_dir = Path(musen_dir), Path(agglomerate_dir), Path(out_dir)
     if not musen_dir.is_dir():
-        raise DataError(f"MUSEN folder {musen_dir} does not exist")
+        raise DataError(f"MUSEN folder {musen_dir} " + ("is a file, not a folder" if musen_dir.exists()
+                                                        else "does not exist"))
     check_replaceable(out_dir, RUN_FILES)
     d = unit_direction(direction)
     agg = read_agglomerate(agglomerate_dir)
