@@ -19,7 +19,7 @@ import pytest
 from lammps_cases import TINY_STUDY
 from wrapper.campaign.runner import run_study
 from wrapper.campaign.study import Study
-from wrapper.errors import DataError
+from wrapper.errors import DataError, ParameterError
 
 TINY = TINY_STUDY.format(max_deformation=0.06)
 #: One tiny agglomerate thrown at the target at 40 m/s along two directions: two runs.
@@ -167,3 +167,74 @@ def test_a_file_given_as_an_input_folder_is_called_a_file(tmp_path, command):
     proc = _cli(*(a.format(f=f, t=tmp_path) for a in command))
     assert _one_error_line(proc).endswith(f"folder {f} is a file, not a folder\n")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_a_corrupt_study_json_is_one_line_for_every_study_command(tmp_path, capsys):
+    from wrapper.cli import main
+
+    for text in ("{", "[]", '{"name": 5}'):
+        folder = tmp_path / f"s{len(text)}"
+        folder.mkdir()
+        (folder / "study.json").write_text(text)
+        for command in (["study", "status"], ["study", "report"], ["study", "reanalyze", "--quiet"]):
+            argv = [*command[:2], str(folder), *command[2:]]
+            assert main(argv) == 2, (text, command)
+            err = capsys.readouterr().err
+            assert err.count("\n") == 1 and "study.json is unreadable" in err
+
+
+def test_set_and_select_mean_what_they_say():
+    import tomllib
+
+    impact = Study.from_mapping(tomllib.loads(TINY_IMPACT.replace("velocity = [40.0]", "velocity = [20.0, 40.0]")))
+    with pytest.raises(ParameterError, match="sweeps it"):  # it was ignored: 20 and 40 m/s ran
+        impact.scaled(overrides={"impact.velocity": 30.0})
+    assert impact.scaled(select={"impact.velocity": [40.0]}).size() == 2
+    compression = Study.from_mapping(tomllib.loads(TINY))
+    with pytest.raises(ParameterError, match="belong to impact studies"):  # accepted and did nothing
+        compression.scaled(overrides={"impact.velocity": 1e9})
+    # A value listed twice was one run id twice, and a row twice in the table.
+    with pytest.raises(ParameterError, match="lists a value twice"):
+        Study.from_mapping(tomllib.loads(TINY_IMPACT.replace("velocity = [40.0]", "velocity = [20, 20.0]")))
+    # A table-valued sweep is selected by its index (the table's column), as --select gradient=0.
+    gradient = Study.from_toml("gradient")
+    path = next(k for k in gradient.sweep if gradient.sweep_indexed(k))
+    assert gradient.scaled(select={path: [0]}).size() == gradient.size() // len(gradient.sweep[path])
+    with pytest.raises(ParameterError, match="by index 0.."):
+        gradient.scaled(select={path: [len(gradient.sweep[path])]})
+
+
+def test_select_takes_numbers_toml_does_not():
+    from wrapper.cli import _parse_value
+
+    assert _parse_value(".5") == 0.5 and _parse_value("5.") == 5.0 and _parse_value("0.5") == 0.5
+    assert _parse_value("lammps") == "lammps" and _parse_value("1e-3.x") == "1e-3.x"
+    table2 = Study.from_toml("table2")
+    assert table2.scaled(select={"core_mixing": [_parse_value(".5")]}).selected == {"core_mixing": [5]}
+
+
+def test_a_plugin_cache_that_cannot_hold_the_library_refuses_the_study_up_front(tmp_path, monkeypatch, capsys):
+    from wrapper.cli import main
+    from wrapper.run.lammps import plugin_build
+
+    (tmp_path / "toml").write_text(TINY)
+    blocker = tmp_path / "cache"
+    blocker.write_text("a file where the cache folder belongs")
+    monkeypatch.setenv("CORESHELL_PLUGIN_CACHE", str(blocker))
+    plugin_build.plugin_library.cache_clear()
+    try:
+        assert main(["study", "run", str(tmp_path / "toml"), "--out", str(tmp_path / "s"), "--quiet"]) == 2
+    finally:
+        plugin_build.plugin_library.cache_clear()
+    assert capsys.readouterr().err.count("\n") == 1
+    assert not (tmp_path / "s").exists()  # before anything: not every run failing alike
+
+
+def test_the_report_says_what_is_swept(studies, tmp_path):
+    # It said "Swept: " and nothing more where only one value of everything was given.
+    from wrapper.cli import main
+
+    out = tmp_path / "impact"
+    shutil.copytree(studies / "impact", out)
+    assert main(["study", "report", str(out)]) == 0
+    assert "\nSwept: nothing\n" in (out / "REPORT.md").read_text()

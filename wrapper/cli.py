@@ -390,7 +390,12 @@ def _parse_value(text: str) -> Any:
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
+        pass
+    try:  # numbers TOML does not take: ".5", "5.", "1e-3" without a digit before the point
+        value = float(text)
+    except ValueError:
         return text
+    return value if text.strip().lower() not in ("nan", "inf", "-inf", "+inf", "infinity") else text
 
 
 def cmd_study_run(args: argparse.Namespace) -> int:

@@ -49,7 +49,8 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
         f"Runs: {counts['planned']} planned, {counts['finished']} finished, {counts['failed']} failed, "
         f"{counts['missing']} missing.",
         "",
-        "Swept: " + ", ".join(f"`{k}` = {v}" for k, v in study.sweep.items() if len(v) > 1) or "nothing",
+        "Swept: " + (", ".join(f"`{k}` = {v}" for k, v in (*study.sweep.items(), *study.settings_sweep.items())
+                              if len(v) > 1) or "nothing"),
         "",
         f"Compression: {_settings_line(study.simulation.compression.to_dict())}.",
         "",

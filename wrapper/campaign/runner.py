@@ -49,7 +49,7 @@ from wrapper.campaign.study import MAX_RUNS, PlannedAgglomerate, PlannedRun, Stu
 from wrapper.campaign.store import STUDY_JSON, clean_stale, read_result, record_result, result_stamp
 from wrapper.campaign.table import write_table
 from wrapper.campaign.task import run_identity
-from wrapper.errors import Interrupted, ParameterError
+from wrapper.errors import DataError, Interrupted, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.identity import code_identity, identity_differences
 from wrapper.progress import LineProgress, progress_mode
@@ -364,7 +364,11 @@ def load_study(out: str | Path) -> Study:
     path = Path(out) / STUDY_JSON
     if not path.is_file():
         raise ParameterError(f"{path} is missing: not a study folder")
-    return Study.from_dict(json.loads(path.read_text(encoding="utf-8")))
+    try:
+        return Study.from_dict(json.loads(path.read_text(encoding="utf-8")))
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise DataError(f"{path} is unreadable ({type(exc).__name__}: {exc}): not a study folder this code can "
+                        "read") from None
 
 
 def study_results(out: str | Path) -> "pd.DataFrame":
@@ -483,6 +487,14 @@ def _stale_message(out_dir: Any, stale: dict[str, Any], planned: int) -> str:
     return text + "; --rerun-stale runs them again, --accept-stale keeps them in the table" + hint
 
 
+def _needs_plugin(study: Study) -> bool:
+    """Whether the study's LAMMPS runs load the compiled MUSEN models (``wrapper.run.lammps.deck``)."""
+    sims = [study.simulation] + [s for _, s in study.settings_sets()] if study.sensitivity is None else \
+        [run.simulation for run in study.run_plan()[:1000] if run.simulation is not None]
+    return any(s.compression.engine == "lammps" and (s.binder.bond_model == "musen/elastic"
+                                                      or s.contact.rolling_model == "musen/rolling") for s in sims)
+
+
 def run_study(
     study: Study,
     out_dir: str | Path,
@@ -528,6 +540,12 @@ def run_study(
     study.check_size(max_runs)
     # Absolute: every path in a job means the same on every worker, wherever it started.
     out = check_study_folder(out_dir, study)
+    if scheduler is None and _needs_plugin(study):
+        # Built (or found and verified) now: a cache that cannot hold it is one line and exit
+        # 2 before anything is written, not every run failing with the same error.
+        from wrapper.run.lammps.plugin_build import plugin_library
+
+        plugin_library()
     runs = study.run_plan()
     stale = stale_items(study, out, runs) if (out / STUDY_JSON).is_file() else {"runs": {}, "agglomerates": {},
                                                                                   "by_part": {}}

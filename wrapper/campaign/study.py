@@ -222,6 +222,9 @@ class Study:
                 if isinstance(value, list):
                     if not value:
                         raise ParameterError(f"[{section}] {key} has an empty list")
+                    if any(_same(a, b) for i, a in enumerate(value) for b in value[i + 1:]):
+                        # (the same run twice in the plan, and twice in the table)
+                        raise ParameterError(f"[{section}] {key} lists a value twice: {value}")
                     settings_sweep[f"{section}.{key}"] = list(value)
                     value = value[0]
                 sim[section][key] = value
@@ -319,15 +322,29 @@ class Study:
                 swept = study.sweep.get(key, study.settings_sweep.get(key))
                 if swept is None:
                     raise ParameterError(f"--select {key}: the study does not sweep {key}")
+                indexed = key in study.sweep and study.sweep_indexed(key)
                 indices = []
                 for v in values:
                     matches = [i for i, w in enumerate(swept) if _same(v, w)]
+                    if not matches and indexed and isinstance(v, int) and not isinstance(v, bool) \
+                            and 0 <= v < len(swept):
+                        matches = [v]  # a table's value by its index (the study table's column)
                     if not matches:
+                        if indexed:
+                            raise ParameterError(f"--select {key}={v!r}: {key} sweeps tables; select them by "
+                                                 f"index 0..{len(swept) - 1}")
                         raise ParameterError(f"--select {key}={v!r}: not among {swept}")
                     indices.append(matches[0])
                 kept[key] = sorted(set(indices))
             study = dataclasses.replace(study, selected=kept)
         overrides = dict(overrides or {})
+        for dotted in overrides:
+            if dotted in study.settings_sweep:
+                raise ParameterError(f"--set {dotted}: the study sweeps it ({study.settings_sweep[dotted]}); keep "
+                                     f"some of its values with --select {dotted}=V1,V2")
+            if dotted.partition(".")[0] == "impact" and study.test != "impact":
+                raise ParameterError(f"--set {dotted}: study {study.name!r} compresses; [impact] settings "
+                                     "belong to impact studies")
         spec = study.sensitivity_spec
         if spec is not None:
             targets = {t: f.name for f in spec.factors for t in f.targets}
