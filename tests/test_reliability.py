@@ -85,11 +85,12 @@ def test_a_stop_signal_stops_the_study_and_the_next_start_resumes(tiny_done, tmp
     assert 2 <= len(results) < 12 and all(r["status"] == "ok" for r in results.values())
     # The table is written, with what finished.
     assert len(pd.read_csv(out / "results.csv")) == len(results)
-    # A run stopped in LAMMPS is published as interrupted (its log kept), not as failed;
-    # one stopped in its analysis has no result either. No stage folder is left.
+    # A run stopped in LAMMPS is published as interrupted (with its log, if LAMMPS had
+    # started one), not as failed; one stopped in its analysis has no result either. No
+    # stage folder is left.
     for run_json in (out / "runs").glob("*/run.json"):
         if json.loads(run_json.read_text())["status"] == "interrupted":
-            assert (run_json.parent / "log.lammps").is_file() and not (run_json.parent / "result.json").exists()
+            assert not (run_json.parent / "result.json").exists()
     assert not [p for p in (out / "runs").iterdir() if p.name.endswith((".tmp", ".old"))]
     # No process of the study is left, no job file in the temporary folder.
     assert not [p for p in tmp_path.iterdir() if p.name.startswith("coreshell-job-")]
