@@ -23,23 +23,9 @@ from wrapper.errors import DataError, ParameterError
 
 TINY = TINY_STUDY.format(max_deformation=0.06)
 #: One tiny agglomerate thrown at the target at 40 m/s along two directions: two runs.
-TINY_IMPACT = """
-[study]
-name = "tiny_impact"
-test = "impact"
-seed = 3
-agglomerates = 1
-directions = 2
-
-[agglomerate]
-radius = 0.6e-3
-r_large = 0.16e-3
-r_small = 0.08e-3
-core_mixing = [0.5]
-
-[impact]
-velocity = [40.0]
-"""
+TINY_IMPACT = (TINY_STUDY.format(max_deformation=0.06).replace('name = "tiny"', 'name = "tiny_impact"\ntest = "impact"')
+               .replace("seed = 7", "seed = 3").replace("core_mixing = [0.3, 0.7]", "core_mixing = [0.5]")
+               .split("[compression]")[0] + "[impact]\nvelocity = [40.0]\n")
 
 
 def _cli(*args: str, **kwargs) -> subprocess.CompletedProcess:

@@ -84,6 +84,19 @@ def _check_finite(path: Path, number: int, names: tuple[str, ...], values: list[
             raise DataError(f"{path}: line {number}{at} holds a non-finite number: {name} = {value}")
 
 
+def _row(path: Path, number: int, parts: list[str], names: tuple[str, ...]) -> list[float]:
+    """Line ``number`` of ``path`` split into ``parts``: as many numbers as ``names``, all
+    finite, else DataError naming the line."""
+    if len(parts) != len(names):
+        raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {len(names)}")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise DataError(f"{path}: line {number} is not numeric") from None
+    _check_finite(path, number, names, values)
+    return values
+
+
 def _load_rows(path: Path, names: tuple[str, ...]) -> np.ndarray:
     if not path.is_file():
         raise DataError(f"{path} is missing")
@@ -97,15 +110,7 @@ def _load_rows(path: Path, names: tuple[str, ...]) -> np.ndarray:
         line = line.strip()
         if not line or line.startswith("#"):
             continue
-        parts = line.split()
-        if len(parts) != ncols:
-            raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {ncols}")
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            raise DataError(f"{path}: line {number} is not numeric") from None
-        _check_finite(path, number, names, values)
-        rows.append(values)
+        rows.append(_row(path, number, line.split(), names))
     return np.array(rows, dtype=float).reshape(-1, ncols)
 
 
@@ -126,15 +131,7 @@ def read_table(path: Path, columns: tuple[str, ...], *, what: str = "row") -> np
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
             continue
-        parts = line.split(",")
-        if len(parts) != len(columns):
-            raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {len(columns)}")
-        try:
-            values = [float(p) for p in parts]
-        except ValueError:
-            raise DataError(f"{path}: line {number} is not numeric") from None
-        _check_finite(path, number, columns, values)
-        rows.append(values)
+        rows.append(_row(path, number, line.split(","), columns))
     if not rows and what:
         raise DataError(f"{path} holds no {what} (only its header)")
     return np.array(rows, dtype=float).reshape(-1, len(columns))
