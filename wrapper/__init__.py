@@ -50,6 +50,7 @@ _API = {
     "write_agglomerate": "wrapper.microstructure.io",
     "read_agglomerate": "wrapper.microstructure.io",
     "plot_cut": "wrapper.microstructure.plot",
+    "bond_graph": "wrapper.microstructure.graph",
     # deck
     "SimulationSettings": "wrapper.deck.settings",
     "PROFILES": "wrapper.deck.profiles",
@@ -104,6 +105,7 @@ if TYPE_CHECKING:  # the same names, for type checkers and editors
     from wrapper.run.lammps.deck import render_deck
     from wrapper.deck.settings import SimulationSettings
     from wrapper.microstructure.agglomerate import Agglomerate, generate_agglomerate
+    from wrapper.microstructure.graph import bond_graph
     from wrapper.microstructure.io import read_agglomerate, write_agglomerate
     from wrapper.microstructure.parameters import AgglomerateParameters, NetworkSettings, PackingSettings
     from wrapper.microstructure.plot import plot_cut

@@ -7,6 +7,7 @@
 ``agglomerate`` everything put together: :func:`generate_agglomerate`
 ``io``          particles.csv / bonds.csv / summary.json / LAMMPS-style dump
 ``plot``        planar cut through the centre (the paper's Figure 2)
+``graph``       the bond network as a networkx.Graph (:func:`~wrapper.microstructure.graph.bond_graph`)
 """
 
 from wrapper.microstructure.agglomerate import Agglomerate, generate_agglomerate
