@@ -571,8 +571,9 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--engine", choices=ENGINES,
                       help="DEM engine: lammps (default) or musen (MUSEN's CMUSEN, if on PATH)")
     comp.add_argument("--profile", choices=tuple(PROFILES),
-                      help="named settings to start from: default (LAMMPS's bond model) or musen "
-                           "(MUSEN's breakage rule, undamped bonds); explicit settings win")
+                      help="named settings to start from: default (MUSEN's bond and rolling, compiled into "
+                           "LAMMPS), lammps (LAMMPS's stock bond, no compiler needed) or musen (MUSEN's rules "
+                           "applied by the driver); explicit settings win")
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     comp.set_defaults(func=cmd_compress)
