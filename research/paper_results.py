@@ -13,6 +13,11 @@ it can grow over several sessions as the resumable studies grow.
 ``impact_homogeneous``); its runs go to ``docs/results/impact/`` and the page gains the
 section "Beyond the paper: impact" (``results_impact``).
 
+``--sensitivity FOLDER`` (repeatable): a sensitivity study (the shipped ``open_choices``)
+after ``coreshell study report FOLDER``; its estimates and points go to
+``docs/results/sensitivity/`` and the page gains the section "Beyond the paper: what the
+paper leaves open, screened" (``results_sensitivity``).
+
 ``--variant NAME=FOLDER`` (repeatable): a paper study run again with some settings changed
 (``--set``, usually on a ``--select``-ed part of it); its table goes to
 ``docs/results/variants/NAME.csv`` and the page compares it run by run (same agglomerate,
@@ -45,6 +50,7 @@ from results_core_shell import mixing_sections
 from results_gradient import gradient_section
 from results_impact import collect_impact, impact_section
 from results_damage import damage_section, moment_section
+from results_sensitivity import collect_sensitivity, sensitivity_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
 from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_of, set_variant_base  # noqa: F401 (API)
 from results_variants import relative_slopes, variants_section  # noqa: F401 (API)
@@ -97,6 +103,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
     detail += variants_section(tables, data, infos, resamples)
     detail += gradient_section(data, images)
     detail += impact_section(tables, images)
+    detail += sensitivity_section(tables, images)
 
     if findings:
         sections += ["## The paper's findings and ours", "",
@@ -133,6 +140,8 @@ def main() -> None:
                         "(e.g. a variant of the study as run in another profile; repeatable)")
     p.add_argument("--impact", type=Path, action="append", default=[],
                    help="an impact study folder (repeatable): its table goes to docs/results/impact/")
+    p.add_argument("--sensitivity", type=Path, action="append", default=[],
+                   help="a sensitivity study folder after `study report` (repeatable): to docs/results/sensitivity/")
     p.add_argument("--tables", type=Path, default=Path("docs/results"))
     p.add_argument("--notes", type=Path, help="Markdown discussion to put after the header")
     p.add_argument("--out", type=Path, default=Path("docs/results.md"))
@@ -141,6 +150,8 @@ def main() -> None:
         collect(args.study, args.tables)
     for folder in args.impact:
         collect_impact(folder, args.tables)
+    for folder in args.sensitivity:
+        collect_sensitivity(folder, args.tables)
     for item in args.variant:
         name, sep, folder = item.partition("=")
         if not sep:

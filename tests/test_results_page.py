@@ -358,3 +358,29 @@ def test_impact_section_from_committed_tables(tmp_path):
     assert text.count("not fitted") == 3 and "W_m,min lies between" in text
     for name in ("probability", "damage", "sizes"):
         assert (images / f"results_impact_{name}.png").stat().st_size > 1000
+
+
+def test_the_sensitivity_section_reads_its_committed_tables(tmp_path):
+    """research/results_sensitivity.py on a real (tiny) screen: the estimates and points a
+    `study report` wrote, copied as the page's tables, give the section's numbers."""
+    from lammps_cases import TINY_STUDY
+    from results_sensitivity import collect_sensitivity, sensitivity_section
+    from wrapper.campaign.report import study_report
+    from wrapper.campaign.runner import run_study
+
+    text = TINY_STUDY.format(max_deformation=0.06) + (
+        '[sensitivity]\ntrajectories = 2\nlevels = 4\n[sensitivity.factors]\n"contact.friction" = [0.2, 0.7]\n')
+    (tmp_path / "screen.toml").write_text(text)
+    out = tmp_path / "screen"
+    run_study(Study.from_toml(tmp_path / "screen.toml"), out, workers=2, progress=False)
+    study_report(out)
+    tables, images = tmp_path / "tables", tmp_path / "images"
+    images.mkdir()
+    collect_sensitivity(out, tables)
+    lines = "\n".join(sensitivity_section(tables, images))
+    assert "2 complete trajectories of 2 design points (4 points, 16 runs" in lines
+    points = pd.read_csv(tables / "sensitivity" / "tiny_sensitivity_points.csv")
+    assert len(points) == 4 and (points.n_done == points.n_runs).all()
+    # nothing breaks at 6 %: the spread and the trend are not estimable, and the page says so
+    assert "Table 3's spread (variance of the relative energy): not estimable yet" in lines
+    assert (images / "results_sensitivity_tiny.png").is_file()
