@@ -53,10 +53,16 @@ BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     nmax_listcoef(0),
     listcoef_stamp(-1), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
-    batch(new BondBatch)
+    batch(new BondBatch), entry_of(new std::unordered_map<long long, int>), entry_stamp(-1)
 {
   partial_flag = 1;    // broken bonds get type 0 and leave the bond list
   writedata = 0;
+  // single()'s extra values (compute bond/local b1 ... b7): the normal force [N] (positive
+  // in tension), the tangential force, torsion and bending moment magnitudes [N, N m],
+  // and the three parts of the elastic energy besides the normal one [J] (tangential,
+  // torsion, bending)
+  single_extra = 7;
+  svector = new double[single_extra];
 }
 
 BondMusenElastic::~BondMusenElastic()
@@ -66,6 +72,8 @@ BondMusenElastic::~BondMusenElastic()
   delete[] id_state;
   delete[] id_broken;
   delete batch;
+  delete entry_of;
+  delete[] svector;
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(youngs);
@@ -490,9 +498,14 @@ void BondMusenElastic::compute(int eflag, int vflag)
           tr[k] -= B.TR[k][b];
         }
       }
-      if (evflag)
-        ev_tally_xyz(left, right, nlocal, newton_bond, 0.0, B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
+      if (evflag) {
+        // the stored energy of MUSEN's four linear springs, from the state just advanced
+        // (only where energy is asked for: the forces are the same either way)
+        const double ebond = eflag ? stored_energy(n, sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] +
+                                                           B.cb[2][b] * B.cb[2][b])) : 0.0;
+        ev_tally_xyz(left, right, nlocal, newton_bond, ebond, B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
                      B.cb[1][b], B.cb[2][b]);
+      }
     }
   }
 }
@@ -521,11 +534,79 @@ void BondMusenElastic::read_restart(FILE *fp)
   }
 }
 
-// The normal force alone (the incremental parts need the bond's history).
-double BondMusenElastic::single(int type, double rsq, int /*i*/, int /*j*/, double &fforce)
+// MUSEN's bond is four linear springs, each carrying its load: the normal force
+// E A (r - L0) / L0, the tangential force (G A / L0) u_t, the torsion moment M_n and the
+// bending moment M_t, advanced with stiffnesses 2 G I / L0 (G J / L0, J = 2 I) and E I / L0.
+// Their stored energy is F^2 / (2 k) each: exact for the normal spring; for the others the
+// energy of the spring as it is loaded now (the work put in, where the load grew without
+// its frame turning).
+double BondMusenElastic::stored_energy(int n, double r, double *parts) const
+{
+  double *const *c = listcoef;
+  double **store = state->bondstore;
+  const double E = c[0][n], G = c[1][n], L0 = c[3][n], A = c[4][n], I = c[5][n];
+  double sq[3] = {0.0, 0.0, 0.0};    // |u_t|^2, |M_n|^2, |M_t|^2
+  for (int q = 0; q < 3; q++)
+    for (int k = 0; k < 3; k++) sq[q] += store[3 * q + k][n] * store[3 * q + k][n];
+  const double dl = r - L0;
+  const double normal = 0.5 * E * A / L0 * dl * dl;
+  const double tangential = 0.5 * G * A / L0 * sq[0];
+  const double torsion = 0.5 * sq[1] * L0 / (2.0 * G * I);
+  const double bending = 0.5 * sq[2] * L0 / (E * I);
+  if (parts) {
+    parts[0] = normal;
+    parts[1] = tangential;
+    parts[2] = torsion;
+    parts[3] = bending;
+  }
+  return normal + tangential + torsion + bending;
+}
+
+// The bond between local atoms i and j (compute bond/local, compute bond): fforce the normal
+// force over r (LAMMPS's convention for a central force; MUSEN's tangential force and the
+// moments are not central, they come in svector), the returned energy the whole stored one.
+double BondMusenElastic::single(int type, double rsq, int i, int j, double &fforce)
 {
   const double r = sqrt(rsq);
   const double strain = (r - length0[type]) / length0[type];
   fforce = -area[type] * youngs[type] * strain / r;
-  return 0.0;
+  for (int k = 0; k < single_extra; k++) svector[k] = 0.0;
+  svector[0] = -fforce * r;
+  if (!state || !listcoef || listcoef_stamp != state->list_stamp) {
+    // (before the first force evaluation of a run the list columns do not exist yet)
+    return 0.5 * youngs[type] * area[type] / length0[type] * (r - length0[type]) * (r - length0[type]);
+  }
+  tagint *tag = atom->tag;
+  if (entry_stamp != state->list_stamp) {
+    entry_of->clear();
+    int **bondlist = neighbor->bondlist;
+    for (int n = 0; n < neighbor->nbondlist; n++) {
+      if (bondlist[n][2] <= 0) continue;
+      const tagint a = tag[bondlist[n][0]], b = tag[bondlist[n][1]];
+      const long long key = ((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a);
+      (*entry_of)[key] = n;
+    }
+    entry_stamp = state->list_stamp;
+  }
+  const tagint a = tag[i], b = tag[j];
+  const auto found = entry_of->find(((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a));
+  if (found == entry_of->end() || neighbor->bondlist[found->second][2] <= 0)
+    return 0.5 * youngs[type] * area[type] / length0[type] * (r - length0[type]) * (r - length0[type]);
+  const int n = found->second;
+  double parts[4];
+  const double energy = stored_energy(n, r, parts);
+  double **store = state->bondstore;
+  const double G = listcoef[1][n], A = listcoef[4][n], L0 = listcoef[3][n];
+  double mag[3] = {0.0, 0.0, 0.0};
+  for (int q = 0; q < 3; q++) {
+    for (int k = 0; k < 3; k++) mag[q] += store[3 * q + k][n] * store[3 * q + k][n];
+    mag[q] = sqrt(mag[q]);
+  }
+  svector[1] = G * A / L0 * mag[0];
+  svector[2] = mag[1];
+  svector[3] = mag[2];
+  svector[4] = parts[1];
+  svector[5] = parts[2];
+  svector[6] = parts[3];
+  return energy;
 }

@@ -5,6 +5,8 @@
 
 #include "bond.h"
 
+#include <unordered_map>
+
 namespace LAMMPS_NS {
 
 class BondMusenElastic : public Bond {
@@ -37,8 +39,16 @@ class BondMusenElastic : public Bond {
   class FixMusenBroken *broken;
   struct BondBatch *batch;    // columns of one batch of bonds (bond_musen_elastic.cpp)
 
+  // single(): the bond list entry of a bond (lower tag << 32 | upper tag -> entry),
+  // rebuilt when the state fix aligns its columns with a new bond list
+  std::unordered_map<long long, int> *entry_of;
+  long entry_stamp;
+
   void allocate();
   void break_bond(int n, int left, int right);
+  // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
+  // normal, tangential, torsion and bending parts into parts[4] if given.
+  double stored_energy(int n, double r, double *parts = nullptr) const;
 };
 
 }    // namespace LAMMPS_NS
