@@ -7,6 +7,7 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "domain.h"
 #include "error.h"
 #include "fix_musen_bond_state.h"
 #include "fix_musen_broken.h"
@@ -56,7 +57,7 @@ BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     batch(new BondBatch), entry_of(new std::unordered_map<long long, int>), entry_stamp(-1)
 {
   partial_flag = 1;    // broken bonds get type 0 and leave the bond list
-  writedata = 0;
+  writedata = 1;       // write_data keeps the coefficients (not the state: see write_data)
   // single()'s extra values (compute bond/local b1 ... b7): the normal force [N] (positive
   // in tension), the tangential force, torsion and bending moment magnitudes [N, N m],
   // and the three parts of the elastic energy besides the normal one [J] (tangential,
@@ -130,13 +131,9 @@ void BondMusenElastic::settings(int narg, char **arg)
       error->all(FLERR, "Illegal bond_style musen/elastic keyword: {}", arg[iarg]);
     }
   }
-
-  if (!id_state) {
-    id_state = utils::strdup("MUSEN_BOND_STATE");
-    if (!modify->get_fix_by_id(id_state)) modify->add_fix(std::string(id_state) + " all MUSEN/BOND/STATE");
-  }
-  if (id_broken && !modify->get_fix_by_id(id_broken))
-    modify->add_fix(fmt::format("{} all MUSEN/BROKEN {}", id_broken, broken_every));
+  // The internal fixes now, so that a dump of the store/local fix can follow; a bond_style
+  // given before the simulation box exists (before read_data) gets them at the first run.
+  if (domain->box_exist) create_fixes();
 }
 
 /* bond_coeff T E G D L0 sigma tau
@@ -173,8 +170,20 @@ void BondMusenElastic::coeff(int narg, char **arg)
   if (count == 0) error->all(FLERR, "Incorrect args for bond coefficients");
 }
 
+// The internal fixes (the state, and the broken-bond record of store/local), created by
+// settings() or, after read_restart (which does not call settings()), at the first run;
+// under the IDs they had, so LAMMPS gives the state fix its atoms' data from the restart.
+void BondMusenElastic::create_fixes()
+{
+  if (!id_state) id_state = utils::strdup("MUSEN_BOND_STATE");
+  if (!modify->get_fix_by_id(id_state)) modify->add_fix(std::string(id_state) + " all MUSEN/BOND/STATE");
+  if (id_broken && !modify->get_fix_by_id(id_broken))
+    modify->add_fix(fmt::format("{} all MUSEN/BROKEN {}", id_broken, broken_every));
+}
+
 void BondMusenElastic::init_style()
 {
+  create_fixes();
   listcoef_stamp = -1;    // coefficients may have changed: copy them to the bond list again
   if (!atom->omega_flag || !atom->torque_flag || !atom->radius_flag)
     error->all(FLERR, "Bond style musen/elastic needs atoms with radius, omega and torque (atom_style bpm/sphere)");
@@ -510,9 +519,27 @@ void BondMusenElastic::compute(int eflag, int vflag)
   }
 }
 
+// write_data: the coefficients (a data file has no place for the bond state, which a
+// run from it starts at zero: said once, plainly).
+void BondMusenElastic::write_data(FILE *fp)
+{
+  for (int i = 1; i <= atom->nbondtypes; i++)
+    fmt::print(fp, "{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", i, youngs[i], shear[i], diameter[i],
+               length0[i], sigma[i], tau[i]);
+  error->warning(FLERR, "write_data keeps the musen/elastic coefficients but not the bonds' state (tangential "
+                        "overlap, torsion and bending moments): a run from this data file starts every bond "
+                        "unloaded in shear, torsion and bending; write_restart keeps it");
+}
+
+// The settings (breakage rule, store/local ID and interval) and the coefficients; the
+// bond state goes with the atoms (FixMusenBondState).
 void BondMusenElastic::write_restart(FILE *fp)
 {
   fwrite(&breakage, sizeof(int), 1, fp);
+  fwrite(&broken_every, sizeof(int), 1, fp);
+  const int n = id_broken ? (int) strlen(id_broken) + 1 : 0;
+  fwrite(&n, sizeof(int), 1, fp);
+  if (n) fwrite(id_broken, sizeof(char), n, fp);
   double *arrays[6] = {youngs, shear, diameter, length0, sigma, tau};
   for (auto *a : arrays) fwrite(&a[1], sizeof(double), atom->nbondtypes, fp);
 }
@@ -520,8 +547,22 @@ void BondMusenElastic::write_restart(FILE *fp)
 void BondMusenElastic::read_restart(FILE *fp)
 {
   allocate();
-  if (comm->me == 0) utils::sfread(FLERR, &breakage, sizeof(int), 1, fp, nullptr, error);
+  int n = 0;
+  if (comm->me == 0) {
+    utils::sfread(FLERR, &breakage, sizeof(int), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &broken_every, sizeof(int), 1, fp, nullptr, error);
+    utils::sfread(FLERR, &n, sizeof(int), 1, fp, nullptr, error);
+  }
   MPI_Bcast(&breakage, 1, MPI_INT, 0, world);
+  MPI_Bcast(&broken_every, 1, MPI_INT, 0, world);
+  MPI_Bcast(&n, 1, MPI_INT, 0, world);
+  delete[] id_broken;
+  id_broken = nullptr;
+  if (n > 0) {
+    id_broken = new char[n];
+    if (comm->me == 0) utils::sfread(FLERR, id_broken, sizeof(char), n, fp, nullptr, error);
+    MPI_Bcast(id_broken, n, MPI_CHAR, 0, world);
+  }
   double *arrays[6] = {youngs, shear, diameter, length0, sigma, tau};
   for (auto *a : arrays) {
     if (comm->me == 0) utils::sfread(FLERR, &a[1], sizeof(double), atom->nbondtypes, fp, nullptr, error);

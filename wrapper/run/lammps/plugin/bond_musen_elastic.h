@@ -20,6 +20,7 @@ class BondMusenElastic : public Bond {
   double equilibrium_distance(int) override;
   void write_restart(FILE *) override;
   void read_restart(FILE *) override;
+  void write_data(FILE *) override;
   double single(int, double, int, int, double &) override;
 
  private:
@@ -45,6 +46,7 @@ class BondMusenElastic : public Bond {
   long entry_stamp;
 
   void allocate();
+  void create_fixes();
   void break_bond(int n, int left, int right);
   // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
   // normal, tangential, torsion and bending parts into parts[4] if given.

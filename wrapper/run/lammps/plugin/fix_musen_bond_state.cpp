@@ -2,6 +2,7 @@
 #include "fix_musen_bond_state.h"
 
 #include "atom.h"
+#include "comm.h"
 #include "error.h"
 #include "memory.h"
 #include "neighbor.h"
@@ -20,13 +21,17 @@ FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
   maxbond = atom->bond_per_atom;
   if (maxbond < 1) maxbond = 1;
   maxexchange = maxbond * NDATA;
+  restart_global = 1;     // (only to write the list copy back before the atoms are packed)
+  restart_peratom = 1;    // the state, per atom and bond slot
   grow_arrays(atom->nmax);
   atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
 }
 
 FixMusenBondState::~FixMusenBondState()
 {
   atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
   memory->destroy(atomstate);
   memory->destroy(bondstore);
 }
@@ -123,6 +128,51 @@ int FixMusenBondState::unpack_exchange(int nlocal, double *buf)
   for (int k = 0; k < maxbond * NDATA; k++) atomstate[nlocal][k] = buf[k];
   return maxbond * NDATA;
 }
+
+// Called before the atoms are packed (a restart's global part comes first), on every
+// rank: the state the bond style has advanced in the list copy goes back to the atoms.
+// Written: the layout (NDATA, slots per atom), checked when it is read.
+void FixMusenBondState::write_restart(FILE *fp)
+{
+  store_to_atoms();
+  if (comm->me == 0) {
+    int layout[2] = {NDATA, maxbond};
+    int size = sizeof(layout);
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(layout, sizeof(int), 2, fp);
+  }
+}
+
+void FixMusenBondState::restart(char *buf)
+{
+  int layout[2];
+  memcpy(layout, buf, sizeof(layout));
+  if (layout[0] != NDATA || layout[1] != maxbond)
+    error->all(FLERR, "musen/elastic: the restart file's bond state has {} numbers for {} bonds per atom, this "
+                      "run {} for {} (bond_per_atom must stay as it was written)", layout[0], layout[1], NDATA,
+               maxbond);
+}
+
+int FixMusenBondState::pack_restart(int i, double *buf)
+{
+  const int n = maxbond * NDATA;
+  buf[0] = n + 1;    // LAMMPS's layout: each fix's part starts with its length
+  for (int k = 0; k < n; k++) buf[k + 1] = atomstate[i][k];
+  return n + 1;
+}
+
+void FixMusenBondState::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  for (int k = 0; k < maxbond * NDATA; k++) atomstate[nlocal][k] = extra[nlocal][m++];
+  list_valid = 0;
+}
+
+int FixMusenBondState::size_restart(int /*i*/) { return maxbond * NDATA + 1; }
+int FixMusenBondState::maxsize_restart() { return maxbond * NDATA + 1; }
 
 double FixMusenBondState::memory_usage()
 {

@@ -8,7 +8,10 @@
    bondstore[k][n] is number k of list entry n), where the bond style reads and updates
    them every step. Before atoms move between ranks
    (pre_exchange) the list copy is written back to the atoms; after the bond list is
-   rebuilt (post_neighbor) it is read again. Restart files do not carry the state. */
+   rebuilt (post_neighbor) it is read again. Restart files carry the per-atom copy
+   (restart_peratom; the list copy is written back first, in the global write_restart):
+   the bond style creates this fix again under the same ID after read_restart, and LAMMPS
+   hands it its atoms' state. */
 #ifndef CORESHELL_FIX_MUSEN_BOND_STATE_H
 #define CORESHELL_FIX_MUSEN_BOND_STATE_H
 
@@ -37,6 +40,12 @@ class FixMusenBondState : public Fix {
   void copy_arrays(int, int, int) override;
   int pack_exchange(int, double *) override;
   int unpack_exchange(int, double *) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+  int pack_restart(int, double *) override;
+  void unpack_restart(int, int) override;
+  int size_restart(int) override;
+  int maxsize_restart() override;
 
   double **bondstore;    // [NDATA][neighbor->nbondlist]: columns, so the bond style reads
                          // a batch of bonds' state as contiguous vectors
