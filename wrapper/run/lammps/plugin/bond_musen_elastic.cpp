@@ -183,6 +183,13 @@ void BondMusenElastic::create_fixes()
 
 void BondMusenElastic::init_style()
 {
+  // Uses the state would not survive: refused, never silently wrong.
+  if (force->bond != this)
+    error->all(FLERR, "Bond style musen/elastic cannot be a sub-style of bond_style hybrid: its state follows the "
+                      "whole bond list (give every bond musen/elastic, or use bpm/rotational with hybrid)");
+  if (update->whichflag == 2)
+    error->all(FLERR, "Bond style musen/elastic cannot be minimized: MUSEN's bond is incremental (its forces "
+                      "depend on the path, not only on the positions) and has no energy to minimize; use run");
   create_fixes();
   listcoef_stamp = -1;    // coefficients may have changed: copy them to the bond list again
   if (!atom->omega_flag || !atom->torque_flag || !atom->radius_flag)

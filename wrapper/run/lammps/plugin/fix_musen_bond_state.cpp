@@ -20,7 +20,7 @@ FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
   if (!atom->molecular) error->all(FLERR, "Fix MUSEN/BOND/STATE needs an atom style with bonds");
   maxbond = atom->bond_per_atom;
   if (maxbond < 1) maxbond = 1;
-  maxexchange = maxbond * NDATA;
+  maxexchange = maxbond * STRIDE;
   restart_global = 1;     // (only to write the list copy back before the atoms are packed)
   restart_peratom = 1;    // the state, per atom and bond slot
   grow_arrays(atom->nmax);
@@ -62,8 +62,9 @@ void FixMusenBondState::store_to_atoms()
       if (i >= nlocal) continue;
       int m = slot(i, tag[ends[1 - e]]);
       if (m < 0) continue;
-      double *a = &atomstate[i][m * NDATA];
+      double *a = &atomstate[i][m * STRIDE];
       for (int k = 0; k < NDATA; k++) a[k] = bondstore[k][n];
+      a[NDATA] = (double) tag[ends[1 - e]];    // whose bond this slot's state is
     }
   }
 }
@@ -91,8 +92,12 @@ void FixMusenBondState::load_from_atoms()
       m = slot(i2, tag[i1]);
     }
     if (m < 0) error->one(FLERR, "musen/elastic: bond {}-{} has no stored state", tag[i1], tag[i2]);
-    const double *a = &atomstate[i][m * NDATA];
-    for (int k = 0; k < NDATA; k++) bondstore[k][n] = a[k];
+    const double *a = &atomstate[i][m * STRIDE];
+    const tagint partner = i == i1 ? tag[i2] : tag[i1];
+    // A slot whose state belongs to another bond (delete_bonds, then create_bonds into the
+    // freed slot) or to none: the bond is new, and starts from MUSEN's zero state.
+    const int own = a[NDATA] == (double) partner;
+    for (int k = 0; k < NDATA; k++) bondstore[k][n] = own ? a[k] : 0.0;
   }
   list_valid = 1;
   list_stamp++;
@@ -106,27 +111,46 @@ void FixMusenBondState::post_run() { store_to_atoms(); }
 
 void FixMusenBondState::grow_arrays(int nmax)
 {
-  memory->grow(atomstate, nmax, maxbond * NDATA, "musen/bond/state:atomstate");
+  memory->grow(atomstate, nmax, maxbond * STRIDE, "musen/bond/state:atomstate");
   for (int i = nmax_atom; i < nmax; i++)
-    for (int k = 0; k < maxbond * NDATA; k++) atomstate[i][k] = 0.0;
+    for (int k = 0; k < maxbond * STRIDE; k++) atomstate[i][k] = 0.0;
   if (nmax > nmax_atom) nmax_atom = nmax;
+}
+
+// More bond slots per atom than when the fix was made (read_data ... extra/bond/per/atom,
+// read_data add): the rows widen, every slot keeping its index and state.
+void FixMusenBondState::init()
+{
+  if (atom->bond_per_atom <= maxbond) return;
+  store_to_atoms();
+  const int wider = atom->bond_per_atom;
+  double **grown = nullptr;
+  memory->create(grown, nmax_atom > 0 ? nmax_atom : 1, wider * STRIDE, "musen/bond/state:atomstate");
+  for (int i = 0; i < nmax_atom; i++) {
+    for (int k = 0; k < wider * STRIDE; k++) grown[i][k] = k < maxbond * STRIDE ? atomstate[i][k] : 0.0;
+  }
+  memory->destroy(atomstate);
+  atomstate = grown;
+  maxbond = wider;
+  maxexchange = maxbond * STRIDE;
+  list_valid = 0;
 }
 
 void FixMusenBondState::copy_arrays(int i, int j, int /*delflag*/)
 {
-  memcpy(atomstate[j], atomstate[i], maxbond * NDATA * sizeof(double));
+  memcpy(atomstate[j], atomstate[i], maxbond * STRIDE * sizeof(double));
 }
 
 int FixMusenBondState::pack_exchange(int i, double *buf)
 {
-  for (int k = 0; k < maxbond * NDATA; k++) buf[k] = atomstate[i][k];
-  return maxbond * NDATA;
+  for (int k = 0; k < maxbond * STRIDE; k++) buf[k] = atomstate[i][k];
+  return maxbond * STRIDE;
 }
 
 int FixMusenBondState::unpack_exchange(int nlocal, double *buf)
 {
-  for (int k = 0; k < maxbond * NDATA; k++) atomstate[nlocal][k] = buf[k];
-  return maxbond * NDATA;
+  for (int k = 0; k < maxbond * STRIDE; k++) atomstate[nlocal][k] = buf[k];
+  return maxbond * STRIDE;
 }
 
 // Called before the atoms are packed (a restart's global part comes first), on every
@@ -136,7 +160,7 @@ void FixMusenBondState::write_restart(FILE *fp)
 {
   store_to_atoms();
   if (comm->me == 0) {
-    int layout[2] = {NDATA, maxbond};
+    int layout[2] = {STRIDE, maxbond};
     int size = sizeof(layout);
     fwrite(&size, sizeof(int), 1, fp);
     fwrite(layout, sizeof(int), 2, fp);
@@ -147,15 +171,15 @@ void FixMusenBondState::restart(char *buf)
 {
   int layout[2];
   memcpy(layout, buf, sizeof(layout));
-  if (layout[0] != NDATA || layout[1] != maxbond)
+  if (layout[0] != STRIDE || layout[1] != maxbond)
     error->all(FLERR, "musen/elastic: the restart file's bond state has {} numbers for {} bonds per atom, this "
-                      "run {} for {} (bond_per_atom must stay as it was written)", layout[0], layout[1], NDATA,
+                      "run {} for {} (bond_per_atom must stay as it was written)", layout[0], layout[1], STRIDE,
                maxbond);
 }
 
 int FixMusenBondState::pack_restart(int i, double *buf)
 {
-  const int n = maxbond * NDATA;
+  const int n = maxbond * STRIDE;
   buf[0] = n + 1;    // LAMMPS's layout: each fix's part starts with its length
   for (int k = 0; k < n; k++) buf[k + 1] = atomstate[i][k];
   return n + 1;
@@ -167,15 +191,15 @@ void FixMusenBondState::unpack_restart(int nlocal, int nth)
   int m = 0;
   for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
   m++;
-  for (int k = 0; k < maxbond * NDATA; k++) atomstate[nlocal][k] = extra[nlocal][m++];
+  for (int k = 0; k < maxbond * STRIDE; k++) atomstate[nlocal][k] = extra[nlocal][m++];
   list_valid = 0;
 }
 
-int FixMusenBondState::size_restart(int /*i*/) { return maxbond * NDATA + 1; }
-int FixMusenBondState::maxsize_restart() { return maxbond * NDATA + 1; }
+int FixMusenBondState::size_restart(int /*i*/) { return maxbond * STRIDE + 1; }
+int FixMusenBondState::maxsize_restart() { return maxbond * STRIDE + 1; }
 
 double FixMusenBondState::memory_usage()
 {
-  return (double) nmax_atom * maxbond * NDATA * sizeof(double) +
+  return (double) nmax_atom * maxbond * STRIDE * sizeof(double) +
       (double) nmax_list * NDATA * sizeof(double);
 }

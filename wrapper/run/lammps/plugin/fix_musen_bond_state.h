@@ -25,10 +25,13 @@ class FixMusenBondState : public Fix {
   // bending moment [N m], previous bond vector x_left - x_right [m].
   static constexpr int OVERLAP = 0, NORMAL_MOMENT = 3, TANGENTIAL_MOMENT = 6, PREV_BOND = 9;
   static constexpr int NDATA = 12;
+  // per atom and slot: the state and the partner's tag (whose bond the state is)
+  static constexpr int STRIDE = NDATA + 1;
 
   FixMusenBondState(class LAMMPS *, int, char **);
   ~FixMusenBondState() override;
   int setmask() override;
+  void init() override;
   void setup_pre_exchange() override;
   void pre_exchange() override;
   void setup_post_neighbor() override;
@@ -56,7 +59,7 @@ class FixMusenBondState : public Fix {
   int nmax_atom;         // rows of atomstate
   int nmax_list;         // rows of bondstore
   int list_valid;        // 1 if bondstore holds the current state
-  double **atomstate;    // [atom->nmax][maxbond * NDATA]
+  double **atomstate;    // [atom->nmax][maxbond * STRIDE]
 
   int slot(int i, tagint partner) const;
   void store_to_atoms();
