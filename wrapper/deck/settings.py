@@ -202,6 +202,11 @@ class ContactSettings(_FromMapping):
     ``"none"`` leaves twisting free, as MUSEN's Hertz-Mindlin does. ``tangential_damping``
     is LAMMPS's ``mindlin`` damping scale: the tangential damping coefficient as a multiple
     of the normal one (LAMMPS's 1.0; MUSEN's ``sqrt(4 G*/E*)`` is 0.94 for glass).
+    ``rolling_cap`` (``"musen/rolling"`` only): MUSEN's torque has a constant size and the
+    sign of the spin, so on a sphere whose spin it can stop within one step it overshoots
+    and chatters (the spin frozen at an arbitrary value, the torque flipping every step);
+    MUSEN does the same. ``true`` caps it so that it at most stops the spin in a step.
+    Default ``false``: MUSEN's model as MUSEN computes it.
     """
 
     section = "contact"
@@ -212,6 +217,7 @@ class ContactSettings(_FromMapping):
     rolling_damping_ratio: float = 0.5
     spin_drag: float = 0.0
     rolling_model: str = "musen/rolling"
+    rolling_cap: bool = False
     twisting_model: str = "marshall"
     tangential_damping: float = 1.0
 
@@ -221,6 +227,10 @@ class ContactSettings(_FromMapping):
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
         _choice("rolling_model", self.rolling_model, ROLLING_MODELS)
         _choice("twisting_model", self.twisting_model, TWISTING_MODELS)
+        if not isinstance(self.rolling_cap, bool):
+            raise ParameterError(f"rolling_cap must be true or false, got {self.rolling_cap!r}")
+        if self.rolling_cap and self.rolling_model != "musen/rolling":
+            raise ParameterError("rolling_cap applies to rolling_model = \"musen/rolling\" (the compiled rolling)")
         if not 0.0 <= self.spin_drag < 1.0:
             raise ParameterError(f"spin_drag must lie in [0, 1) (a fraction per step), got {self.spin_drag:g}")
         for name in ("friction", "rolling_friction", "rolling_damping_ratio", "tangential_damping"):
@@ -494,7 +504,8 @@ class SimulationSettings:
 #: identity() leaves out at that value, and from_record() assumes where a record lacks them).
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
-    "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0},
+    "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0,
+                "rolling_cap": False},
     "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
     "impact": {f.name: f.default for f in dataclasses.fields(ImpactSettings)},
 }

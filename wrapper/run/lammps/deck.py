@@ -292,6 +292,7 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
         # LAMMPS's rolling spring only where it acts (the compiled rolling replaces it).
         rolling_spring=not plugin_rolling,
         rolling_mu=contact.rolling_friction,
+        rolling_cap=contact.rolling_cap,
         pair_estar=pair_estar,
         wall_estar=wall_estar,
         musen_bond=musen_bond,

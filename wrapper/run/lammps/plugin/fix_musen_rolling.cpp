@@ -30,7 +30,7 @@ inline double hertz_elastic(double estar, double rstar, double overlap)
 }    // namespace
 
 FixMusenRolling::FixMusenRolling(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), nmax_load(0), load(nullptr), nmax(0), last_torque(nullptr), last_tag(nullptr), last_step(-1),
+    Fix(lmp, narg, arg), cap(0), list(nullptr), nmax_load(0), load(nullptr), nmax(0), last_torque(nullptr), last_tag(nullptr), last_step(-1),
     last_nlocal(-1)
 {
   comm_reverse = 1;    // loads of ghost spheres go back to their owners
@@ -50,6 +50,10 @@ FixMusenRolling::FixMusenRolling(LAMMPS *lmp, int narg, char **arg) :
       if (!(p.estar > 0.0)) error->all(FLERR, "Illegal fix musen/rolling command: E_w must be > 0");
       planes.push_back(p);
       iarg += 3;
+    } else if (strcmp(arg[iarg], "cap") == 0) {
+      if (iarg + 2 > narg) error->all(FLERR, "Illegal fix musen/rolling command: cap needs yes or no");
+      cap = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
     } else if (strcmp(arg[iarg], "region") == 0) {
       if (iarg + 3 > narg) error->all(FLERR, "Illegal fix musen/rolling command: region needs an ID and E_w");
       Wall w;
@@ -197,7 +201,15 @@ void FixMusenRolling::apply(bool store)
     }
     if (sum == 0.0) continue;
     const double wlen = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-    const double scale = -friction * sum * ri / wlen;
+    double scale = -friction * sum * ri / wlen;
+    if (cap) {
+      // MUSEN's torque has a constant size and follows the spin's sign: on a sphere whose
+      // spin it can stop within a step it overshoots and chatters (the spin frozen at an
+      // arbitrary value, the torque flipping every step). Capped, it stops the spin at
+      // most: |T| dt <= I |w| (I = 0.4 m r^2; the step applies the torque for dt).
+      const double limit = 0.4 * atom->rmass[i] * ri * ri / update->dt;
+      if (-scale > limit) scale = -limit;
+    }
     for (int k = 0; k < 3; k++) {
       const double t = w[k] * scale;
       torque[i][k] += t;

@@ -43,6 +43,7 @@ class FixMusenRolling : public Fix {
     double estar;
   };
   double friction;    // mu_r
+  int cap;            // 1: a torque never more than stops the spin within one step
   double estar_pp;
   std::vector<Plane> planes;
   std::vector<Wall> regions;
