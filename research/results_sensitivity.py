@@ -65,6 +65,35 @@ def _figure(estimates: pd.DataFrame, path: Path) -> None:
     save_png(fig, path)
 
 
+def failure_strain(points: pd.DataFrame, study: dict) -> pd.Series | None:
+    """The binder's failure strain sigma / E [-] at each point (where the screen scales the
+    strength and Young's modulus), from the study's base values and the factors."""
+    binder = study["simulation"]["binder"]
+    factors = study["sensitivity"]["factors"]
+    if "binder.strength" not in factors or "binder.youngs_modulus" not in factors:
+        return None
+    return binder["normal_strength"] * points["binder.strength"] / (binder["youngs_modulus"]
+                                                                     * points["binder.youngs_modulus"])
+
+
+def _strain_figure(done: pd.DataFrame, strain: pd.Series, path: Path) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), dpi=150)
+    for ax, (col, label) in zip(axes, (("broken_share", "share broken by 35 %"),
+                                       ("relative_energy_variance", "variance of the relative energy"),
+                                       ("relative_energy_slope_core_mixing", "slope of the mean energy against m_C / mean"))):
+        ax.plot(strain * 100, done[col], "o", ms=4, alpha=0.75)
+        ax.set_xlabel("binder failure strain sigma / E [%]")
+        ax.set_ylabel(label, fontsize=8)
+        if col == "relative_energy_slope_core_mixing":
+            ax.axhline(0.0, color="0.5", lw=0.8)
+        if col == "relative_energy_variance":
+            ax.axhline(0.327, color="tab:red", lw=0.8, ls="--", label="paper, 3 mm")
+            ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_png(fig, path)
+
+
 def sensitivity_section(tables: Path, images: Path) -> list[str]:
     folder = tables / FOLDER
     names = sorted(p.stem for p in folder.glob("*.json")) if folder.is_dir() else []
@@ -119,4 +148,25 @@ def sensitivity_section(tables: Path, images: Path) -> list[str]:
             lines += [f"Figure 5's trend: the energy rises with m_C at {int((slope > 0).sum())} of {len(slope)} "
                       f"points (relative slope {slope.min():.3g} to {slope.max():.3g}; one agglomerate per m_C, "
                       "so a point's slope carries that agglomerate pair's own scatter).", ""]
+        strain = failure_strain(done, info["study"])
+        if strain is not None and len(done):
+            from scipy.stats import spearmanr
+
+            spng = f"results_sensitivity_{name}_strain.png"
+            _strain_figure(done, strain, images / spng)
+            rows = []
+            for col in ("broken_share", "relative_energy_variance", "relative_energy_slope_core_mixing",
+                        "breakage_energy", "deformation_at_breakage"):
+                ok = done[col].notna()
+                if ok.sum() >= 4:
+                    rho, p = spearmanr(strain[ok], done.loc[ok, col])
+                    rows.append({"output": col, "points": int(ok.sum()), "Spearman rho": rho, "p": p})
+            base = info["study"]["simulation"]["binder"]
+            lines += [f"The binder's failure strain sigma / E (the paper's {base['normal_strength']:.3g} Pa / "
+                      f"{base['youngs_modulus']:.3g} Pa = {100 * base['normal_strength'] / base['youngs_modulus']:.3g} "
+                      f"%; the screen's strength and modulus factors move it from "
+                      f"{100 * strain.min():.2g} % to {100 * strain.max():.2g} %) against the outputs over the "
+                      "finished points (rank correlation):", "",
+                      table_markdown(pd.DataFrame(rows), ".3g", {"points": ".0f"}), "",
+                      f"![outputs against the failure strain](images/{spng})", ""]
     return lines
