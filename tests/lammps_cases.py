@@ -56,3 +56,39 @@ def four_spheres() -> Agglomerate:
         threshold=None,
         seed=0,
     )
+
+
+#: The head of a hand-written deck that loads the compiled models (the plugin beside it).
+PLUGIN_HEAD = "plugin load ./musen_plugin.so\nunits si\natom_style bpm/sphere\nnewton on off\ncomm_modify vel yes\n"
+
+
+def bpm_data(atoms, bonds=(), velocities=(), extra_bonds: int = 0) -> str:
+    """A LAMMPS data file for ``atom_style bpm/sphere`` in SI units, box +-1 cm: ``atoms`` as
+    (diameter [m], x, y, z [m]) of glass (2500 kg/m^3), ``bonds`` as (id1, id2) of type 1,
+    ``velocities`` per atom as (vx, vy, vz [m/s], wx, wy, wz [1/s])."""
+    lines = ["hand-made", "", f"{len(atoms)} atoms", f"{len(bonds)} bonds", "1 atom types", "1 bond types"]
+    if extra_bonds:
+        lines.append(f"{extra_bonds} extra bond per atom")
+    lines += ["", "-0.01 0.01 xlo xhi", "-0.01 0.01 ylo yhi", "-0.01 0.01 zlo zhi", "", "Atoms # bpm/sphere", ""]
+    lines += [f"{k} 1 1 {d!r} 2500 {x!r} {y!r} {z!r}" for k, (d, x, y, z) in enumerate(atoms, 1)]
+    if velocities:
+        lines += ["", "Velocities", ""]
+        lines += [f"{k} " + " ".join(repr(float(v)) for v in row) for k, row in enumerate(velocities, 1)]
+    if bonds:
+        lines += ["", "Bonds", ""]
+        lines += [f"{k} 1 {i} {j}" for k, (i, j) in enumerate(bonds, 1)]
+    return "\n".join(lines) + "\n"
+
+
+def plugin_folder(folder, data_name: str, data: str):
+    """``folder`` with the data file and a copy of the compiled models' library in it."""
+    import shutil
+    from pathlib import Path
+
+    from wrapper.run.lammps import plugin_build
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / data_name).write_text(data)
+    shutil.copy(plugin_build.plugin_library(), folder / plugin_build.PLUGIN_NAME)
+    return folder

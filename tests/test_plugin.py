@@ -173,14 +173,10 @@ def test_two_ranks_give_one_ranks_curve(agg_dir, run_dir, tmp_path):
 
 
 def _lmp_error(tmp_path, bond_coeff: str) -> str:
-    (tmp_path / "two.data").write_text(
-        "pair\n\n2 atoms\n1 bonds\n1 atom types\n1 bond types\n\n-0.01 0.01 xlo xhi\n-0.01 0.01 ylo yhi\n"
-        "-0.01 0.01 zlo zhi\n\nAtoms # bpm/sphere\n\n1 1 1 0.0005 2500 0 0 0\n2 1 1 0.0005 2500 0.0005 0 0\n\n"
-        "Bonds\n\n1 1 1 2\n")
-    shutil.copy(plugin_build.plugin_library(), tmp_path / plugin_build.PLUGIN_NAME)
-    (tmp_path / "in.test").write_text(
-        "plugin load ./musen_plugin.so\nunits si\natom_style bpm/sphere\nnewton on off\ncomm_modify vel yes\n"
-        f"read_data two.data\nbond_style musen/elastic\n{bond_coeff}\nrun 0\n")
+    from lammps_cases import PLUGIN_HEAD, bpm_data, plugin_folder
+
+    plugin_folder(tmp_path, "two.data", bpm_data([(5e-4, 0.0, 0.0, 0.0), (5e-4, 5e-4, 0.0, 0.0)], [(1, 2)]))
+    (tmp_path / "in.test").write_text(PLUGIN_HEAD + f"read_data two.data\nbond_style musen/elastic\n{bond_coeff}\nrun 0\n")
     out = subprocess.run([lmp_executable(), "-in", "in.test", "-log", "none"], cwd=tmp_path,
                          capture_output=True, text=True)
     assert out.returncode != 0

@@ -6,28 +6,22 @@ at an arbitrary value with the torque flipping every step (MUSEN does the same).
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
+from lammps_cases import PLUGIN_HEAD, bpm_data, plugin_folder
 from wrapper.errors import ParameterError
-from wrapper.run.lammps import plugin_build
 from wrapper.run.lammps.loader import lmp_executable
 
 
 def _spin(tmp_path, cap: bool) -> np.ndarray:
     # One glass sphere (r = 0.25 mm) pressed into a plane: a Hertz load of about 1 N at an
     # overlap of 1 um, spinning at 1000 1/s about x; no force moves it (no wall fix).
-    (tmp_path / "one.data").write_text(
-        "one\n\n1 atoms\n0 bonds\n1 atom types\n1 bond types\n\n-0.01 0.01 xlo xhi\n-0.01 0.01 ylo yhi\n"
-        "-0.01 0.01 zlo zhi\n\nAtoms # bpm/sphere\n\n1 1 1 0.0005 2500 0 0 0.000249\n\n"
-        "Velocities\n\n1 0 0 0 1000 0 0\n")
-    shutil.copy(plugin_build.plugin_library(), tmp_path / plugin_build.PLUGIN_NAME)
+    plugin_folder(tmp_path, "one.data", bpm_data([(5e-4, 0.0, 0.0, 2.49e-4)], velocities=[(0, 0, 0, 1000, 0, 0)]))
     (tmp_path / "in.test").write_text(
-        "plugin load ./musen_plugin.so\nunits si\natom_style bpm/sphere\nnewton on off\ncomm_modify vel yes\n"
-        "read_data one.data\npair_style zero 1e-3\npair_coeff * *\nbond_style zero\nbond_coeff *\n"
+        PLUGIN_HEAD + "read_data one.data\npair_style zero 1e-3\npair_coeff * *\nbond_style zero\nbond_coeff *\n"
         "timestep 1e-7\nfix nve all musen/nve\n"
         f"fix roll all musen/rolling 0.05 3.5e10 zlo 0.0 6e10{' cap yes' if cap else ''}\n"
         "compute om all property/atom omegax\ncompute w all reduce sum c_om\nvariable w equal c_w\n"
