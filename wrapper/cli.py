@@ -9,7 +9,6 @@ nothing (outputs are built in stage folders or temporary files and renamed into 
 from __future__ import annotations
 
 import argparse
-import json
 import re
 import sys
 import tomllib
@@ -268,8 +267,12 @@ def cmd_compress(args: argparse.Namespace) -> int:
 def _kept_run(exc: Interrupted, out: str) -> Interrupted:
     """The stop of one run, saying where what it did is kept (a run folder marked
     ``interrupted``, published by ``wrapper.run.folder.build_run_folder``)."""
-    record = Path(out) / "run.json"
-    kept = record.is_file() and '"interrupted"' in record.read_text(encoding="utf-8", errors="replace")
+    from wrapper.analysis.run_state import read_run_json
+
+    try:
+        kept = (read_run_json(out) or {}).get("status") == "interrupted"
+    except CoreShellError:  # (a record that cannot be read: nothing it says is kept)
+        kept = False
     where = f"{out} keeps the run so far (status interrupted; analyze --partial reads it)" if kept else "nothing kept"
     return Interrupted(exc.signum, f"stopped by {exc.signal_name}: {where}")
 

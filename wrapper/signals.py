@@ -11,6 +11,8 @@ cut short. Handlers can only be installed in the main thread; elsewhere nothing 
 from __future__ import annotations
 
 import contextlib
+import functools
+import os
 import signal
 import threading
 from typing import Iterator
@@ -56,14 +58,34 @@ def stop_signals_raise(signums: tuple[int, ...] = STOP_SIGNALS) -> Iterator[None
             signal.signal(s, handler if handler is not None else signal.SIG_DFL)
 
 
-def set_parent_death_signal(signum: int) -> None:
-    """Linux: have the kernel send ``signum`` to this process when its parent (the thread
-    that forked it) dies, so that a task never outlives a SIGKILLed coordinator."""
+@functools.lru_cache(maxsize=1)
+def _prctl():
+    """libc's prctl (None off Linux), looked up once: a child about to exec must not load
+    libraries between fork and exec."""
     import ctypes
     import sys
 
     if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+def set_parent_death_signal(signum: int, parent: int | None = None) -> None:
+    """Linux: have the kernel send ``signum`` to this process when its parent (the thread
+    that forked it) dies, so that a task or compiler never outlives a SIGKILLed
+    coordinator. ``parent``: the pid that forked it; if that one is already gone (it died
+    before the call took effect), exit at once. Safe between fork and exec once
+    :func:`_prctl` has been called in the parent."""
+    import ctypes
+
+    prctl = _prctl()
+    if prctl is None:
         return
-    PR_SET_PDEATHSIG = 1
-    with contextlib.suppress(OSError, AttributeError):
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signum), 0, 0, 0)
+    PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+    prctl(ctypes.c_int(PR_SET_PDEATHSIG), ctypes.c_ulong(int(signum)), ctypes.c_ulong(0), ctypes.c_ulong(0),
+          ctypes.c_ulong(0))
+    if parent is not None and os.getppid() != parent:
+        os._exit(1)

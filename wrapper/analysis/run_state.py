@@ -11,36 +11,16 @@ analysed as it stands.
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
 
 from wrapper.errors import DataError, ParameterError
+from wrapper.run.folder import RUN_JSON, read_run_json  # noqa: F401 (read_run_json: re-exported)
 
-RUN_JSON = "run.json"
 #: The name of a stage folder (``wrapper.fileio.new_stage``): ``.NAME.xxxxxxxx.tmp``.
 STAGE_NAME = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
 PARTIAL_HINT = "--partial (partial=True) analyses it as far as it got"
-
-
-def read_run_json(run_dir: str | Path) -> dict[str, Any] | None:
-    """The ``run.json`` of ``run_dir`` as a dict, None where there is none; an empty,
-    truncated or otherwise unreadable one (or one that is no JSON object) raises
-    :class:`~wrapper.errors.DataError`."""
-    path = Path(run_dir) / RUN_JSON
-    if not path.is_file():
-        return None
-    try:
-        record = json.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
-    except json.JSONDecodeError as exc:
-        what = "empty" if not path.read_bytes().strip() else f"not valid JSON ({exc})"
-        raise DataError(f"{path} is corrupt: {what}") from None
-    if not isinstance(record, dict):
-        raise DataError(f"{path} is corrupt: a JSON object was expected, got {type(record).__name__}")
-    return record
 
 
 def unfinished_reason(run_dir: str | Path, record: dict[str, Any] | None) -> str | None:

@@ -50,7 +50,7 @@ KILL_AFTER = 20.0
 STDERR_TAIL = 4000  # characters of a child's stderr sent back
 
 
-def _child(job: dict, timeout: float | None, result_fd: int, stderr_fd: int) -> None:
+def _child(job: dict, timeout: float | None, result_fd: int, stderr_fd: int, launcher: int) -> None:
     """The fresh process: run the task, write its result, exit (never returns)."""
     code = 1
     try:
@@ -58,9 +58,8 @@ def _child(job: dict, timeout: float | None, result_fd: int, stderr_fd: int) -> 
         # Its stdout is the answer pipe: anything the task printed would corrupt it.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, 1)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
-        task.stop_on_sigterm()
-        set_parent_death_signal(signal.SIGTERM)
+        task.stop_on_sigterm()  # (SIGINT ignored: the coordinator's; SIGTERM a clean stop)
+        set_parent_death_signal(signal.SIGTERM, launcher)
         result = task.execute(job, timeout=timeout)
         with os.fdopen(os.dup(result_fd), "w", encoding="utf-8") as fh:
             fh.write(json.dumps(result, default=str))
@@ -77,12 +76,13 @@ def _child(job: dict, timeout: float | None, result_fd: int, stderr_fd: int) -> 
             os._exit(code)
 
 
-def _read_tail(fd: int, limit: int) -> str:
+def _read_text(fd: int) -> str:
+    """All a child wrote into the temporary file ``fd``."""
     os.lseek(fd, 0, os.SEEK_SET)
     data = b""
     while chunk := os.read(fd, 1 << 16):
         data += chunk
-    return data.decode("utf-8", errors="replace")[-limit:] if limit else data.decode("utf-8", errors="replace")
+    return data.decode("utf-8", errors="replace")
 
 
 class _Lines:
@@ -167,19 +167,20 @@ def serve(stdin_fd: int = 0, stdout=sys.stdout) -> None:
             stdout.write(json.dumps({"code": None, "result": None, "stderr": "", "killed": "stop"}) + "\n")
             stdout.flush()
             continue
+        launcher = os.getpid()
         result_file = tempfile.TemporaryFile()
         stderr_file = tempfile.TemporaryFile()
         try:
             pid = os.fork()
             if pid == 0:
-                _child(request["job"], request.get("timeout"), result_file.fileno(), stderr_file.fileno())
+                _child(request["job"], request.get("timeout"), result_file.fileno(), stderr_file.fileno(), launcher)
             stdout.write(f"pid {pid}\n")
             stdout.flush()
             code, why = _wait(pid, request.get("timeout"), stdin)
             stopped = stopped or why == "stop"
-            text = _read_tail(result_file.fileno(), 0) if code == 0 else ""
+            text = _read_text(result_file.fileno()) if code == 0 else ""
             answer = {"code": code, "result": json.loads(text) if text else None,
-                      "stderr": _read_tail(stderr_file.fileno(), STDERR_TAIL), "killed": why}
+                      "stderr": _read_text(stderr_file.fileno())[-STDERR_TAIL:], "killed": why}
         finally:
             result_file.close()
             stderr_file.close()

@@ -43,7 +43,7 @@ import tempfile
 import threading
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterator
+from typing import TYPE_CHECKING, Any
 
 from wrapper.campaign.study import MAX_RUNS, PlannedAgglomerate, PlannedRun, Study
 from wrapper.campaign.store import STUDY_JSON, clean_stale, read_result, record_result, result_stamp
@@ -79,22 +79,17 @@ class _Launcher:
                                      stdout=subprocess.PIPE, text=True, env=env)
         if self.proc.stdout.readline().strip() != "ready":
             raise RuntimeError("the task launcher did not start")
-        self.busy = False
 
     def run(self, job: dict[str, Any], timeout: float | None) -> dict[str, Any]:
         """Send the job; the launcher's answer (``code``, ``result``, ``stderr``, ``killed``)."""
-        self.busy = True
-        try:
-            self.proc.stdin.write(json.dumps({"job": job, "timeout": timeout}) + "\n")
-            self.proc.stdin.flush()
-            while True:
-                answer = self.proc.stdout.readline()
-                if not answer:
-                    raise RuntimeError("the task launcher died")
-                if not answer.startswith("pid "):
-                    return json.loads(answer)
-        finally:
-            self.busy = False
+        self.proc.stdin.write(json.dumps({"job": job, "timeout": timeout}) + "\n")
+        self.proc.stdin.flush()
+        while True:
+            answer = self.proc.stdout.readline()
+            if not answer:
+                raise RuntimeError("the task launcher died")
+            if not answer.startswith("pid "):
+                return json.loads(answer)
 
     def stop(self) -> None:
         """Ask the launcher to stop its child (if any) and take no more jobs."""
@@ -299,11 +294,9 @@ def _lost_task(fut: Any) -> dict[str, Any]:
     worker died under it, or a cancelled one): a failed task, not a stopped study."""
     try:
         return fut.result()
-    except (cf.CancelledError, KeyboardInterrupt):
+    except cf.CancelledError:
         raise
-    except Exception as exc:  # KilledWorker, CommClosedError, ...
-        if type(exc).__name__ == "CancelledError":
-            raise
+    except Exception as exc:  # KilledWorker, CommClosedError, ... (not KeyboardInterrupt)
         return {"status": "failed", "error": f"the task was lost: {type(exc).__name__}: {exc}", "lost": True}
 
 
@@ -405,11 +398,7 @@ def check_study_folder(out_dir: str | Path, study: Study) -> Path:
             what = f"a folder with other files ({', '.join(names[:3])}{', ...' if len(names) > 3 else ''})"
         raise ParameterError(f"{out_dir} is {what}, not a study folder: a study goes into a new folder or one of "
                              "its own")
-    try:
-        old = load_study(out)
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ParameterError(f"{out / STUDY_JSON} is unreadable ({type(exc).__name__}: {exc}); "
-                             "run the study into a new folder") from None
+    old = load_study(out)  # (an unreadable study.json: one DataError line)
     differences = study_differences(old, study)
     if differences:
         shown = "; ".join(differences[:4]) + (f"; and {len(differences) - 4} more" if len(differences) > 4 else "")
@@ -487,10 +476,9 @@ def _stale_message(out_dir: Any, stale: dict[str, Any], planned: int) -> str:
     return text + "; --rerun-stale runs them again, --accept-stale keeps them in the table" + hint
 
 
-def _needs_plugin(study: Study) -> bool:
-    """Whether the study's LAMMPS runs load the compiled MUSEN models (``wrapper.run.lammps.deck``)."""
-    sims = [study.simulation] + [s for _, s in study.settings_sets()] if study.sensitivity is None else \
-        [run.simulation for run in study.run_plan()[:1000] if run.simulation is not None]
+def _needs_plugin(study: Study, runs: list[PlannedRun]) -> bool:
+    """Whether the planned LAMMPS runs load the compiled MUSEN models (``wrapper.run.lammps.deck``)."""
+    sims = {run.simulation if run.simulation is not None else study.simulation for run in runs}
     return any(s.compression.engine == "lammps" and (s.binder.bond_model == "musen/elastic"
                                                       or s.contact.rolling_model == "musen/rolling") for s in sims)
 
@@ -540,13 +528,13 @@ def run_study(
     study.check_size(max_runs)
     # Absolute: every path in a job means the same on every worker, wherever it started.
     out = check_study_folder(out_dir, study)
-    if scheduler is None and _needs_plugin(study):
+    runs = study.run_plan()
+    if scheduler is None and _needs_plugin(study, runs):
         # Built (or found and verified) now: a cache that cannot hold it is one line and exit
         # 2 before anything is written, not every run failing with the same error.
         from wrapper.run.lammps.plugin_build import plugin_library
 
         plugin_library()
-    runs = study.run_plan()
     stale = stale_items(study, out, runs) if (out / STUDY_JSON).is_file() else {"runs": {}, "agglomerates": {},
                                                                                   "by_part": {}}
     if (stale["runs"] or stale["agglomerates"]) and not (rerun_stale or accept_stale):
@@ -558,13 +546,15 @@ def run_study(
     clean_stale(out)
 
     regenerate = set(stale["agglomerates"]) if rerun_stale else set()
+    # Runs whose result of other code is to be replaced (the task would otherwise keep it).
+    rerun_ids = {run.run_id for run in runs if run.run_id in stale["runs"] or run.agglomerate.key in regenerate} \
+        if rerun_stale else set()
     todo = []
     seen: dict[str, str | None] = {}  # run id -> stamp of its result when planned
     for run in runs:
         stamp = result_stamp(out / run.folder)
         result = None if stamp is None else read_result(out / run.folder)
-        if (result is None or (retry_failed and result.get("status") != "ok")
-                or (rerun_stale and (run.run_id in stale["runs"] or run.agglomerate.key in regenerate))):
+        if result is None or (retry_failed and result.get("status") != "ok") or run.run_id in rerun_ids:
             todo.append(run)
             seen[run.run_id] = stamp
     needed = {run.agglomerate.key: run.agglomerate for run in todo}
@@ -607,8 +597,7 @@ def run_study(
                         elsewhere += 1
                     shown.run(done, elsewhere)
                     continue
-                rerun = rerun_stale and (run.run_id in stale["runs"] or run.agglomerate.key in regenerate)
-                run_futures[executor.submit(_run_job(out, run, study, seen[run.run_id], rerun))] = run
+                run_futures[executor.submit(_run_job(out, run, study, seen[run.run_id], run.run_id in rerun_ids))] = run
             for fut in executor.as_completed(list(run_futures)):
                 result = _lost_task(fut)
                 run = run_futures[fut]

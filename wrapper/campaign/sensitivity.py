@@ -389,10 +389,7 @@ def morris_estimates(spec: SensitivitySpec, X: np.ndarray, Y: np.ndarray, *, see
     if len(complete) < 2:
         return None
     rows = np.concatenate([np.arange(t * block, (t + 1) * block) for t in complete])
-    problem = spec.problem
-    if k == 1:  # (SALib's analyser takes one factor; its sampler does not)
-        problem = {**problem}
-    res = morris_analyze.analyze(problem, X[rows], Y[rows], num_resamples=num_resamples, conf_level=0.95,
+    res = morris_analyze.analyze(spec.problem, X[rows], Y[rows], num_resamples=num_resamples, conf_level=0.95,
                                  num_levels=spec.levels, seed=spec.seed if seed is None else seed)
     return {"mu_star": np.asarray(res["mu_star"], dtype=float), "mu_star_conf": np.asarray(res["mu_star_conf"],
                                                                                              dtype=float),

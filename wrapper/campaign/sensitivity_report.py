@@ -13,7 +13,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import pandas as pd
 
 from wrapper.campaign.sensitivity import OUTPUT_UNITS, OUTPUTS, design_points, morris_estimates, point_outputs
@@ -114,9 +113,3 @@ def sensitivity_sections(study: "Study", table: pd.DataFrame, out: Path, folder:
     lines += ["### Design points", "", table_markdown(values, ".3g"), ""]
     return lines
 
-
-def range_of(points: pd.DataFrame, output: str) -> tuple[float, float]:
-    """The smallest and largest value of an output over the finished points."""
-    v = points[output].to_numpy(dtype=float)
-    v = v[np.isfinite(v)]
-    return (float(v.min()), float(v.max())) if len(v) else (float("nan"), float("nan"))

@@ -19,7 +19,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable
 
-from wrapper.errors import ParameterError
+from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
 from wrapper.run.lammps.bond_rule import RULE_CSV
 from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
@@ -50,12 +50,32 @@ def agglomerate_record(agg, folder: Path) -> dict[str, Any]:
     }
 
 
-def read_run_record(run_dir: str | Path) -> dict[str, Any]:
-    """The ``run.json`` of a run folder: status, agglomerate, settings, deck, steps, times."""
+def read_run_json(run_dir: str | Path) -> dict[str, Any] | None:
+    """The ``run.json`` of ``run_dir`` as a dict, None where there is none (a kept deck run
+    by plain ``lmp``); an empty, truncated or otherwise unreadable one (or one that is no
+    JSON object) raises :class:`~wrapper.errors.DataError`."""
     path = Path(run_dir) / RUN_JSON
     if not path.is_file():
-        raise ParameterError(f"{path} is missing: not a run folder")
-    return json.loads(path.read_text(encoding="utf-8"))
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
+    except json.JSONDecodeError as exc:
+        what = "empty" if not path.read_bytes().strip() else f"not valid JSON ({exc})"
+        raise DataError(f"{path} is corrupt: {what}") from None
+    if not isinstance(record, dict):
+        raise DataError(f"{path} is corrupt: a JSON object was expected, got {type(record).__name__}")
+    return record
+
+
+def read_run_record(run_dir: str | Path) -> dict[str, Any]:
+    """The ``run.json`` of a run folder: status, agglomerate, settings, deck, steps, times
+    (ParameterError where there is none, DataError where it is unreadable)."""
+    record = read_run_json(run_dir)
+    if record is None:
+        raise ParameterError(f"{Path(run_dir) / RUN_JSON} is missing: not a run folder")
+    return record
 
 
 def _stage_owner_gone(stage: Path) -> bool:

@@ -25,7 +25,7 @@ from wrapper.deck.physics import (
     rotation_to_z,
     sphere_mass,
 )
-from wrapper.deck.settings import MAX_PLATEN_SPEED, SimulationSettings, effective_wall_modulus, unit_direction
+from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import fmt
 from wrapper.microstructure.agglomerate import Agglomerate
@@ -125,13 +125,6 @@ def check_timestep(timestep: float | None, dt_rayleigh: float, dt_bonds: float, 
             f"timestep {timestep:.3g} s is above the stability limit {limit:.3g} s (the smaller of the smallest "
             f"sphere's Rayleigh time step, {dt_rayleigh:.3g} s, and the bonds' shortest oscillation time sqrt(m/k), "
             f"{bonds}); the automatic time step is {factor:g} x that limit or less ({dt_auto:.3g} s here)")
-
-
-def check_platen_speed(speed: float) -> None:
-    if speed > MAX_PLATEN_SPEED:
-        raise ParameterError(f"platen speed {speed:.4g} m/s is above the {MAX_PLATEN_SPEED:g} m/s a compression "
-                             f"supports (a quasi-static test: 0.5 m/s by default; faster is an impact, "
-                             f"`coreshell impact`)")
 
 
 RUN_MARKER = "# --- run ---"
@@ -329,7 +322,6 @@ def render_deck(
     """
     d = unit_direction(direction)
     comp, part, binder, contact = settings.compression, settings.particles, settings.binder, settings.contact
-    check_platen_speed(comp.speed)
     rotation = rotation_to_z(d)
     positions = agg.positions @ rotation.T
     radii = agg.radii

@@ -28,7 +28,7 @@ import numpy as np
 from wrapper import __version__
 from wrapper.identity import code_identity
 from wrapper.deck.physics import rotation_to_z, sphere_mass
-from wrapper.deck.settings import MAX_IMPACT_VELOCITY, SimulationSettings, unit_direction
+from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, fmt, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
@@ -122,11 +122,6 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
     check_impact_model(settings)
     d = unit_direction(direction)
     imp, part, binder = settings.impact, settings.particles, settings.binder
-    if imp.velocity > MAX_IMPACT_VELOCITY:
-        sound = math.sqrt(part.youngs_modulus / part.density)
-        raise ParameterError(f"impact velocity {imp.velocity:.4g} m/s is above the {MAX_IMPACT_VELOCITY:g} m/s this "
-                             f"model supports (elastic contacts of rigid spheres: far below the particles' speed of "
-                             f"sound, {sound:.0f} m/s)")
     # The direction becomes -z (towards the target below).
     rotation = rotation_to_z(tuple(-c for c in d))
     positions = agg.positions @ rotation.T

@@ -27,7 +27,6 @@ simulation as the driver, also after the folder has been moved or the cache clea
 
 from __future__ import annotations
 
-import ctypes
 import fcntl
 import hashlib
 import json
@@ -65,7 +64,6 @@ MANIFEST_MODE = 0o644
 FOLDER_BITS = 0o755  # added to a key folder's mode (group write or setgid set by its owner stay)
 LOCK_MODE = 0o664    # a group sharing the cache must be able to take the lock
 
-_PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 # Processes of a compile (the driver and the stages it runs). A process group recorded by a
 # killed builder is killed only if every live process in it has one of these names: a
 # recycled group id of some other program is left alone.
@@ -355,24 +353,15 @@ def _remove_temp_files(folder: Path) -> None:
 
 def _die_with_parent():
     """A preexec function that makes the kernel SIGKILL the compiler driver when this process
-    dies (also of SIGKILL, where no Python code runs); None where prctl is not available."""
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        prctl = ctypes.CDLL(None, use_errno=True).prctl  # looked up before the fork
-    except (OSError, AttributeError):
+    dies (also of SIGKILL, where no Python code runs); None where prctl is not available.
+    (The death signal is tied to the thread that forks; it waits for the compiler, so it
+    lives as long as the build.)"""
+    from wrapper.signals import _prctl, set_parent_death_signal
+
+    if _prctl() is None:  # (looked up now, before the fork)
         return None
     parent = os.getpid()
-
-    def preexec() -> None:
-        prctl(ctypes.c_int(_PR_SET_PDEATHSIG), ctypes.c_ulong(signal.SIGKILL),
-              ctypes.c_ulong(0), ctypes.c_ulong(0), ctypes.c_ulong(0))
-        if os.getppid() != parent:  # the parent died before prctl took effect
-            os._exit(1)
-
-    # The death signal is tied to the thread that forks; it waits for the compiler, so it
-    # lives as long as the build.
-    return preexec
+    return lambda: set_parent_death_signal(signal.SIGKILL, parent)
 
 
 def _compile(cxx: str, target: Path, lock: int | None) -> None:
