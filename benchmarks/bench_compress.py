@@ -5,13 +5,12 @@ its overhead against the plain ``lmp`` executable on the same deck for the same 
 measured alternately in one run (medians of --repeats each).
 
 With ``--profiles``, the cost per step of settings profiles instead, measured alternately
-in one run: ``lammps`` (the LAMMPS-native model), ``musen`` (MUSEN's breakage rule:
-LAMMPS checks the normal criterion, the driver the shear one every 10 steps),
-``musen-exact`` (the shear check after every step) and ``default`` (MUSEN's bond and
-rolling compiled into LAMMPS), each relative to ``lammps``, and the default's speed-up; and LAMMPS's own timing breakdown (Pair,
-Bond, Neigh, Comm, Modify, ... as % of the loop) of each profile's deck run once by plain
-``lmp`` for the same steps (without the driver's checks), with the bond style's cost per
-bond and step.
+in one run: ``lammps`` (the LAMMPS-native model) and ``default`` (MUSEN's bond and
+rolling compiled into LAMMPS), each relative to ``lammps``, and the default's speed-up; and
+LAMMPS's own timing breakdown (Pair, Bond, Neigh, Comm, Modify, ... as % of the loop) of
+each profile's deck run once by plain ``lmp`` for the same steps, with the bond style's
+cost per bond and step. (The retired driver-side ``musen`` profile measured 2.29 ms per
+step where the default took 0.47, docs/compression.md.)
 
     .venv/bin/python benchmarks/bench_compress.py [--repeats 3] [--deformation 0.004]
     .venv/bin/python benchmarks/bench_compress.py --profiles [--repeats 5] [--deformation 0.01]
@@ -37,9 +36,9 @@ from wrapper.microstructure.io import write_agglomerate  # noqa: E402
 from wrapper.run import compress  # noqa: E402
 from wrapper.run.lammps.loader import lmp_executable  # noqa: E402
 
-#: what a run folder's deck reads besides itself: the data, the plugin library the default
-#: model loads, the musen profile's shear rule (each copied where present)
-DECK_INPUTS = ("agglomerate.data", "musen_plugin.so", "shear_rule.csv")
+#: what a run folder's deck reads besides itself: the data and the plugin library the
+#: default model loads (each copied where present)
+DECK_INPUTS = ("agglomerate.data", "musen_plugin.so")
 
 
 def main() -> None:
@@ -99,8 +98,6 @@ def main() -> None:
 #: Settings compared by --profiles: name -> tables for SimulationSettings.from_mapping.
 PROFILES = {
     "lammps": {"profile": "lammps"},
-    "musen": {"profile": "musen"},
-    "musen-exact": {"profile": "musen", "compression": {"check_every": 1}},
     "default": {},
 }
 
@@ -139,7 +136,6 @@ def profiles(repeats: int, deformation: float) -> None:
         agg = generate_agglomerate(AgglomerateParameters(core_mixing=0.7), 0)
         write_agglomerate(agg, work / "agg")
         per_step: dict[str, list[float]] = {name: [] for name in PROFILES}
-        checks: dict[str, list[float]] = {name: [] for name in PROFILES}
         steps = 0
         breakdown = {}
         for k in range(repeats):
@@ -149,7 +145,6 @@ def profiles(repeats: int, deformation: float) -> None:
                 record = compress(work / "agg", work / f"{name}{k}", settings, progress=False)
                 steps = record["steps_done"]
                 per_step[name].append(record["wall_time"] / steps)
-                checks[name].append(record.get("shear_check_time", 0.0) / record["wall_time"])
                 if k == 0:
                     breakdown[name] = lammps_breakdown(work / f"{name}{k}", steps, len(agg.bonds))
                 shutil.rmtree(work / f"{name}{k}")
@@ -162,12 +157,9 @@ def profiles(repeats: int, deformation: float) -> None:
             "steps": steps,
             "repeats": repeats,
             "ms_per_step_median": {name: 1e3 * v for name, v in median.items()},
-            "shear_check_share_median": {name: statistics.median(v) for name, v in checks.items()},
             "cost_vs_lammps": {name: v / median["lammps"] for name, v in median.items()},
-            "speedup_of_default": {"vs_musen": median["musen"] / median["default"],
-                                   "vs_lammps": median["lammps"] / median["default"]},
-            "targets": {"musen_vs_lammps_at_most": 1.3, "default_vs_musen_at_least": 2.5,
-                        "default_vs_lammps_at_least": 2.0},
+            "speedup_of_default": {"vs_lammps": median["lammps"] / median["default"]},
+            "targets": {"default_vs_lammps_at_least": 2.0},
             "lammps_timing_one_run": breakdown,
         }
         print(json.dumps(result, indent=2))

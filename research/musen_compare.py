@@ -17,9 +17,12 @@ adds the rows of its modes that this run does not run, marked as earlier (their 
 step is from another run of the machine).
 
     .venv/bin/python research/musen_compare.py --out /tmp/musen_cmp --workers 2 \\
-        [--mode default=default --mode lammps=lammps --mode musen=musen \\
-         --mode exact=musen,compression.check_every=1] [--earlier docs/musen.json] \\
+        [--mode default=default --mode lammps=lammps \\
+         --mode free=default,contact.twisting_model=none] [--earlier docs/musen.json] \\
         [--markdown docs/musen.md]
+
+(The rows of the retired driver-side ``musen`` profile in docs/musen.json were made by the
+code of commit e4aecd0 and earlier; ``--earlier`` carries them as data.)
 
 The page of 2026-12-18 (the compiled MUSEN models, the default):
 
@@ -49,7 +52,7 @@ from wrapper.errors import ParameterError  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_CASES = REPO.parent / "shared" / "musen-reference"
-DEFAULT_MODES = ("default=default", "lammps=lammps", "musen=musen")
+DEFAULT_MODES = ("default=default", "lammps=lammps")
 RATIOS = ("peak_force", "deformation_at_breakage", "breakage_force", "breakage_energy", "broken_at_breakage",
           "deformation_at_peak", "energy_at_peak")
 BREAKAGE_KEYS = tuple(k for k in RATIOS if k != "broken_at_breakage")
@@ -95,8 +98,12 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str, ranks: 
     settings = case_settings(case, tables)
     done = (run_dir / "run.json").is_file() and (run_dir / "breakage.json").is_file()
     record = read_run_record(run_dir) if done else None
-    # A finished run counts if its settings read back as these (keys added since take their defaults).
-    same = record is not None and SimulationSettings.from_record(record["settings"]) == settings
+    # A finished run counts if its settings read back as these (keys added since take their
+    # values from before; a run of a retired profile does not count).
+    try:
+        same = record is not None and SimulationSettings.from_record(record["settings"]) == settings
+    except ParameterError:
+        same = False
     same = same and record.get("ranks", 1) == ranks
     if record is None or record.get("status") != "ok" or not same:
         record = compress(case_dir / "agglomerate", run_dir, settings, case["direction"], ranks=ranks,

@@ -52,7 +52,7 @@ from results_impact import collect_impact, impact_section
 from results_damage import damage_section, moment_section
 from results_sensitivity import collect_sensitivity, sensitivity_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
-from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_of, set_variant_base  # noqa: F401 (API)
+from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_label, profile_of, set_variant_base  # noqa: F401 (API)
 from results_variants import relative_slopes, variants_section  # noqa: F401 (API)
 from wrapper.campaign.study import Study
 from wrapper.fileio import write_text_atomic
@@ -70,13 +70,15 @@ def sample_section(data: dict[str, pd.DataFrame], infos: dict[str, dict]) -> lis
         sample.append({"study": name, "planned (full study)": _full_size(name), "in this table": info["planned_runs"],
                        "finished": len(ok), "failed": int((runs.status == "failed").sum()),
                        "broken": int(ok.broken.sum()), "agglomerates": ok.agglomerate.nunique(),
-                       "profile": profile_of(info),
+                       "profile": profile_label(name, info),
                        "speed_m_per_s": comp["speed"], "timestep_factor": comp["timestep_factor"]})
     if not sample:
         return []
     return ["## Sample sizes", "",
-            "`profile`: the compression model (docs/compression.md): `musen` is the paper's engine's model "
-            "(docs/musen.md), `default` the LAMMPS-native one.", "",
+            "`profile`: the compression model (docs/compression.md): `default` is MUSEN's model compiled into "
+            "LAMMPS (docs/musen.md), `lammps` LAMMPS's stock one (a table from before the compiled model says "
+            "`default` for it: shown as `lammps`), `musen` the driver-side MUSEN rules, a profile since retired "
+            "(its tables are data of the commit named).", "",
             table_markdown(pd.DataFrame(sample), ".3g"), ""]
 
 

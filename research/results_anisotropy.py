@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from results_tables import ALPHA, SEED, fmt, profile_of
+from results_tables import ALPHA, SEED, fmt, profile_label
 from wrapper.plotting import pyplot, save_png
 from wrapper.statistics import figures, mark_permutation_test
 from wrapper.statistics.summary import table_markdown
@@ -64,7 +64,7 @@ def variant_marks_section(name: str, runs: pd.DataFrame, info: dict, permutation
             return []
         d, e = directions_and_energies(g)
         test = energy_mark_test(d, e, permutations)
-        return ([f"The same {len(g)} directions in the variant `{name}` (profile `{profile_of(info)}`): breakage "
+        return ([f"The same {len(g)} directions in the variant `{name}` (profile `{profile_label(name, info)}`): breakage "
                  f"energy {np.mean(e) * 1e3:.1f} mJ mean, coefficient of variation "
                  f"{np.std(e, ddof=1) / np.mean(e):.2f}; energy mark correlation at small angles "
                  f"{test['statistic']:.3f} (p = {test['p_value']:.3g}).", ""]

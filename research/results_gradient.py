@@ -48,7 +48,7 @@ def gradient_section(data: dict[str, pd.DataFrame], images: Path) -> list[str]:
     _figure(means, images / "results_gradient.png")
     return [
         "## Beyond the paper: a radial gradient against the core-shell step", "",
-        "The shipped `gradient` study (`wrapper/campaign/studies/gradient.toml`, musen profile): the paper's "
+        "The shipped `gradient` study (`wrapper/campaign/studies/gradient.toml`, in the retired driver-side musen profile: the table was made at commit ab63582): the paper's "
         "agglomerate with the large spheres' volume fraction falling linearly from 1 at the centre to 0 at "
         "the surface (overall m = 0.25), or rising from 0 to 1 (m = 0.75), each beside the sharp core-shell "
         "step of the same m (boundary at 2.52 mm). Means over the agglomerates of each variant (each "

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from results_tables import PAPER_TABLE3, SEED, profile_of
+from results_tables import PAPER_TABLE3, SEED, profile_label
 from results_tests import bootstrap_table3
 from wrapper.statistics.summary import table_markdown
 
@@ -43,7 +43,7 @@ def radius_section(data: dict[str, pd.DataFrame], resamples: int,
             if not ((vruns.status == "ok") & vruns.broken).any():
                 continue
             vt3 = table3_beside_paper(vruns, resamples)
-            detail += [f"The breakage energy in the variant `{name}` (profile `{profile_of(info)}`), verdict: "
+            detail += [f"The breakage energy in the variant `{name}` (profile `{profile_label(name, info)}`), verdict: "
                        f"{table3_verdict(vt3)}:", "", table_markdown(vt3[cols], ".3f", formats), ""]
     return findings, detail
 

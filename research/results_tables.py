@@ -111,6 +111,24 @@ def profile_of(info: dict) -> str:
     return profile
 
 
+#: The driver-side profile ``musen`` (MUSEN's rules applied by the Python driver), retired
+#: after commit 00818fe; the tables it made stay as data, each shown with the commit that
+#: made it (today's code cannot run them again).
+RETIRED_PROFILE = "musen"
+MADE_AT = {"anisotropy": "d43d86d", "gradient": "ab63582", "homogeneous_musen": "642bf9f",
+           "network_free_length": "055dde3", "network_gap": "055dde3", "network_sphere": "913ed0a",
+           "radius_musen": "ae13fb7", "table2_musen": "ab8d6d6"}
+
+
+def profile_label(name: str, info: dict) -> str:
+    """The profile of the table ``name`` as the page shows it: a retired one with the
+    commit that made the table."""
+    profile = profile_of(info)
+    if profile != RETIRED_PROFILE:
+        return profile
+    return f"{profile}, retired; made at {MADE_AT.get(name, 'an earlier commit')}"
+
+
 def load_variants(tables: Path) -> dict[str, tuple[pd.DataFrame, dict]]:
     out = {}
     for path in sorted((tables / VARIANTS).glob("*.csv")):

@@ -12,7 +12,7 @@ import pandas as pd
 
 from damage_location import MIXING_X as SLOPE_X
 from results_tables import CHARS, SEED, interval, load_variants, value_text
-from wrapper.deck.settings import LATER_SETTINGS
+from wrapper.deck.settings import LATER_SETTINGS, RETIRED_SETTINGS
 from wrapper.microstructure import NetworkSettings
 from wrapper.statistics import paired_ratio
 from wrapper.statistics.summary import table_markdown
@@ -36,11 +36,12 @@ def variants_section(tables: Path, data: dict[str, pd.DataFrame], infos: dict[st
 def setting_changes(base: dict, variant: dict) -> dict[str, tuple]:
     """``section.key -> (base value, variant value)`` where two studies' simulation settings
     differ. A setting one record lacks (written before it existed) had the default it had
-    then (``LATER_SETTINGS``): equal to that, it is no change."""
+    then (``LATER_SETTINGS``; a setting retired since, ``RETIRED_SETTINGS``, the value it had
+    then): equal to that, it is no change."""
     changes = {}
     for section in sorted(set(base) | set(variant)):
         b, v = base.get(section, {}), variant.get(section, {})
-        then = LATER_SETTINGS.get(section, {})
+        then = {**LATER_SETTINGS.get(section, {}), **RETIRED_SETTINGS.get(section, {})}
         for key in sorted(set(b) | set(v)):
             old, new = b.get(key, then.get(key, UNRECORDED)), v.get(key, then.get(key, UNRECORDED))
             if old != new:

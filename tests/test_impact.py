@@ -15,7 +15,6 @@ from lammps_cases import SMALL
 from wrapper import generate_agglomerate
 from wrapper.cli import main
 from wrapper.deck.settings import SimulationSettings
-from wrapper.errors import ParameterError
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.run import impact
 from wrapper.run.lammps.impact import IMPACT_COLUMNS, render_impact
@@ -125,13 +124,11 @@ def test_cli_bad_input_one_line_nothing_written(agg_dir, tmp_path, capsys, args,
     assert not out.exists()
 
 
-def test_config_unknown_key_and_driver_rules_refused(agg_dir, tmp_path, capsys):
+def test_config_unknown_key_refused(agg_dir, tmp_path, capsys):
     config = tmp_path / "c.toml"
     config.write_text("[impact]\nvelocity = 5.0\nspeed = 1.0\n")
     assert main(["impact", str(agg_dir), "--out", str(tmp_path / "run"), "--config", str(config)]) == 2
     assert "unknown" in capsys.readouterr().err and not (tmp_path / "run").exists()
-    with pytest.raises(ParameterError, match="the driver.s checks"):
-        render_impact(read_agglomerate(agg_dir), SimulationSettings.from_mapping({"profile": "musen"}))
 
 
 def test_analyze_an_impact_run(run_dir, capsys):

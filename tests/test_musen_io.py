@@ -530,7 +530,7 @@ def test_sample_steps_follow_the_saving_schedule():
 
 def test_cli_export_profile(agg_dir, tmp_path, capsys):
     """A profile changes LAMMPS's bond model only: MUSEN's input stays the same."""
-    for name, extra in (("plain", []), ("musen", ["--profile", "musen"])):
+    for name, extra in (("plain", []), ("lammps", ["--profile", "lammps"])):
         assert main(["export-musen", str(agg_dir), "--out", str(tmp_path / name), *extra]) == 0
         assert (tmp_path / name / "scene.txt").read_text() == (tmp_path / "plain" / "scene.txt").read_text()
         assert (tmp_path / name / "script.txt").read_text() == (tmp_path / "plain" / "script.txt").read_text()

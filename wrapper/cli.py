@@ -575,8 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="DEM engine: lammps (default) or musen (MUSEN's CMUSEN, if on PATH)")
     comp.add_argument("--profile", choices=tuple(PROFILES),
                       help="named settings to start from: default (MUSEN's bond and rolling, compiled into "
-                           "LAMMPS), lammps (LAMMPS's stock bond, no compiler needed) or musen (MUSEN's rules "
-                           "applied by the driver); explicit settings win")
+                           "LAMMPS) or lammps (LAMMPS's stock bond, no compiler needed); explicit settings win")
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     comp.set_defaults(func=cmd_compress)
@@ -595,7 +594,7 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--timestep", type=float, help="time step [s] (default: automatic)")
     imp.add_argument("--dump-every", type=int, help="sphere dumps every N steps")
     imp.add_argument("--config", help="TOML file: [particles], [binder], [contact], [wall] (the target), [impact]")
-    imp.add_argument("--profile", choices=("default", "lammps"),
+    imp.add_argument("--profile", choices=tuple(PROFILES),
                      help="named model settings (default: MUSEN's models compiled into LAMMPS)")
     imp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     imp.set_defaults(func=cmd_impact)
@@ -666,7 +665,7 @@ def build_parser() -> argparse.ArgumentParser:
     srep.set_defaults(func=cmd_study_report)
 
     val = sub.add_parser("validate", help="compare the LAMMPS decks with the reference integrator")
-    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,musen,plugin,impact")
+    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact")
     val.add_argument("--report", help="write a Markdown report with plots (e.g. docs/validation.md)")
     val.set_defaults(func=cmd_validate)
     return parser

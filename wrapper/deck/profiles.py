@@ -16,12 +16,10 @@ profile's values in turn. ``profile = "lammps"`` in a config file or a study's
              ratios), bonds damped at 0.1 of critical, LAMMPS's rolling spring-slider.
              Needs no compiler. (The default before the compiled model; tables and
              run records from then name it ``default``.)
-``musen``    MUSEN's rules around the stock bond, applied by the Python driver:
-             ``bpm/rotational`` undamped with MUSEN's breakage rule (LAMMPS checks the
-             normal criterion, the driver the shear one every ``check_every`` steps,
-             ``wrapper.run.lammps.bond_rule``) and MUSEN's rolling torque as spin taken by the
-             driver (``contact.rolling_model = "musen"``). The paper's studies ran in
-             it before the compiled model; kept for those runs.
+
+The driver-side ``musen`` profile (MUSEN's rules applied by the Python driver around the
+stock bond) was retired once the compiled models matched MUSEN (:data:`RETIRED`); the
+tables it made stay in ``docs/`` as data.
 """
 
 from __future__ import annotations
@@ -36,17 +34,20 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
         "binder": {"bond_model": "bpm/rotational", "breakage_rule": "sum", "damping_ratio": 0.1},
         "contact": {"rolling_model": "sds"},
     },
-    "musen": {
-        "binder": {"bond_model": "bpm/rotational", "breakage_rule": "musen", "damping_ratio": 0.0},
-        "contact": {"rolling_model": "musen"},
-    },
+}
+
+#: Profiles that no longer exist: name -> why, for the error that names them.
+RETIRED = {
+    "musen": "the driver-side MUSEN rules were retired (commit 00818fe was the last to run them); "
+             "the default is MUSEN's model, compiled into LAMMPS",
 }
 
 
 def resolve_profile(name: Any, data: Mapping[str, Mapping[str, Any]]) -> dict[str, dict[str, Any]]:
     """The tables of ``data`` on top of the profile ``name`` (section -> key -> value)."""
     if not isinstance(name, str) or name not in PROFILES:
-        raise ParameterError(f"profile must be one of {', '.join(PROFILES)}, got {name!r}")
+        why = f" ({RETIRED[name]})" if isinstance(name, str) and name in RETIRED else ""
+        raise ParameterError(f"profile must be one of {', '.join(PROFILES)}, got {name!r}{why}")
     sections = set(PROFILES[name]) | set(data) | {"compression"}
     merged = {s: {**PROFILES[name].get(s, {}), **dict(data.get(s, {}))} for s in sections}
     merged["compression"]["profile"] = name

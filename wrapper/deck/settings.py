@@ -44,12 +44,13 @@ def _check_fields(obj: Any, positive: tuple[str, ...] = (), fractions: tuple[str
             raise ParameterError(f"{name} must lie in [0, 1], got {value:g}")
 
 
-#: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`.
+#: Bond breakage rules (``binder.breakage_rule``), see :class:`BinderMaterial`: each bond
+#: model breaks by its own (the setting says which, so that run records name it).
 BREAKAGE_RULES = ("sum", "musen")
 #: Bond models (``binder.bond_model``), see :class:`BinderMaterial`.
 BOND_MODELS = ("bpm/rotational", "musen/elastic")
 #: Rolling resistance models (``contact.rolling_model``), see :class:`ContactSettings`.
-ROLLING_MODELS = ("sds", "musen", "musen/rolling")
+ROLLING_MODELS = ("sds", "musen/rolling")
 #: Twisting resistance at contacts (``contact.twisting_model``), see :class:`ContactSettings`.
 TWISTING_MODELS = ("marshall", "none")
 #: DEM engines that run a compression (``compression.engine``).
@@ -121,20 +122,18 @@ class BinderMaterial(_FromMapping):
     profile ``lammps`` gives LAMMPS's stock bond instead (``bpm/rotational``, its own
     breakage sum, damping 0.1).
 
-    ``breakage_rule`` (see :data:`BREAKAGE_RULES`): ``"sum"`` is LAMMPS's own rule for
-    ``bpm/rotational``, one linear sum of four ratios
-    ``Fr/Fcr + |Fs|/Fcs + |Tb|/Tcb + |Tt|/Tct >= 1``; ``"musen"`` is MUSEN's (the paper's):
-    the normal stress with bending ``Fn/A + |Mb| R_B/I >= sigma`` *or* the shear stress
-    with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets bending). LAMMPS
-    checks the normal criterion on every step, the driver the shear one every
-    ``compression.check_every`` steps (``wrapper.run.lammps.bond_rule``).
+    ``breakage_rule`` (see :data:`BREAKAGE_RULES`) names the bond model's own rule:
+    ``"sum"``, LAMMPS's for ``bpm/rotational``, one linear sum of four ratios
+    ``Fr/Fcr + |Fs|/Fcs + |Tb|/Tcb + |Tt|/Tct >= 1``; ``"musen"``, MUSEN's (the paper's) for
+    ``musen/elastic``: the normal stress with bending ``Fn/A + |Mb| R_B/I >= sigma`` *or*
+    the shear stress with twisting ``|Fs|/A + |Mt| R_B/J >= tau`` (compression offsets
+    bending), both checked in every step inside LAMMPS.
 
     ``bond_model`` (see :data:`BOND_MODELS`): ``"bpm/rotational"`` is LAMMPS's stock
     bonded-particle bond (Wang's total rotation, damped by ``damping_ratio``, broken by
-    ``breakage_rule``); ``"musen/elastic"`` is MUSEN's ``ModelSBElastic`` compiled into
-    LAMMPS (``wrapper/run/lammps/plugin``): incremental forces and moments, no damping, MUSEN's
-    two criteria checked in every step inside LAMMPS. It needs ``breakage_rule = "musen"``
-    and ``damping_ratio = 0``.
+    the sum); ``"musen/elastic"`` is MUSEN's ``ModelSBElastic`` compiled into LAMMPS
+    (``wrapper/run/lammps/plugin``): incremental forces and moments, no damping, MUSEN's
+    two criteria. It needs ``breakage_rule = "musen"`` and ``damping_ratio = 0``.
     """
 
     section = "binder"
@@ -153,6 +152,11 @@ class BinderMaterial(_FromMapping):
             raise ParameterError(f"damping_ratio must be >= 0, got {self.damping_ratio:g}")
         _choice("breakage_rule", self.breakage_rule, BREAKAGE_RULES)
         _choice("bond_model", self.bond_model, BOND_MODELS)
+        if self.bond_model == "bpm/rotational" and self.breakage_rule != "sum":
+            # (MUSEN's rule around bpm/rotational was the driver's, in the retired profile musen.)
+            raise ParameterError("bond_model = \"bpm/rotational\" breaks by LAMMPS's sum: set breakage_rule = "
+                                 f"\"sum\" (got {self.breakage_rule!r}; MUSEN's rule is bond_model = "
+                                 "\"musen/elastic\", the default)")
         if self.bond_model == "musen/elastic":
             if self.breakage_rule != "musen":
                 raise ParameterError("bond_model = \"musen/elastic\" breaks by MUSEN's rule: set breakage_rule = "
@@ -184,18 +188,15 @@ class ContactSettings(_FromMapping):
     it changes a loaded sphere's spin by ``mu_r r sum|F_n| dt / I`` ~ 1e3 rad/s in one step,
     far more than the spin it opposes, so MUSEN's loaded spheres (and fragments) barely
     turn. Measured, it holds MUSEN's fragments in place but also keeps unloaded ones from
-    turning, where MUSEN's do (docs/compression.md); the ``musen`` profile uses
-    ``rolling_model = "musen"`` instead.
+    turning, where MUSEN's do (docs/compression.md); the default's ``rolling_model =
+    "musen/rolling"`` is MUSEN's torque itself.
 
     ``rolling_model`` (see :data:`ROLLING_MODELS`; the default ``"musen/rolling"``):
-    ``"sds"`` is LAMMPS's spring-slider on
-    the relative rolling of two spheres (capped at ``2 mu_r R* |F_n|``); ``"musen"`` is
-    MUSEN's torque ``mu_r |F_n| r`` against each sphere's own spin at every contact,
-    applied by the driver every ``compression.check_every`` steps as the spin it takes
-    away in that time (never more than the sphere has), with LAMMPS's own rolling
-    resistance off (``wrapper.run.lammps.rolling``); ``"musen/rolling"`` is the same torque
-    computed inside LAMMPS in every step from each contact's Hertz normal force (the
-    compiled ``fix musen/rolling``, ``wrapper/run/lammps/plugin``).
+    ``"sds"`` is LAMMPS's spring-slider on the relative rolling of two spheres (capped at
+    ``2 mu_r R* |F_n|``); ``"musen/rolling"`` is MUSEN's torque ``mu_r |F_n| r`` against
+    each sphere's own spin at every contact, computed inside LAMMPS in every step from each
+    contact's Hertz normal force (the compiled ``fix musen/rolling``,
+    ``wrapper/run/lammps/plugin``), with LAMMPS's own rolling resistance off.
 
     ``twisting_model`` (:data:`TWISTING_MODELS`): ``"marshall"`` is LAMMPS's twisting
     friction at contacts (its stiffness, damping and limit from the tangential model);
@@ -275,16 +276,11 @@ class CompressionSettings(_FromMapping):
     dump_every : write OVITO-readable sphere and bond dumps every N steps (0: none).
     platen_gap : initial gap [m] between each platen and the agglomerate (0: touching);
         the run then travels the gap plus ``max_deformation`` x the initial height.
-    check_every : steps between two of the driver's checks: MUSEN's shear criterion
-        (with ``binder.breakage_rule = "musen"``; a bond that meets it breaks on the next
-        step) and MUSEN's rolling torque (with ``contact.rolling_model = "musen"``). 1 is
-        exact up to that one step; docs/compression.md measures the cost and the effect
-        of larger values.
     engine : ``"lammps"`` (the default: the ``lammps`` Python module) or ``"musen"``
         (MUSEN's CMUSEN, where it is on PATH: ``wrapper.run.musen.cmusen``; LAMMPS-only settings
         such as bond damping, the rolling spring and the breakage rule do not reach it).
     profile : the named set of settings these were built on (:mod:`wrapper.deck.profiles`);
-        a label, chosen when the settings are read (``profile = "musen"`` in a config
+        a label, chosen when the settings are read (``profile = "lammps"`` in a config
         file or a study's ``[compression]`` table, ``--profile`` on the command line).
     """
 
@@ -298,7 +294,6 @@ class CompressionSettings(_FromMapping):
     early_stop_margin: float = 0.005
     dump_every: int = 0
     platen_gap: float = 0.0
-    check_every: int = 10
     engine: str = "lammps"
     profile: str = "default"
 
@@ -306,8 +301,6 @@ class CompressionSettings(_FromMapping):
         _check_fields(
             self, positive=("speed", "timestep", "timestep_factor", "sample_deformation")
         )
-        if self.check_every < 1:
-            raise ParameterError(f"check_every must be >= 1 step, got {self.check_every}")
         _choice("engine", self.engine, ENGINES)
         if self.engine == "musen" and self.early_stop:
             raise ParameterError("early_stop is not available with engine = \"musen\": CMUSEN runs its job to "
@@ -414,8 +407,14 @@ class SimulationSettings:
         A record holds every setting that existed when it was written; one that lacks a
         setting added since (:data:`LATER_SETTINGS`) ran with that setting's value from
         before it existed, not with today's default (records from before the compiled
-        MUSEN bond became the default ran ``bpm/rotational``)."""
+        MUSEN bond became the default ran ``bpm/rotational``); a setting retired since
+        (:data:`RETIRED_SETTINGS`) is dropped."""
         data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
+        for section, keys in RETIRED_SETTINGS.items():
+            table = data.get(section)
+            if isinstance(table, dict):
+                for key in keys:
+                    table.pop(key, None)
         for section, values in LATER_SETTINGS.items():
             table = data.setdefault(section, {})
             if isinstance(table, dict):
@@ -457,8 +456,8 @@ class SimulationSettings:
     def with_profile(self, name: str) -> "SimulationSettings":
         """The same settings on another profile: every value that is the current
         profile's (or the default, where the profile does not set it) becomes the new
-        profile's; values set explicitly stay. What ``--set compression.profile=default``
-        does to a shipped study that names ``profile = "musen"``."""
+        profile's; values set explicitly stay. What ``--set compression.profile=lammps``
+        does to a shipped study."""
         current = self.compression.profile
         if name == current:
             return self
@@ -506,11 +505,15 @@ LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
     "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0,
                 "rolling_cap": False},
-    "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
+    "compression": {"engine": "lammps", "profile": "default"},
     "impact": {f.name: f.default for f in dataclasses.fields(ImpactSettings)},
 }
 #: Whole sections added after study schema 1.
 LATER_SECTIONS = ("impact",)
+#: Settings that no longer exist, with the value they had in the records that hold them
+#: (dropped when such a record is read): ``compression.check_every``, the steps between the
+#: driver's checks of the retired profile musen (it did nothing in any other).
+RETIRED_SETTINGS = {"compression": {"check_every": 10}}
 
 
 def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:

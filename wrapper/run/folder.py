@@ -21,7 +21,6 @@ from typing import Any, Callable
 
 from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
-from wrapper.run.lammps.bond_rule import RULE_CSV
 from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, log_tail
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME
@@ -34,7 +33,7 @@ OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
     FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    RULE_CSV, PLUGIN_NAME, "fragments.json", "fragments.png",
+    PLUGIN_NAME, "fragments.json", "fragments.png",
 }
 
 

@@ -111,10 +111,9 @@ L0 = 2 * R + 1e-4  # bond length [m]
 WEAK = {"normal_strength": 5e6, "tangential_strength": 5e6, "damping_ratio": 0.0}
 
 
-def _bond_case(v=None, w=None, steps=600, dt=1e-8, rule="sum"):
+def _bond_case(v=None, w=None, steps=600, dt=1e-8):
     agg = hand_made([[-L0 / 2, 0, 0], [L0 / 2, 0, 0]], [R, R], [(0, 1)])
-    settings = _settings(binder={**WEAK, "breakage_rule": rule}, contact={"friction": 0.0},
-                         compression={**AWAY, "timestep": dt, "check_every": 1})
+    settings = _settings(binder=WEAK, contact={"friction": 0.0}, compression={**AWAY, "timestep": dt})
     both = run_both(agg, settings, steps=steps, dump_every=1, velocities=v, angular_velocities=w)
     # The four breakage ratios along the reference trajectory, from its own bond model.
     sim = both.simulation
@@ -306,9 +305,8 @@ def case_cluster(plots: list | None = None) -> list[Row]:
 def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0, rms_tol: float = 0.01) -> list[Row]:
     """Platen forces up to the first broken bond and the first broken bonds of both codes.
 
-    ``max_step_lag``: how many steps later LAMMPS may break a bond (MUSEN's shear
-    criterion is checked by the driver after the step); ``rms_tol``: the tolerance of the
-    force curves' RMS difference relative to the peak."""
+    ``max_step_lag``: how many steps later LAMMPS may break a bond; ``rms_tol``: the
+    tolerance of the force curves' RMS difference relative to the peak."""
     lmp, ref = both.lammps_samples, both.reference_samples
     first = [b[0] for b in (both.lammps_broken[:1] + both.reference_broken[:1])]
     upto = min(first) if first else int(lmp[-1, 0])
@@ -334,55 +332,6 @@ def _cluster_rows(case: str, agg, both, plots: list, max_step_lag: int = 0, rms_
                         both.lammps_broken[0][0], both.reference_broken[0][0], None,
                         0.0 if 0 <= lag <= max_step_lag else relative_error(both.reference_broken[0][0],
                                                                             both.lammps_broken[0][0]), 0.01))
-    return rows
-
-
-# --------------------------------------------------------------------- 7. MUSEN's rule
-MUSEN_LAG = "LAMMPS checks the normal criterion in the step, the driver the shear one after it"
-
-
-def _musen_bond(case: str, v=None, w=None, steps=900) -> tuple[list[Row], int, int]:
-    """One bond under MUSEN's rule in both codes: the step it breaks and which criterion.
-
-    LAMMPS breaks by the normal criterion in the same step as the reference and by the
-    shear criterion one step later (the driver checks after the step, ``check_every``
-    = 1, and LAMMPS breaks the bond at its next force evaluation)."""
-    _, _, both, ratios = _bond_case(v=v, w=w, steps=steps, rule="musen")
-    bl, br = _break_step(both.lammps_broken), _break_step(both.reference_broken)
-    normal, shear = ratios[br][4], ratios[br][5]  # the reference's ratios in its breaking step
-    lag = 0 if normal >= 1.0 else 1
-    before = max(ratios[br - 1][4], ratios[br - 1][5])
-    rows = [
-        Row(case, f"breakage step, LAMMPS - reference = {lag} ({'normal' if lag == 0 else 'shear'} criterion; "
-            f"{MUSEN_LAG})", bl, br, None, abs((bl - br) - lag) if bl is not None and br is not None else math.inf, 0.0),
-        Row(case, "MUSEN's larger criterion at the reference's last intact step (< 1)", before, before, None,
-            0.0 if before < 1.0 else math.inf, 0.0),
-    ]
-    return rows, bl, br
-
-
-def case_musen_rule(plots: list | None = None) -> list[Row]:
-    plots = [] if plots is None else plots
-    rows: list[Row] = []
-    # Tension with twist: MUSEN's criteria are separate, so its bond outlasts LAMMPS's sum.
-    # (At 1.5 m/s, where the sum breaks the bond in case 3, MUSEN's rule never does.)
-    v = np.array([[-3.0, 0, 0], [3.0, 0, 0]])
-    w = np.array([[1e4, 0, 0], [-1e4, 0, 0]])
-    found, bl, br = _musen_bond("7 MUSEN rule, tension + twist", v=v, w=w, steps=900)
-    rows += found
-    _, _, both_sum, _ = _bond_case(v=v, w=w, steps=600)
-    sum_step = _break_step(both_sum.reference_broken)
-    rows.append(Row("7 MUSEN rule, tension + twist", "breakage step: MUSEN's rule later than the sum (reference)",
-                    br, sum_step, None, 0.0 if br > sum_step else math.inf, 0.0))
-    # Pure twist (the shear criterion) and compression with bending (the normal criterion,
-    # offset by the compression).
-    rows += _musen_bond("7 MUSEN rule, twist", w=np.array([[2e4, 0, 0], [-2e4, 0, 0]]), steps=800)[0]
-    rows += _musen_bond("7 MUSEN rule, compression + bending", v=np.array([[0.3, 0, 0], [-0.3, 0, 0]]),
-                        w=np.array([[0, 1.5e4, 0], [0, -1.5e4, 0]]), steps=1200)[0]
-    # The bonded cluster in the musen profile: MUSEN's rule, undamped bonds, spin drag.
-    agg, both = cluster_run(binder={"breakage_rule": "musen", "damping_ratio": 0.0}, contact={"spin_drag": 0.5},
-                            compression={"check_every": 1})
-    rows += _cluster_rows("7 MUSEN rule, cluster", agg, both, plots, max_step_lag=1)
     return rows
 
 
@@ -595,7 +544,6 @@ CASES = {
     "platen": case_platen,
     "cluster": case_cluster,
     "energy": case_energy,
-    "musen": case_musen_rule,
     "plugin": case_plugin_bond,
     "impact": case_impact,
 }

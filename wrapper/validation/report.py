@@ -104,14 +104,8 @@ value where there is one, otherwise between LAMMPS and the reference. SI units.
    reference that kept LAMMPS's twisting and damping would differ by 7e-3).
 6. Energy conservation of the reference without damping and friction (normal bond springs
    and Hertz contacts, random initial velocities).
-7. MUSEN's breakage rule (`binder.breakage_rule = "musen"`, the `musen` profile): LAMMPS
-   checks the normal criterion in the step, the driver the shear one after it (here after
-   every step), against the reference integrator with MUSEN's rule: the breakage step of
-   one bond under tension with twist, pure twist, compression with bending (equal, or one
-   step later when the shear criterion decides), and the 62-sphere cluster of case 5 with
-   MUSEN's rule, undamped bonds and the spin drag (`contact.spin_drag`). The `musen`
-   profile's rolling torque, applied by the driver, has no counterpart in the reference
-   (tests/test_musen_profile.py checks its arithmetic, docs/compression.md its contact loads).
+(Case 7, MUSEN's breakage rule applied by the driver around `bpm/rotational`, was retired
+with the driver-side `musen` profile; case 8 checks MUSEN's bond compiled into LAMMPS.)
 
 Rows marked "info" are values to read, not checks (MUSEN's criterion at LAMMPS's breakage).
 """

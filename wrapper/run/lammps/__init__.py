@@ -1,9 +1,7 @@
 """The LAMMPS engine: write the deck, execute it through the ``lammps`` module, read its files.
 
 ``deck``          the Jinja template -> ``in.compress`` and ``agglomerate.data`` (write)
-``bond_rule``     MUSEN's shear criterion checked by the driver (the ``musen`` profile)
 ``driver``        runs a deck in chunks: progress, early stop, LAMMPS errors (execute)
-``rolling``       MUSEN's rolling torque taken by the driver (the ``musen`` profile)
 ``worker``        the same driver on each MPI rank (``--ranks N``)
 ``loader``        imports the wheel's module with MPICH loaded (the libmpi fix)
 ``plugin/``       C++ sources of MUSEN's bond and rolling models (the default), and

@@ -98,8 +98,6 @@ def compress_lammps(
         outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
         write_csvs(stage)
         return dict(steps_done=outcome.steps_done, stopped_early=outcome.stopped_early,
-                    breakage_detected_at=outcome.breakage_detected_at, shear_breaks=outcome.shear_breaks,
-                    shear_check_time=outcome.shear_check_time, rolling_time=outcome.rolling_time,
-                    wall_time=outcome.wall_time, lammps_version=outcome.lammps_version)
+                    breakage_detected_at=outcome.breakage_detected_at, wall_time=outcome.wall_time, lammps_version=outcome.lammps_version)
 
     return build_run_folder(out_dir, record, write, run)

@@ -17,7 +17,6 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from wrapper.run.lammps.bond_rule import COEFF_COLUMNS, NEVER, ShearRule, shear_rule
 from wrapper.deck.physics import (
     bond_coefficients,
     bond_timestep,
@@ -80,27 +79,22 @@ class Deck:
 
     ``meta`` holds the resolved numbers (SI units) that ``run.json`` records: time step and
     its limits, steps, sampling interval, platen positions, initial height, rotation.
-    ``shear_rule``, with MUSEN's breakage rule, is what the driver needs to apply its shear
-    criterion (written to ``shear_rule.csv``).
     """
 
     text: str
     data: str
     meta: dict[str, Any]
-    shear_rule: ShearRule | None = None
     plugin: bool = False
 
     def write(self, folder: Path) -> None:
-        """The deck, the data file and what they need beside them (the driver's shear
-        rule; the compiled MUSEN models, built now if the cache lacks them)."""
+        """The deck, the data file and what they need beside them (the compiled MUSEN
+        models, built now if the cache lacks them)."""
         if self.plugin:
             from wrapper.run.lammps.plugin_build import install_plugin
 
             install_plugin(Path(folder))
         (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
         (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
-        if self.shear_rule is not None:
-            self.shear_rule.write(folder)
 
     @property
     def setup_text(self) -> str:
@@ -221,15 +215,13 @@ def large_radius(agg: Agglomerate) -> float:
     return agg.parameters.r_large if agg.parameters is not None else float(agg.radii.max())
 
 
-def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.ndarray, timestep: float,
-                 sample_every: int, coeffs) -> tuple[dict[str, Any], ShearRule | None]:
+def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float, coeffs) -> dict[str, Any]:
     """The values of the contact and bond model (``templates/model.lmp.j2``) that every
-    deck renders, and the driver's shear rule (the ``musen`` profile; None otherwise).
+    deck renders.
 
-    ``positions``: the spheres in the deck's frame [m]; ``timestep`` [s]; ``sample_every``:
-    steps between records (broken bonds are published at that interval); ``coeffs``: the
-    bonds' beam mapping (:func:`~wrapper.deck.physics.bond_coefficients`)."""
-    part, binder, contact, comp = settings.particles, settings.binder, settings.contact, settings.compression
+    ``timestep`` [s]; ``coeffs``: the bonds' beam mapping
+    (:func:`~wrapper.deck.physics.bond_coefficients`)."""
+    part, binder, contact = settings.particles, settings.binder, settings.contact
     radii = agg.radii
     r_small, r_max = float(radii.min()), float(radii.max())
     # Rolling spring damping: a fraction of critical for the smallest sphere's rolling mode,
@@ -237,15 +229,7 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
     m_small = part.density * 4.0 / 3.0 * math.pi * r_small**3
     rolling_damping = 2.0 * contact.rolling_damping_ratio * math.sqrt(contact.rolling_stiffness * 1.6 * m_small)
 
-    # MUSEN's rule: LAMMPS checks the normal criterion (the shear terms of its sum out of
-    # reach), the driver the shear one from the true limits kept in the rule.
     musen_bond = binder.bond_model == "musen/elastic"
-    rows = np.array(coeffs.rows(), dtype=float).reshape(-1, len(COEFF_COLUMNS))
-    musen_rule = binder.breakage_rule == "musen" and len(rows) > 0 and not musen_bond
-    rule = shear_rule(agg.bonds, positions, rows) if musen_rule else None
-    if musen_rule:
-        rows[:, [COEFF_COLUMNS.index("fcs"), COEFF_COLUMNS.index("tct")]] = NEVER
-
     # Spin drag gamma = c I / dt per atom type (1: r_large, 2: the others), as a base value
     # for type 2 and a scale for type 1 (fix viscous/sphere's own form).
     # (A general model: type 1 the largest radius, its inertia the scale of the others'.)
@@ -255,9 +239,8 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
     inertia = [0.4 * float(sphere_mass(r, part.density)) * r**2 for r in (r_large, r_other)]
     spin_gamma = contact.spin_drag * inertia[1] / timestep
 
-    musen_rolling = contact.rolling_model == "musen"
     plugin_rolling = contact.rolling_model == "musen/rolling"
-    check_every = comp.check_every if (musen_rule or musen_rolling) else 0
+    rows = coeffs.rows()  # bpm/rotational: Kr Ks Kt Kb Fcr Fcs Tct Tcb gn gs gr gt per bond
     if musen_bond:
         # MUSEN's bond: E G D L0 sigma tau per bond (the compiled bond_style musen/elastic).
         rows = np.column_stack([
@@ -279,8 +262,7 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
         rolling_stiffness=contact.rolling_stiffness,
         rolling_damping=rolling_damping,
         # MUSEN's rolling model replaces LAMMPS's: no relative rolling resistance then.
-        rolling_friction=0.0 if (musen_rolling or plugin_rolling) else 2.0 * contact.rolling_friction,
-        musen_rolling=musen_rolling,
+        rolling_friction=0.0 if plugin_rolling else 2.0 * contact.rolling_friction,
         plugin_rolling=plugin_rolling,
         # LAMMPS's rolling spring only where it acts (the compiled rolling replaces it).
         rolling_spring=not plugin_rolling,
@@ -295,10 +277,8 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
         spin_scale_large=inertia[0] / inertia[1],
         spin_drag=contact.spin_drag,
         bond_rows=[tuple(float(v) for v in row) for row in rows],
-        musen_rule=musen_rule,
-        check_every=check_every,
     )
-    return values, rule
+    return values
 
 
 def render_deck(
@@ -351,7 +331,7 @@ def render_deck(
     steps = n_chunks * chunk
 
     skin, comm_cutoff, box = neighbour_geometry(agg, positions, z_bottom, z_top)
-    model, rule = model_values(agg, settings, positions, timestep, sample_every, coeffs)
+    model = model_values(agg, settings, timestep, coeffs)
     values = dict(
         **model,
         n_atoms=len(radii),
@@ -400,9 +380,6 @@ def render_deck(
         "breakage_rule": binder.breakage_rule,
         "bond_model": binder.bond_model,
         "spin_drag_gamma_small": model["spin_gamma"],  # N m s, type 2
-        "check_every": model["check_every"],
         "rolling_model": contact.rolling_model,
-        # MUSEN's rolling torque limit mu_r |F_n| r, applied by the driver (0: none).
-        "musen_rolling_friction": contact.rolling_friction if model["musen_rolling"] else 0.0,
     }
-    return Deck(text=text, data=data, meta=meta, shear_rule=rule, plugin=model["plugin"])
+    return Deck(text=text, data=data, meta=meta, plugin=model["plugin"])

@@ -7,15 +7,6 @@ run is not bit-identical to one long run: each chunk's setup recomputes forces, 
 moving platen's velocity; so the deck chunks too.) Between chunks the driver reports the
 progress (:mod:`wrapper.progress`) and, if asked, checks the breakage criterion for an early stop.
 
-With MUSEN's breakage rule (``binder.breakage_rule = "musen"``) or MUSEN's rolling
-resistance (``contact.rolling_model = "musen"``) each chunk is run in pieces of
-``check_every`` steps (``run K pre no post no``: the same simulation as one ``run`` of
-the chunk up to round-off, since every ``run`` restarts LAMMPS's sum of the elapsed time
-that moves the platen). After each piece the driver checks MUSEN's shear criterion on
-every intact bond (:mod:`wrapper.run.lammps.bond_rule`) and makes LAMMPS break those that meet
-it on the next step, and takes from each sphere the spin MUSEN's rolling torque would
-have taken in those steps (:mod:`wrapper.run.lammps.rolling`).
-
 The same code runs in this process or, for ``--ranks N``, on every rank of
 ``mpiexec -n N python -m wrapper.run.lammps.worker``; every decision is taken from data all ranks
 share (gathered bonds and radii), so the ranks stay in step.
@@ -35,11 +26,9 @@ from typing import Any, Iterator
 import numpy as np
 
 from wrapper.analysis.fragments import fragment_labels, fragment_state
-from wrapper.run.lammps.bond_rule import RULE_CSV, ShearRule, shear_ratio
 from wrapper.errors import CoreShellError
 from wrapper.progress import LineProgress, progress_mode
 from wrapper.run.lammps.loader import new_lammps
-from wrapper.run.lammps.rolling import MusenRolling
 
 LOG_NAME = "log.lammps"
 
@@ -73,8 +62,6 @@ class RunPlan:
     max_deformation: float
     early_stop: bool
     early_stop_margin: float
-    check_every: int = 0  # steps between the driver's checks (MUSEN's rule, rolling); 0: none
-    rolling_friction: float = 0.0  # MUSEN's rolling friction mu_r applied by the driver; 0: none
 
     @classmethod
     def from_meta(cls, meta: dict, *, max_deformation: float, early_stop: bool,
@@ -82,8 +69,7 @@ class RunPlan:
         """The plan of a rendered deck (``Deck.meta``) with the run's stopping rules."""
         return cls(steps=meta["steps"], sample_every=meta["sample_every"], chunk=meta["chunk"],
                    height=meta["height"], speed=meta["speed"], timestep=meta["timestep"],
-                   max_deformation=max_deformation, early_stop=early_stop, early_stop_margin=early_stop_margin,
-                   check_every=meta["check_every"], rolling_friction=meta["musen_rolling_friction"])
+                   max_deformation=max_deformation, early_stop=early_stop, early_stop_margin=early_stop_margin)
 
 
 @dataclass(frozen=True)
@@ -93,60 +79,6 @@ class RunOutcome:
     wall_time: float  # s
     lammps_version: int
     breakage_detected_at: float | None  # deformation at the chunk that first saw breakage
-    shear_breaks: int = 0  # bonds the driver broke by MUSEN's shear criterion
-    shear_check_time: float = 0.0  # s spent in those checks
-    rolling_time: float = 0.0  # s spent applying MUSEN's rolling torque
-
-
-class ShearChecker:
-    """MUSEN's shear criterion, applied by the driver between runs of a few steps."""
-
-    def __init__(self, rule: ShearRule) -> None:
-        self.rule = rule
-        self.requested = np.zeros(len(rule), dtype=bool)
-        self.seconds = 0.0
-
-    def check(self, lmp) -> None:
-        """Break (on LAMMPS's next step) every intact bond whose shear ratio reaches 1.
-
-        Collective with MPI: every rank gathers the same data and issues the same commands.
-        """
-        t0 = time.perf_counter()
-        n, data = lmp.gather_bonds()
-        types = np.ctypeslib.as_array(data).reshape(-1, 3)[:n, 0] if n else np.empty(0, dtype=np.int64)
-        intact = np.zeros(len(self.rule), dtype=bool)
-        intact[types[types > 0] - 1] = True  # bond type k + 1 is bond k
-        candidates = np.flatnonzero(intact & ~self.requested)
-        if len(candidates):
-            x = np.ctypeslib.as_array(lmp.gather_atoms("x", 1, 3)).reshape(-1, 3)
-            quat = np.ctypeslib.as_array(lmp.gather_atoms("quat", 1, 4)).reshape(-1, 4)
-            breaking = candidates[shear_ratio(self.rule, x, quat, candidates) >= 1.0]
-            for k in breaking:
-                lmp.command(self.rule.break_command(int(k)))
-            self.requested[breaking] = True
-        self.seconds += time.perf_counter() - t0
-
-
-def _run_chunk(lmp, steps: int, first: bool, every: int, checks: list) -> None:
-    """One chunk of the deck's run section, in pieces of ``every`` steps when there are
-    ``checks`` (objects with ``check(lmp)``, called after each piece).
-
-    Every ``run`` writes its thermo lines to the log; only the chunk's last piece is
-    logged, so the log has the same shape (and size) as without the checks.
-    """
-    pieces = [steps] if not checks else [every] * (steps // every)
-    if checks and steps % every:
-        pieces.append(steps % every)
-    for k, n in enumerate(pieces):
-        last = k == len(pieces) - 1
-        if len(pieces) > 1 and k == 0:
-            lmp.command("log none")
-        if len(pieces) > 1 and last:
-            lmp.command(f"log {LOG_NAME} append")
-        lmp.command(f"run {n} post no" if first else f"run {n} pre no post no")
-        first = False
-        for check in checks:
-            check.check(lmp)
 
 
 @contextlib.contextmanager
@@ -237,16 +169,10 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | str |
         if plan.early_stop:
             radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
             volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
-        checker = rolling = None
-        if plan.check_every > 0 and (folder / RULE_CSV).is_file():
-            checker = ShearChecker(ShearRule.read(folder))
-        if plan.check_every > 0 and plan.rolling_friction > 0:
-            rolling = MusenRolling(lmp, plan.rolling_friction, plan.check_every, plan.timestep)
-        checks = [c for c in (checker, rolling) if c is not None]
         bar = _Progress(plan.max_deformation, progress, plan.early_stop) if rank == 0 else None
         done, stopped, detected = 0, False, None
         while done < plan.steps:
-            _run_chunk(lmp, plan.chunk, done == 0, plan.check_every, checks)
+            lmp.command(f"run {plan.chunk} post no" if done == 0 else f"run {plan.chunk} pre no post no")
             done += plan.chunk
             deformation = done * plan.timestep * plan.speed / plan.height
             if bar is not None:
@@ -266,7 +192,4 @@ def execute(folder: Path, setup_text: str, plan: RunPlan, progress: bool | str |
         wall_time=time.perf_counter() - t0,
         lammps_version=int(version),
         breakage_detected_at=detected,
-        shear_breaks=0 if checker is None else int(checker.requested.sum()),
-        shear_check_time=0.0 if checker is None else checker.seconds,
-        rolling_time=0.0 if rolling is None else rolling.seconds,
     )

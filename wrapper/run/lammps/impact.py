@@ -105,21 +105,9 @@ class ImpactDeck:
         (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
 
 
-def check_impact_model(settings: SimulationSettings) -> None:
-    """The impact deck holds the whole model: the driver-side rules of the ``musen``
-    profile (a shear check and rolling kicks between runs) have no place in it."""
-    if settings.binder.bond_model == "bpm/rotational" and settings.binder.breakage_rule == "musen":
-        raise ParameterError("impact runs the models a deck holds itself: breakage_rule = \"musen\" with "
-                             "bpm/rotational needs the driver's checks (use the default model, or profile lammps)")
-    if settings.contact.rolling_model == "musen":
-        raise ParameterError("impact runs the models a deck holds itself: rolling_model = \"musen\" is applied by "
-                             "the compression driver (use \"musen/rolling\", the default, or \"sds\")")
-
-
 def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSettings(),
                   direction: Any = (0.0, 0.0, -1.0)) -> ImpactDeck:
     """Render the impact of ``agg`` with ``direction`` (its own frame) pointing at the target."""
-    check_impact_model(settings)
     d = unit_direction(direction)
     imp, part, binder = settings.impact, settings.particles, settings.binder
     # The direction becomes -z (towards the target below).
@@ -149,7 +137,7 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
 
     skin, comm_cutoff, box = neighbour_geometry(agg, positions, z_target, z_high)
 
-    model, _ = model_values(agg, settings, positions, timestep, sample_every, coeffs)
+    model = model_values(agg, settings, timestep, coeffs)
     angle = math.radians(imp.angle)
     v = imp.velocity * np.array([math.sin(angle), 0.0, -math.cos(angle)])
     velocities = np.tile(v, (len(radii), 1))
