@@ -105,14 +105,13 @@ PROFILES = {
 def lammps_breakdown(run_dir: Path, steps: int, bonds: int) -> dict:
     """Run the deck of ``run_dir`` with plain lmp as one ``run`` and read LAMMPS's
     timing table: seconds and % of the loop per section, and ns per bond and step."""
-    from wrapper.run.lammps.deck import setup_part
-
     work = run_dir.with_name(run_dir.name + "_lmp")
     work.mkdir()
     for item in run_dir.iterdir():
         if item.name in DECK_INPUTS:
             shutil.copy(item, work / item.name)
-    deck = setup_part((run_dir / "in.compress").read_text()) + f"timer full\nrun {steps}\n"
+    plan = json.loads((run_dir / "plan.json").read_text())  # the deck's parts as data
+    deck = (run_dir / "in.compress").read_text()[:plan["setup_chars"]] + f"timer full\nrun {steps}\n"
     (work / "in.bench").write_text(deck)
     subprocess.run([lmp_executable(), "-in", "in.bench", "-log", "log.bench", "-screen", "none"], cwd=work,
                    check=True)

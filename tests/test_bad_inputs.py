@@ -30,8 +30,7 @@ from wrapper.microstructure.io import DEEP_OVERLAP, FAR_OUTSIDE, read_agglomerat
 from wrapper.microstructure.parameters import AgglomerateParameters
 from wrapper.run.compress import compress
 from wrapper.run.impact import impact
-from wrapper.run.lammps.deck import render_deck
-from wrapper.run.lammps.impact import render_impact
+from wrapper.run.lammps.deck import render_deck, render_impact
 
 QUICK_COMPRESSION = ["--max-deformation", "0.02", "--quiet"]
 QUICK_IMPACT = ["--max-time", "5e-5", "--settle-time", "1e-5", "--quiet"]

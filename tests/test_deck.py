@@ -12,7 +12,8 @@ import pytest
 
 from lammps_cases import four_spheres
 from wrapper.deck.physics import bond_coefficients, rayleigh_timestep, rotation_to_z
-from wrapper.run.lammps.deck import TEMPLATE, _template_dir, environment, render_deck
+from wrapper.run.lammps.deck import TEMPLATE, render_deck
+from wrapper.run.templating import _template_dir, environment
 from wrapper.deck.settings import (
     BinderMaterial,
     ParticleMaterial,

@@ -17,8 +17,9 @@ from wrapper.cli import main
 from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.run import impact
-from wrapper.run.lammps.impact import IMPACT_COLUMNS, render_impact
+from wrapper.run.lammps.deck import render_impact
 from wrapper.run.lammps.loader import lmp_executable
+from wrapper.run.outputs import IMPACT_COLUMNS
 
 QUICK = {"impact": {"velocity": 10.0, "max_time": 2e-4, "settle_time": 2e-5, "sample_time": 1e-6}}
 

@@ -31,7 +31,8 @@ def test_shipped_studies_are_package_data():
 
 
 def test_templates_are_found():
-    from wrapper.run.lammps.deck import TEMPLATE, _template_dir
+    from wrapper.run.lammps.deck import TEMPLATE
+    from wrapper.run.templating import _template_dir
 
     assert (_template_dir() / TEMPLATE).is_file()
 
@@ -52,7 +53,7 @@ def test_installed_copy_finds_templates_and_plugin_sources(tmp_path):
                           "--target", str(target), str(source)], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr[-2000:]
     code = ("import sys; sys.path.insert(0, sys.argv[1]); import wrapper; "
-            "from wrapper.run.lammps.deck import _template_dir; from wrapper.run.lammps.plugin_build import sources; "
+            "from wrapper.run.templating import _template_dir; from wrapper.run.lammps.plugin_build import sources; "
             "assert wrapper.__file__.startswith(sys.argv[1]), wrapper.__file__; "
             "assert str(_template_dir()).startswith(sys.argv[1]) and (_template_dir() / 'compress.lmp.j2').is_file(); "
             "names = {p.name for p in sources()}; assert 'bond_musen_elastic.cpp' in names, names; "

@@ -121,8 +121,8 @@ def test_no_compiler_is_one_clear_error(agg_dir, tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(plugin_build.shutil, "which", lambda name: None)
     with pytest.raises(plugin_build.PluginBuildError, match="need a C\\+\\+17 compiler"):
         plugin_build.plugin_library()
-    compress_module = importlib.import_module("wrapper.run.lammps.compress")
-    monkeypatch.setattr(compress_module, "plugin_library", plugin_build.plugin_library)
+    engine_module = importlib.import_module("wrapper.run.lammps.engine")
+    monkeypatch.setattr(engine_module, "plugin_library", plugin_build.plugin_library)
     code = main(["compress", str(agg_dir), "--out", str(tmp_path / "run"), "--profile", "default"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "install g++" in err[0]

@@ -423,7 +423,7 @@ def test_the_stage_of_a_killed_compress_goes_with_the_next_run(tiny_done, tmp_pa
 
 
 def test_a_failure_after_lammps_keeps_the_folder_and_the_traceback(tiny_done, tmp_path, monkeypatch):
-    import wrapper.run.lammps.compress as lammps_compress
+    import wrapper.run.lammps.engine as lammps_engine
     from wrapper.deck.settings import SimulationSettings
     from wrapper.errors import DataError
     from wrapper.run.compress import compress
@@ -434,7 +434,7 @@ def test_a_failure_after_lammps_keeps_the_folder_and_the_traceback(tiny_done, tm
     def broken_csvs(stage):
         raise DataError(f"{stage}/force.txt: something odd")
 
-    monkeypatch.setattr(lammps_compress, "write_csvs", broken_csvs)
+    monkeypatch.setattr(lammps_engine, "write_csvs", broken_csvs)
     settings = SimulationSettings().replace("compression", max_deformation=0.02, speed=2.0)
     with pytest.raises(DataError):
         compress(agg, tmp_path / "run", settings, progress=False)

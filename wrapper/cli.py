@@ -242,14 +242,14 @@ def compression_inputs(args: argparse.Namespace):
 
 def cmd_compress(args: argparse.Namespace) -> int:
     from wrapper.run.compress import compress
+    from wrapper.run.folder import EngineError
     from wrapper.run.lammps.driver import LammpsError
-    from wrapper.run.musen.cmusen import MusenError
 
     settings, direction = compression_inputs(args)
     try:
         record = compress(args.agglomerate, args.out, settings, direction, ranks=args.ranks,
                           progress=False if args.quiet else None)
-    except (LammpsError, MusenError) as exc:
+    except EngineError as exc:
         message = " ".join(str(exc).split())
         log = "log.lammps" if isinstance(exc, LammpsError) else "run.json"
         sys.stderr.write(f"coreshell: error: {message} (log: {args.out}/{log})\n")

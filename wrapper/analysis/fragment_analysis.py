@@ -30,8 +30,8 @@ from wrapper.analysis.run_state import RUN_JSON, check_finished, read_run_json
 from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
-from wrapper.run.lammps.deck import DATA_NAME
-from wrapper.run.outputs import BROKEN_COLUMNS, FORCE_CSV, read_broken_csv, read_data_file, read_force_csv, read_table
+from wrapper.run.datafile import DATA_NAME, read_data_file
+from wrapper.run.outputs import BROKEN_COLUMNS, FORCE_CSV, read_broken_csv, read_force_csv, read_table
 
 FRAGMENTS_JSON = "fragments.json"
 FRAGMENTS_PNG = "fragments.png"
@@ -113,7 +113,7 @@ def _fragments(run_dir: Path, partial: bool):
 
 
 def _impact(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: float, mass: float):
-    from wrapper.run.lammps.impact import FINAL_COLUMNS, FINAL_CSV, IMPACT_COLUMNS, IMPACT_CSV
+    from wrapper.run.outputs import FINAL_COLUMNS, FINAL_CSV, IMPACT_COLUMNS, IMPACT_CSV
 
     source = run_dir / RUN_JSON
     velocity, angle = _number(record, source, "deck", "velocity"), _number(record, source, "deck", "angle")

@@ -21,19 +21,17 @@ from wrapper.analysis.breakage import (
     sphere_volumes,
 )
 from wrapper.analysis.run_state import check_finished, read_run_json
-from wrapper.run.lammps.deck import DATA_NAME
 from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
+from wrapper.run.datafile import DATA_NAME, DataFileContents, read_data_file
 from wrapper.run.outputs import (
     BROKEN_CSV,
     FORCE_CSV,
     BrokenBonds,
-    DataFileContents,
     ForceCurve,
     read_broken_csv,
     read_broken_raw,
-    read_data_file,
     read_force_csv,
     read_force_raw,
     write_csvs,

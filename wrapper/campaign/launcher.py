@@ -38,7 +38,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import wrapper.analysis.run_analysis  # noqa: E402,F401  (preload)
 import wrapper.campaign.task as task  # noqa: E402
-import wrapper.run.lammps.compress  # noqa: E402,F401  (preload)
+import wrapper.run.lammps.engine  # noqa: E402,F401  (preload)
 from wrapper.errors import Interrupted  # noqa: E402
 from wrapper.signals import set_parent_death_signal  # noqa: E402
 

@@ -148,8 +148,8 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path, timeout: float | N
     from wrapper.analysis.run_analysis import analyze_run
     from wrapper.deck.settings import SimulationSettings
     from wrapper.run.compress import compress
-    from wrapper.run.lammps.driver import LOG_NAME, LammpsError, log_tail
-    from wrapper.run.musen.cmusen import MusenError
+    from wrapper.run.folder import EngineError, log_tail
+    from wrapper.run.lammps.driver import LOG_NAME
 
     settings = SimulationSettings.from_record(job["simulation"])
     t0 = time.time()
@@ -173,7 +173,7 @@ def _compress_and_analyze(job: dict[str, Any], run_dir: Path, timeout: float | N
             result.update(status="ok", breakage=breakage.to_dict(), steps=record["steps_done"],
                           stopped_early=record["stopped_early"], timestep=record["deck"]["timestep"],
                           run_wall_time=record["wall_time"])
-    except (LammpsError, MusenError) as exc:
+    except EngineError as exc:
         result.update(status="failed", error=str(exc), log_tail=exc.log_tail)
     except RunTimeout as exc:  # the run folder is kept (published as failed) with its log
         result.update(status="failed", error=str(exc), log_tail=log_tail(run_dir / LOG_NAME))

@@ -1,8 +1,9 @@
-"""Stage 2 of the pipeline: the compression as a model, whatever engine runs it.
+"""Stage 2 of the pipeline: the tests as a model, whatever engine runs them.
 
 ``settings``  materials, contacts, bonds, platens, loading (validated, SI units)
 ``profiles``  named sets of settings (default: MUSEN's models compiled into LAMMPS)
-``physics``   beam mapping of the bonds, damping, time-step limits, rotation
+``physics``   beam mapping of the bonds, damping, time-step limits, Hertz, rotation
+``geometry``  where and when a test happens: platens or target, time step, run length
 
 Each engine writes its own input from these (``wrapper.run.lammps.deck``,
 ``wrapper.run.musen.scene``).

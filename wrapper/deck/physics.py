@@ -1,7 +1,7 @@
-"""Numbers the deck needs, derived from the agglomerate and the settings (SI units).
+"""Numbers every engine's input needs, derived from the agglomerate and the settings (SI units).
 
 Pure functions on plain arrays: the beam mapping of each bond, its damping, the
-time-step limits and the rotation of the agglomerate into the compression frame.
+time-step limits, Hertz contacts and the rotation of the agglomerate into a test's frame.
 """
 
 from __future__ import annotations
@@ -116,6 +116,17 @@ def bond_timestep(coeffs: BondCoefficients) -> float:
             np.min(np.sqrt(i / coeffs.kt)),
         )
     )
+
+
+def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:
+    """Effective modulus E* = ((1 - nu1^2)/E1 + (1 - nu2^2)/E2)^-1 [Pa] of a Hertz contact."""
+    return 1.0 / ((1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2)
+
+
+def hertz_contact_time(mass: float, radius: float, estar: float, velocity: float) -> float:
+    """Duration [s] of an elastic Hertz impact of a sphere on a rigid-mass plane:
+    2.87 (m^2 / (R E*^2 v))^(1/5) (Johnson, Contact Mechanics, 11.4)."""
+    return 2.87 * (mass**2 / (radius * estar**2 * velocity)) ** 0.2
 
 
 def rotation_to_z(direction: tuple[float, float, float]) -> np.ndarray:

@@ -1,9 +1,9 @@
 """One compression, from an agglomerate folder to a run folder, in the chosen engine.
 
-``compress(AGGDIR, RUNDIR, settings, direction)`` hands the work to the engine that
-``settings.compression.engine`` names. Each engine is one package with the same three
-steps behind it (as ASE's file-I/O calculators: write the input, execute, read the
-results) and leaves the same run folder (``wrapper.run.folder``):
+``compress(AGGDIR, RUNDIR, settings, direction)`` runs the test ``compression`` in the
+engine that ``settings.compression.engine`` names, through the one interface of
+``wrapper.run.engine`` (as ASE's file-I/O calculators: write the input, execute, read the
+results); every engine leaves the same run folder (``wrapper.run.folder``):
 
 ``lammps`` (``wrapper.run.lammps``)  the deck (``deck``), the driver (``driver``, or MPI
                                      ranks through ``worker``), ``outputs`` -> the CSVs
@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from wrapper.deck.settings import SimulationSettings
-from wrapper.microstructure.parameters import check_integer
+from wrapper.run.engine import run_test
 
 
 def compress(
@@ -41,13 +41,4 @@ def compress(
     ``settings.compression.engine = "musen"`` MUSEN's own folder (scene, job script,
     CMUSEN's outputs) is kept beside the run folder as ``OUT_DIR.musen``.
     """
-    ranks = check_integer("ranks", ranks, 1)
-    out_dir = Path(out_dir)
-    if settings.compression.engine == "musen":
-        from wrapper.run.musen.cmusen import run_musen
-
-        return run_musen(out_dir.with_name(out_dir.name + ".musen"), agglomerate_dir, out_dir, settings,
-                         direction, threads=ranks)
-    from wrapper.run.lammps.compress import compress_lammps
-
-    return compress_lammps(agglomerate_dir, out_dir, settings, direction, ranks=ranks, progress=progress)
+    return run_test("compression", agglomerate_dir, out_dir, settings, direction, ranks=ranks, progress=progress)

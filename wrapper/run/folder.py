@@ -1,11 +1,13 @@
 """The run folder: what every engine leaves behind, the contract between run and analysis.
 
 A run folder holds ``run.json`` (status, agglomerate, settings, deck or MUSEN job,
-timings), ``force.csv`` and ``broken_bonds.csv`` (``wrapper.run.outputs``), and what the
-analysis adds (``breakage.json``, ``force.png``, ``result.json``); a LAMMPS run also its
-deck, data file, log and the compiled plugin it loads. Every engine writes the same files
-the same way (``wrapper.run.lammps``, ``wrapper.run.musen``), so everything after the run
-stage reads any engine's runs alike.
+timings), ``agglomerate.data`` (``wrapper.run.datafile``), the records of the test
+(``force.csv`` or ``impact.csv``, ``broken_bonds.csv``: ``wrapper.run.outputs``), and what
+the analysis adds (:data:`ANALYSIS_FILES`); a LAMMPS run also its deck, log and the
+compiled plugin it loads. Every engine writes the same files the same way
+(``wrapper.run.lammps``, ``wrapper.run.musen``), so everything after the run stage reads
+any engine's runs alike. This module builds the folder (:func:`build_run_folder`) and
+reads its record; the engines fill it (``wrapper.run.engine``).
 """
 
 from __future__ import annotations
@@ -16,26 +18,33 @@ import shutil
 import socket
 import time
 import traceback
+from collections import deque
 from pathlib import Path
 from typing import Any, Callable
 
-from wrapper.errors import DataError, ParameterError
+from wrapper.errors import CoreShellError, DataError, ParameterError
 from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
-from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
-from wrapper.run.lammps.driver import LOG_NAME, LammpsError, log_tail
-from wrapper.run.lammps.plugin_build import PLUGIN_NAME
-from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW
 
 RUN_JSON = "run.json"
-PLAN_JSON = "plan.json"
-OUTCOME_JSON = "outcome.json"
-#: Every file a run folder may hold (a folder with anything else is never replaced).
-RUN_FILES = {
-    DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
-    FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    PLUGIN_NAME, "fragments.json", "fragments.png",
-}
+#: What the analysis adds to a run folder (``wrapper.analysis``).
+ANALYSIS_FILES = frozenset({"breakage.json", "force.png", "result.json", "fragments.json", "fragments.png"})
 
+
+class EngineError(CoreShellError, RuntimeError):
+    """A DEM engine stopped with an error; ``log_tail`` holds the last lines of its log."""
+
+    def __init__(self, message: str, log_tail: str = "") -> None:
+        super().__init__(message)
+        self.log_tail = log_tail
+
+
+def log_tail(path: Path, lines: int = 25) -> str:
+    """The last ``lines`` lines of a text file (``""`` where it cannot be read)."""
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            return "".join(deque(fh, maxlen=lines))
+    except OSError:
+        return ""
 
 
 def agglomerate_record(agg, folder: Path) -> dict[str, Any]:
@@ -114,11 +123,11 @@ def remove_dead_stages(out_dir: Path) -> list[Path]:
 
 
 def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Path], None],
-                     run: Callable[[Path], dict[str, Any]]) -> dict[str, Any]:
+                     run: Callable[[Path], dict[str, Any]], log_name: str | None = None) -> dict[str, Any]:
     """Make the run folder ``out_dir`` in a stage beside it and publish it by rename, so it
     never holds half a run: ``write(stage)`` puts the inputs there, ``run(stage)`` runs them
     and returns the fields of the finished run for ``record`` (``status`` becomes
-    ``"ok"``).
+    ``"ok"``); ``log_name``: the engine's log in the stage, if it keeps one there.
 
     While it works the stage's ``run.json`` says ``"status": "running"`` (with the
     builder's process id and host, so that a later run can tell a killed builder's stage
@@ -144,8 +153,8 @@ def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Pat
                 tail = getattr(exc, "log_tail", None)
                 if tail is None:
                     tail = "".join(traceback.format_exc().splitlines(keepends=True)[-15:]) + "\n" + \
-                        log_tail(stage / LOG_NAME)
-                error = str(exc) if isinstance(exc, LammpsError) else f"{type(exc).__name__}: {exc}"
+                        (log_tail(stage / log_name) if log_name else "")
+                error = str(exc) if isinstance(exc, EngineError) else f"{type(exc).__name__}: {exc}"
                 record.update(status="failed", error=error, log_tail=tail)
             record["wall_time"] = time.time() - started
             write_text_atomic(stage / RUN_JSON, json_text(record))

@@ -2,8 +2,9 @@
 
 ``impact(AGGDIR, RUNDIR, settings, direction)``: the agglomerate, turned so that
 ``direction`` (its own frame) points at a fixed plane target, hits it at
-``settings.impact.velocity``; see :mod:`wrapper.run.lammps.impact` for the run folder.
-MUSEN's CMUSEN is not driven for impacts (``compression.engine = "musen"`` is refused).
+``settings.impact.velocity``; the test ``impact`` of ``wrapper.run.engine``, run folder in
+:mod:`wrapper.run.lammps.engine`. MUSEN's CMUSEN is not driven for impacts
+(``compression.engine = "musen"`` is refused).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from wrapper.deck.settings import SimulationSettings
-from wrapper.errors import ParameterError
+from wrapper.run.engine import run_test
 
 
 def impact(agglomerate_dir: str | Path, out_dir: str | Path, settings: SimulationSettings = SimulationSettings(),
@@ -22,10 +23,6 @@ def impact(agglomerate_dir: str | Path, out_dir: str | Path, settings: Simulatio
     Returns the record written to ``run.json`` (``stop_reason``: ``settled`` or
     ``max_time``). Raises :class:`~wrapper.errors.ParameterError` or
     :class:`~wrapper.errors.DataError` before anything is written, and
-    :class:`~wrapper.run.lammps.impact.ImpactError` after publishing a failed run.
+    :class:`~wrapper.run.lammps.engine.ImpactError` after publishing a failed run.
     """
-    if settings.compression.engine != "lammps":
-        raise ParameterError("impact runs in LAMMPS only (compression.engine = \"lammps\")")
-    from wrapper.run.lammps.impact import impact_lammps
-
-    return impact_lammps(agglomerate_dir, out_dir, settings, direction, progress=progress)
+    return run_test("impact", agglomerate_dir, out_dir, settings, direction, progress=progress)

@@ -1,14 +1,18 @@
-"""Read what a compression deck wrote and turn it into the tool's CSV files.
+"""Read what a deck wrote and turn it into the tool's CSV files (the run folder's records).
 
 The deck itself records (so a kept deck run by plain ``lmp`` or ``mpiexec -n N lmp``
 leaves the same raw files):
 
-``force.txt``          ``fix print``: step time displacement deformation force_top
-                       force_bottom bonds_intact (SI units; compressive load positive)
+``force.txt``          a compression's ``fix print``: step time displacement deformation
+                       force_top force_bottom bonds_intact (SI units; compressive load positive)
+``impact.txt``         an impact's ``fix print``: step time force_target target_contacts
+                       kinetic_energy rotational_energy bonds_intact
 ``broken_bonds.txt``   ``dump local`` of ``store/local``: step id1 id2 of each broken bond
+``final.dump``         an impact's last state of every sphere
 
 From them this module writes ``force.csv``
-(``time,displacement,deformation,force_top,force_bottom,bonds_intact``) and
+(``time,displacement,deformation,force_top,force_bottom,bonds_intact``), ``impact.csv``
+(:data:`IMPACT_COLUMNS`), ``final_state.csv`` (:data:`FINAL_COLUMNS`) and
 ``broken_bonds.csv`` (``time,i,j`` with the ids of particles.csv, ``i < j``).
 Chunked runs may print a boundary step twice; a step is kept once (the last print), a
 broken bond once (its first record).
@@ -225,50 +229,31 @@ def write_broken_csv(folder: Path, broken: BrokenBonds) -> None:
     write_text_atomic(Path(folder) / BROKEN_CSV, "\n".join(lines) + "\n")
 
 
-@dataclass(frozen=True)
-class DataFileContents:
-    """Spheres and bonds of a coreshell LAMMPS data file (ids shifted to start at 0)."""
+IMPACT_RAW = "impact.txt"
+IMPACT_CSV = "impact.csv"
+FINAL_DUMP = "final.dump"
+FINAL_CSV = "final_state.csv"
+IMPACT_COLUMNS = ("time", "force_target", "target_contacts", "kinetic_energy", "rotational_energy", "bonds_intact")
+FINAL_COLUMNS = ("id", "radius", "mass", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
 
-    radii: np.ndarray  # m, in atom-id order
-    positions: np.ndarray  # m, in the compression frame
-    bonds: np.ndarray  # (m, 2), i < j
 
-
-def read_data_file(path: Path) -> DataFileContents:
-    """Read ``agglomerate.data`` (``Atoms # bpm/sphere`` and ``Bonds`` sections)."""
-    path = Path(path)
-    if not path.is_file():
-        raise DataError(f"{path} is missing")
-    lines = path.read_text(encoding="utf-8").splitlines()
-
-    def section(title: str) -> list[str]:
-        try:
-            start = next(k for k, line in enumerate(lines) if line.split("#")[0].strip() == title)
-        except StopIteration:
-            return []
-        body = []
-        for line in lines[start + 2:]:
-            if not line.strip():
-                break
-            body.append(line)
-        return body
-
-    try:
-        atoms = np.array([[float(v) for v in line.split()[:8]] for line in section("Atoms")])
-        bond_rows = np.array([[int(v) for v in line.split()[:4]] for line in section("Bonds")], dtype=np.int64)
-    except ValueError as exc:
-        raise DataError(f"{path}: {exc}") from None
-    if atoms.ndim != 2 or atoms.shape[1] != 8:
-        raise DataError(f"{path}: no Atoms section in bpm/sphere format")
-    order = np.argsort(atoms[:, 0])
-    atoms = atoms[order]
-    if not np.array_equal(atoms[:, 0], np.arange(1, len(atoms) + 1)):
-        raise DataError(f"{path}: atom ids must be 1..N")
-    bonds = bond_rows.reshape(-1, 4)[:, 2:] - 1
-    if bonds.size and (bonds.min() < 0 or bonds.max() >= len(atoms)):
-        raise DataError(f"{path}: a bond names an unknown atom")
-    return DataFileContents(
-        radii=atoms[:, 3] / 2.0,
-        positions=atoms[:, 5:8].copy(),
-        bonds=np.sort(bonds, axis=1),
-    )
+def write_impact_csvs(folder: Path, timestep: float) -> None:
+    """impact.txt -> impact.csv, broken_bonds.txt -> broken_bonds.csv, final.dump ->
+    final_state.csv (ids of particles.csv: atom id - 1)."""
+    folder = Path(folder)
+    rows = np.loadtxt(folder / IMPACT_RAW, comments="#", ndmin=2)
+    lines = [",".join(IMPACT_COLUMNS)]
+    for r in rows:
+        lines.append(f"{fmt(float(r[1]))},{fmt(float(r[2]))},{int(round(r[3]))},{fmt(float(r[4]))},"
+                     f"{fmt(float(r[5]))},{int(round(r[6]))}")
+    write_text_atomic(folder / IMPACT_CSV, "\n".join(lines) + "\n")
+    write_broken_csv(folder, read_broken_raw(folder, timestep))
+    dump = (folder / FINAL_DUMP).read_text().splitlines()
+    start = next(k for k, line in enumerate(dump) if line.startswith("ITEM: ATOMS")) + 1
+    state = np.array([[float(v) for v in line.split()] for line in dump[start:]])
+    state = state[np.argsort(state[:, 0])]
+    lines = [",".join(FINAL_COLUMNS)]
+    for r in state:
+        # id type radius mass x y z vx vy vz wx wy wz -> without the type, ids from 0
+        lines.append(",".join([str(int(r[0]) - 1)] + [fmt(float(v)) for v in r[2:]]))
+    write_text_atomic(folder / FINAL_CSV, "\n".join(lines) + "\n")

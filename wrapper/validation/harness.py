@@ -14,14 +14,15 @@ from pathlib import Path
 import numpy as np
 
 import reference
-from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure.agglomerate import CORE, Agglomerate
 from wrapper.microstructure.bonds import bond_volume
 from wrapper.microstructure.io import write_agglomerate
 from wrapper.microstructure.parameters import AgglomerateParameters, PackingSettings
-from wrapper.run.lammps.driver import RunPlan, execute
-from wrapper.run.outputs import read_broken_raw, read_force_raw
+from wrapper.run.lammps.deck import render_deck, render_impact
+from wrapper.run.lammps.driver import execute
+from wrapper.run.lammps.engine import ImpactError, compression_plan, impact_plan
+from wrapper.run.outputs import IMPACT_RAW, read_broken_raw, read_force_raw
 
 
 def hand_made(positions, radii, bonds=(), bond_radius_ratio: float = 0.4) -> Agglomerate:
@@ -130,8 +131,8 @@ def run_both(
         run_dir.mkdir()
         deck.write(run_dir)
         m = deck.meta
-        plan = RunPlan.from_meta(m, max_deformation=1.0, early_stop=False, early_stop_margin=0.0)
-        execute(run_dir, deck.setup_text, plan, progress=False)
+        plan = dataclasses.replace(compression_plan(deck, settings.compression), early_stop_margin=None)
+        execute(run_dir, deck.setup, plan, progress=False)
         curve = read_force_raw(run_dir)
         lammps = np.stack([curve.step, curve.time, curve.displacement, curve.deformation, curve.force_top,
                            curve.force_bottom, curve.bonds_intact], axis=1)
@@ -189,8 +190,6 @@ class ImpactBoth:
 def run_impact_both(agg: Agglomerate, settings: SimulationSettings, *, dump_every: int = 1) -> ImpactBoth:
     """Throw ``agg`` (direction -z, as it lies) at the target in LAMMPS (the project's impact
     deck and driver) and in the reference, for as many steps as LAMMPS ran."""
-    from wrapper.run.lammps.impact import IMPACT_RAW, execute_impact, render_impact
-
     settings = settings.replace("compression", dump_every=dump_every)
     work = Path(tempfile.mkdtemp(prefix="coreshell-validate-impact."))
     try:
@@ -198,7 +197,7 @@ def run_impact_both(agg: Agglomerate, settings: SimulationSettings, *, dump_ever
         run_dir = work / "run"
         run_dir.mkdir()
         deck.write(run_dir)
-        outcome = execute_impact(run_dir, deck, progress=False)
+        outcome = execute(run_dir, deck.setup, impact_plan(deck), progress=False, error=ImpactError)
         m = deck.meta
         lammps = np.loadtxt(run_dir / IMPACT_RAW, comments="#", ndmin=2)
         frames = read_dump(run_dir / "spheres.dump", agg.n_particles)

@@ -1,90 +1,90 @@
-"""Render the compression deck (Jinja template) and the LAMMPS data file.
+"""Render the LAMMPS decks (Jinja templates) and their data file: the engine's *write*.
 
-The split follows ASE's calculators: this module only *writes the input*; running it is
-``wrapper.run``, reading what LAMMPS wrote is ``wrapper.run.outputs`` and
-``wrapper.analysis``. A :class:`Deck` is immutable and holds the exact texts written to
-``in.compress`` and ``agglomerate.data``.
+The split follows ASE's calculators: this module only writes the input; the driver
+(``wrapper.run.lammps.driver``) executes it, ``wrapper.run.outputs`` reads what LAMMPS
+wrote. Where and when a test happens comes from ``wrapper.deck.geometry``, the same for
+every engine; this module adds what is LAMMPS's: the contact and bond model's commands
+(``templates/model.lmp.j2``), the neighbour lists and the deck's own loop.
+
+A template is a sequence of named blocks: ``setup`` (everything before the run loop),
+``loop`` (the deck's own loop of ``run`` commands, for plain ``lmp``), ``final`` (after it)
+and, inside the loop, ``check`` (the commands after each chunk, the impact's stop rule).
+A :class:`Deck` holds them as its parts: the file written to the run folder is
+``setup + loop + final`` (``lmp -in`` runs it), and the driver issues ``setup``, then the
+chunks and ``check`` itself, then ``final``, from the data alone.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import jinja2
 import numpy as np
 
-from wrapper.deck.physics import (
-    bond_coefficients,
-    bond_timestep,
-    rayleigh_timestep,
-    rotation_to_z,
-    sphere_mass,
+from wrapper.deck.geometry import (
+    CompressionGeometry,
+    Geometry,
+    ImpactGeometry,
+    agglomerate_bonds,
+    compression_geometry,
+    impact_geometry,
 )
-from wrapper.deck.settings import SimulationSettings, effective_wall_modulus, unit_direction
-from wrapper.errors import ParameterError
-from wrapper.fileio import fmt
+from wrapper.deck.physics import hertz_estar, sphere_mass
+from wrapper.deck.settings import SimulationSettings, effective_wall_modulus
 from wrapper.microstructure.agglomerate import Agglomerate
+from wrapper.run.datafile import DATA_NAME, agglomerate_data, large_radius
+from wrapper.run.templating import environment
 
 DECK_NAME = "in.compress"
-DATA_NAME = "agglomerate.data"
+IMPACT_DECK = "in.impact"
 TEMPLATE = "compress.lmp.j2"
+IMPACT_TEMPLATE = "impact.lmp.j2"
+#: The blocks of a deck template, in the order the deck file holds them.
+PARTS = ("setup", "loop", "final")
 
 
-def _template_dir() -> Path:
-    """The templates shipped with the package (``wrapper/templates`` once installed) or,
-    in a checkout (an editable install), the top-level ``templates/`` folder."""
-    package = Path(__file__).resolve().parents[2]  # wrapper/ (this file: wrapper/run/lammps/deck.py)
-    for folder in (package / "templates", package.parent / "templates"):
-        if (folder / TEMPLATE).is_file():
-            return folder
-    raise FileNotFoundError(f"the deck templates are missing: neither {package / 'templates'} nor "
-                            f"{package.parent / 'templates'} holds {TEMPLATE}")
-
-
-def _num(value: Any) -> str:
-    """Jinja filter: a finite real number as exact text; anything else is refused."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"only numbers may be rendered into a LAMMPS deck, got {value!r}")
-    if not math.isfinite(value):
-        raise TypeError(f"non-finite number {value!r} cannot be rendered into a LAMMPS deck")
-    return fmt(value) if isinstance(value, (float, np.floating)) else str(int(value))
-
-
-def _int(value: Any) -> str:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
-        raise TypeError(f"only integers may be rendered here, got {value!r}")
-    return str(int(value))
-
-
-@lru_cache(maxsize=1)
-def environment() -> jinja2.Environment:
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(_template_dir())),
-        undefined=jinja2.StrictUndefined,
-        autoescape=False,
-        keep_trailing_newline=True,
-    )
-    env.filters["num"] = _num
-    env.filters["int"] = _int
-    return env
+def render_blocks(template: jinja2.Template, values: dict[str, Any]) -> dict[str, str]:
+    """The named blocks of ``template`` rendered with ``values``. The whole template is
+    rendered first, in the same context, so that the blocks see its imports and macros;
+    its text must be the blocks of :data:`PARTS` one after the other (a template with
+    text between them is refused: the deck file would not be its parts)."""
+    context = template.new_context(values)
+    whole = "".join(template.root_render_func(context))
+    blocks = {block: "".join(render(context)) for block, render in template.blocks.items()}
+    if "".join(blocks.get(part, "") for part in PARTS) != whole:
+        raise ValueError(f"template {template.name} holds text outside its blocks {', '.join(PARTS)}")
+    return blocks
 
 
 @dataclass(frozen=True)
 class Deck:
-    """A rendered compression: the deck, the data file and the numbers they were made from.
+    """A rendered test: the deck's parts, the data file and the numbers they were made from.
 
-    ``meta`` holds the resolved numbers (SI units) that ``run.json`` records: time step and
-    its limits, steps, sampling interval, platen positions, initial height, rotation.
+    ``setup``, ``loop`` and ``final`` are the deck file's parts in order; ``check`` the
+    commands the loop issues after each of its ``n_chunks`` chunks of ``chunk`` steps
+    (``""``: none). ``meta`` holds the resolved numbers (SI units) that ``run.json``
+    records: time step and its limits, steps, sampling, positions of the platens or the
+    target, rotation. ``plugin``: the deck loads the compiled MUSEN models.
     """
 
-    text: str
+    name: str
+    setup: str
+    loop: str
+    final: str
+    check: str
+    chunk: int
+    n_chunks: int
     data: str
     meta: dict[str, Any]
     plugin: bool = False
+
+    @property
+    def text(self) -> str:
+        """The deck file: its parts one after the other."""
+        return self.setup + self.loop + self.final
 
     def write(self, folder: Path) -> None:
         """The deck, the data file and what they need beside them (the compiled MUSEN
@@ -93,109 +93,13 @@ class Deck:
             from wrapper.run.lammps.plugin_build import install_plugin
 
             install_plugin(Path(folder))
-        (Path(folder) / DECK_NAME).write_text(self.text, encoding="utf-8")
+        (Path(folder) / self.name).write_text(self.text, encoding="utf-8")
         (Path(folder) / DATA_NAME).write_text(self.data, encoding="utf-8")
 
-    @property
-    def setup_text(self) -> str:
-        """Everything before the run section (the driver issues its chunks itself)."""
-        return setup_part(self.text)
 
-
-#: The fewest time steps a run may have: fewer (a time step longer than the compression or
-#: the impact's max_time) resolve nothing.
-MIN_STEPS = 10
-
-
-def check_timestep(timestep: float | None, dt_rayleigh: float, dt_bonds: float, dt_auto: float,
-                   factor: float) -> None:
-    """Refuse a given time step [s] above the stability limit the automatic one is made
-    of: the smaller of the smallest sphere's Rayleigh time step and the bonds' shortest
-    oscillation time sqrt(m*/K) (the automatic step is ``factor`` x it, or shorter)."""
-    limit = min(dt_rayleigh, dt_bonds)
-    if timestep is not None and timestep > limit:
-        bonds = f"{dt_bonds:.3g} s" if math.isfinite(dt_bonds) else "none: no bonds"
-        raise ParameterError(
-            f"timestep {timestep:.3g} s is above the stability limit {limit:.3g} s (the smaller of the smallest "
-            f"sphere's Rayleigh time step, {dt_rayleigh:.3g} s, and the bonds' shortest oscillation time sqrt(m/k), "
-            f"{bonds}); the automatic time step is {factor:g} x that limit or less ({dt_auto:.3g} s here)")
-
-
-RUN_MARKER = "# --- run ---"
-#: Steps of one chunk, in samples: progress and early-stop checks happen between chunks.
-SAMPLES_PER_CHUNK = 10
-
-
-def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:
-    """Effective modulus E* = ((1 - nu1^2)/E1 + (1 - nu2^2)/E2)^-1 [Pa] of a Hertz contact."""
-    return 1.0 / ((1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2)
-
-
-def setup_part(deck_text: str) -> str:
-    """The part of a rendered deck before its run section."""
-    head, sep, _ = deck_text.partition(RUN_MARKER)
-    if not sep:
-        raise ValueError("not a coreshell compression deck: no run section")
-    return head
-
-
-def data_file(positions: np.ndarray, radii: np.ndarray, bonds: np.ndarray, density: float,
-              r_large: float, box: np.ndarray, velocities: np.ndarray | None = None,
-              angular_velocities: np.ndarray | None = None) -> str:
-    """LAMMPS data file (``atom_style bpm/sphere``): ``id mol type diameter density x y z``.
-
-    Atom ids are particles.csv ids + 1; type 1 = large, 2 = small; bond k has type k.
-    Initial velocities [m/s] and angular velocities [rad/s], if given, go to a
-    ``Velocities`` section (``id vx vy vz wx wy wz``).
-    """
-    n, m = len(radii), len(bonds)
-    lines = [
-        "coreshell agglomerate (SI units)",
-        "",
-        f"{n} atoms",
-        f"{m} bonds",
-        "2 atom types",
-        f"{m} bond types",
-        "",
-        f"{fmt(box[0, 0])} {fmt(box[0, 1])} xlo xhi",
-        f"{fmt(box[1, 0])} {fmt(box[1, 1])} ylo yhi",
-        f"{fmt(box[2, 0])} {fmt(box[2, 1])} zlo zhi",
-        "",
-        "Atoms # bpm/sphere",
-        "",
-    ]
-    for k in range(n):
-        kind = 1 if radii[k] == r_large else 2
-        x, y, z = positions[k]
-        lines.append(f"{k + 1} 1 {kind} {fmt(2 * radii[k])} {fmt(density)} {fmt(x)} {fmt(y)} {fmt(z)}")
-    if velocities is not None or angular_velocities is not None:
-        vel = np.zeros((n, 3)) if velocities is None else np.asarray(velocities, dtype=float)
-        ang = np.zeros((n, 3)) if angular_velocities is None else np.asarray(angular_velocities, dtype=float)
-        lines += ["", "Velocities", ""]
-        lines += [f"{k + 1} " + " ".join(fmt(c) for c in (*vel[k], *ang[k])) for k in range(n)]
-    if m:
-        lines += ["", "Bonds", ""]
-        lines += [f"{k + 1} {k + 1} {i + 1} {j + 1}" for k, (i, j) in enumerate(bonds)]
-    return "\n".join(lines) + "\n"
-
-
-def step_limits(agg: Agglomerate, settings: SimulationSettings):
-    """(the bonds' beam mapping, the Rayleigh time step of the smallest sphere [s], the
-    shortest bond oscillation time [s]): what a deck's automatic time step is made of."""
-    radii = agg.radii
-    i, j = agg.bonds.T if len(agg.bonds) else (np.empty(0, int), np.empty(0, int))
-    coeffs = bond_coefficients(agg.bond_radii, agg.bond_lengths, radii[i], radii[j], settings.binder,
-                               settings.particles)
-    return coeffs, rayleigh_timestep(float(radii.min()), settings.particles), bond_timestep(coeffs)
-
-
-def neighbour_geometry(agg: Agglomerate, positions: np.ndarray, z_low: float,
-                       z_high: float) -> tuple[float, float, np.ndarray]:
-    """(neighbour skin [m], communication cutoff [m], box [[lo, hi]] x 3 [m]) of a deck:
-    the skin 0.6 of the smallest radius, the cutoff the longest bond's 1.5 (or two
-    largest radii) plus the skin, the box the spheres' lateral reach and ``z_low``..
-    ``z_high`` (platens or target) with two largest radii to spare (``boundary m``
-    grows it as spheres move)."""
+def neighbour_settings(agg: Agglomerate) -> tuple[float, float]:
+    """(neighbour skin [m], communication cutoff [m]) of a deck: the skin 0.6 of the
+    smallest radius, the cutoff the longest bond's 1.5 (or two largest radii) plus the skin."""
     radii = agg.radii
     r_small, r_max = float(radii.min()), float(radii.max())
     # The skin only sets how often the neighbour lists are rebuilt (check yes: whenever a
@@ -204,23 +108,12 @@ def neighbour_geometry(agg: Agglomerate, positions: np.ndarray, z_low: float,
     # (a rebuild costs more than the longer lists: 1.04x over 0.2 on a 4 mm compression).
     skin = 0.6 * r_small
     max_bond = float(agg.bond_lengths.max()) if len(agg.bond_lengths) else 2 * r_max
-    comm_cutoff = max(2.0 * r_max, 1.5 * max_bond) + skin
-    reach = float(np.max(np.abs(positions[:, :2]) + radii[:, None])) + 2 * r_max
-    box = np.array([[-reach, reach], [-reach, reach], [z_low - 2 * r_max, z_high + 2 * r_max]])
-    return skin, comm_cutoff, box
+    return skin, max(2.0 * r_max, 1.5 * max_bond) + skin
 
 
-def large_radius(agg: Agglomerate) -> float:
-    """The radius of atom type 1 [m]: the paper's r1, or the largest sphere of a general model."""
-    return agg.parameters.r_large if agg.parameters is not None else float(agg.radii.max())
-
-
-def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float, coeffs) -> dict[str, Any]:
+def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float) -> dict[str, Any]:
     """The values of the contact and bond model (``templates/model.lmp.j2``) that every
-    deck renders.
-
-    ``timestep`` [s]; ``coeffs``: the bonds' beam mapping
-    (:func:`~wrapper.deck.physics.bond_coefficients`)."""
+    deck renders; ``timestep`` [s]."""
     part, binder, contact = settings.particles, settings.binder, settings.contact
     radii = agg.radii
     r_small, r_max = float(radii.min()), float(radii.max())
@@ -240,7 +133,6 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
     spin_gamma = contact.spin_drag * inertia[1] / timestep
 
     plugin_rolling = contact.rolling_model == "musen/rolling"
-    rows = coeffs.rows()  # bpm/rotational: Kr Ks Kt Kb Fcr Fcs Tct Tcb gn gs gr gt per bond
     if musen_bond:
         # MUSEN's bond: E G D L0 sigma tau per bond (the compiled bond_style musen/elastic).
         rows = np.column_stack([
@@ -248,11 +140,13 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
             2.0 * np.asarray(agg.bond_radii, dtype=float), np.asarray(agg.bond_lengths, dtype=float),
             np.full(len(agg.bonds), binder.normal_strength), np.full(len(agg.bonds), binder.tangential_strength),
         ]).reshape(-1, 6)
+    else:
+        rows = agglomerate_bonds(agg, settings).rows()  # bpm/rotational: Kr Ks Kt Kb Fcr Fcs Tct Tcb gn gs gr gt
     wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
                              settings.wall.youngs_modulus, settings.wall.poisson_ratio)
     pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
 
-    values = dict(
+    return dict(
         particle_E=part.youngs_modulus,
         particle_nu=part.poisson_ratio,
         restitution=contact.restitution,
@@ -278,7 +172,36 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
         spin_drag=contact.spin_drag,
         bond_rows=[tuple(float(v) for v in row) for row in rows],
     )
-    return values
+
+
+def _render(name: str, template: str, agg: Agglomerate, settings: SimulationSettings, g: Geometry,
+            test_values: dict[str, Any], meta: dict[str, Any], data: str) -> Deck:
+    """A deck from the test's geometry ``g`` and its own values (what every test shares:
+    the model, the spheres and bonds, neighbours, time step, sampling, the loop)."""
+    skin, comm_cutoff = neighbour_settings(agg)
+    model = model_values(agg, settings, g.timestep)
+    values = dict(
+        **model,
+        **test_values,
+        n_atoms=g.n_atoms,
+        n_bonds=g.n_bonds,
+        direction=g.direction,
+        comm_cutoff=comm_cutoff,
+        skin=skin,
+        timestep=g.timestep,
+        sample_every=g.sample_every,
+        dump_every=settings.compression.dump_every,
+        thermo_every=max(1, (g.steps // 50 // g.sample_every) * g.sample_every),
+        chunk=g.chunk,
+        n_chunks=g.n_chunks,
+    )
+    blocks = render_blocks(environment().get_template(template), values)
+    meta = {**meta, "bond_model": settings.binder.bond_model, "breakage_rule": settings.binder.breakage_rule,
+            "rolling_model": settings.contact.rolling_model,
+            "spin_drag_gamma_small": model["spin_gamma"]}  # N m s, type 2
+    return Deck(name=name, setup=blocks["setup"], loop=blocks["loop"], final=blocks.get("final", ""),
+                check=blocks.get("check", ""), chunk=g.chunk, n_chunks=g.n_chunks, data=data, meta=meta,
+                plugin=model["plugin"])
 
 
 def render_deck(
@@ -291,7 +214,7 @@ def render_deck(
     steps: int | None = None,
     sample_every: int | None = None,
 ) -> Deck:
-    """Render the deck and data file for compressing ``agg`` along ``direction``.
+    """The compression deck and data file for compressing ``agg`` along ``direction``.
 
     The agglomerate is rotated so that the unit vector ``direction`` (in its own frame)
     becomes +z; the platens are perpendicular to z, the lower one touching the lowest
@@ -300,86 +223,24 @@ def render_deck(
     ``steps`` and ``sample_every`` fix the run length and sampling instead of deriving
     them from the deformation (the validation cases use these).
     """
-    d = unit_direction(direction)
-    comp, part, binder, contact = settings.compression, settings.particles, settings.binder, settings.contact
-    rotation = rotation_to_z(d)
-    positions = agg.positions @ rotation.T
-    radii = agg.radii
-    gap = comp.platen_gap
-    height = float(np.max(positions[:, 2] + radii) - np.min(positions[:, 2] - radii))
-    z_bottom = float(np.min(positions[:, 2] - radii)) - gap
-    z_top = float(np.max(positions[:, 2] + radii)) + gap
+    g: CompressionGeometry = compression_geometry(agg, settings, direction, steps=steps, sample_every=sample_every)
+    values = dict(speed=g.speed, z_bottom=g.z_bottom, z_top=g.z_top, height=g.height, steps=g.steps,
+                  travel=g.travel, platen_gap=g.platen_gap, max_deformation=g.max_deformation)
+    rotate = (lambda a: None if a is None else np.asarray(a, dtype=float) @ g.rotation.T)
+    data = agglomerate_data(agg, g.positions, settings.particles.density, g.z_bottom, g.z_top,
+                            rotate(velocities), rotate(angular_velocities))
+    return _render(DECK_NAME, TEMPLATE, agg, settings, g, values, g.meta(), data)
 
-    coeffs, dt_rayleigh, dt_bonds = step_limits(agg, settings)
-    dt_auto = comp.timestep_factor * min(dt_rayleigh, dt_bonds)
-    check_timestep(comp.timestep, dt_rayleigh, dt_bonds, dt_auto, comp.timestep_factor)
-    timestep = comp.timestep if comp.timestep is not None else dt_auto
 
-    travel = comp.max_deformation * height + 2.0 * gap
-    if steps is None:
-        if travel / (comp.speed * timestep) < MIN_STEPS:
-            raise ParameterError(
-                f"the compression would last {travel / (comp.speed * timestep):.3g} time steps of {timestep:.3g} s "
-                f"({travel:.3g} m of platen travel at {comp.speed:g} m/s), fewer than {MIN_STEPS}: give a "
-                f"shorter timestep, a slower speed or a larger max_deformation")
-        steps = int(math.ceil(travel / (comp.speed * timestep)))
-    if sample_every is None:
-        sample_every = max(1, int(round(comp.sample_deformation * height / (comp.speed * timestep))))
-    # Whole chunks of whole samples, so the last recorded sample is the last step.
-    chunk = sample_every * SAMPLES_PER_CHUNK
-    n_chunks = max(1, int(math.ceil(steps / chunk)))
-    steps = n_chunks * chunk
-
-    skin, comm_cutoff, box = neighbour_geometry(agg, positions, z_bottom, z_top)
-    model = model_values(agg, settings, timestep, coeffs)
-    values = dict(
-        **model,
-        n_atoms=len(radii),
-        n_bonds=len(agg.bonds),
-        direction=d,
-        comm_cutoff=comm_cutoff,
-        skin=skin,
-        timestep=timestep,
-        speed=comp.speed,
-        z_bottom=z_bottom,
-        z_top=z_top,
-        height=height,
-        sample_every=sample_every,
-        dump_every=comp.dump_every,
-        thermo_every=max(1, (steps // 50 // sample_every) * sample_every),
-        steps=steps,
-        chunk=chunk,
-        n_chunks=n_chunks,
-        travel=steps * comp.speed * timestep,
-        platen_gap=gap,
-        max_deformation=comp.max_deformation,
-    )
-    text = environment().get_template(TEMPLATE).render(**values)
-    rotate = (lambda a: None if a is None else np.asarray(a, dtype=float) @ rotation.T)
-    data = data_file(positions, radii, agg.bonds, part.density, large_radius(agg), box,
-                     rotate(velocities), rotate(angular_velocities))
-    meta = {
-        "direction": list(d),
-        "rotation": rotation.tolist(),
-        "timestep": timestep,
-        "timestep_auto": dt_auto,
-        "timestep_rayleigh": dt_rayleigh,
-        "timestep_bonds": dt_bonds,
-        "steps": steps,
-        "sample_every": sample_every,
-        "chunk": chunk,
-        "n_chunks": n_chunks,
-        "z_bottom": z_bottom,
-        "z_top": z_top,
-        "height": height,
-        "speed": comp.speed,
-        "max_travel": steps * comp.speed * timestep,
-        "platen_gap": gap,
-        "n_atoms": len(radii),
-        "n_bonds": len(agg.bonds),
-        "breakage_rule": binder.breakage_rule,
-        "bond_model": binder.bond_model,
-        "spin_drag_gamma_small": model["spin_gamma"],  # N m s, type 2
-        "rolling_model": contact.rolling_model,
-    }
-    return Deck(text=text, data=data, meta=meta, plugin=model["plugin"])
+def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSettings(),
+                  direction: Any = (0.0, 0.0, -1.0)) -> Deck:
+    """The impact deck and data file: ``agg`` with ``direction`` (its own frame) pointing
+    at the target, every sphere at the impact velocity."""
+    g: ImpactGeometry = impact_geometry(agg, settings, direction)
+    imp = settings.impact
+    values = dict(velocity=g.velocity, angle=g.angle, gravity=g.gravity, target_gap=imp.target_gap,
+                  z_target=g.z_target, settle_steps=g.settle_steps, settle_time=imp.settle_time,
+                  max_time=imp.max_time)
+    velocities = np.tile(np.array(g.velocity_vector), (g.n_atoms, 1))
+    data = agglomerate_data(agg, g.positions, settings.particles.density, g.z_target, g.z_high, velocities)
+    return _render(IMPACT_DECK, IMPACT_TEMPLATE, agg, settings, g, values, g.meta(), data)

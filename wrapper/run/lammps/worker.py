@@ -1,7 +1,9 @@
-"""Entry point for one rank of an MPI compression: ``python -m wrapper.run.lammps.worker STAGE``.
+"""Entry point for one rank of an MPI run: ``python -m wrapper.run.lammps.worker STAGE``.
 
-Started by ``compress(..., ranks=N)`` as ``mpiexec -n N python -m wrapper.run.lammps.worker STAGE``.
-Every rank runs the same driver on the staged deck; rank 0 writes ``outcome.json``.
+Started by the LAMMPS engine (``compress(..., ranks=N)``) as ``mpiexec -n N python -m
+wrapper.run.lammps.worker STAGE``. Every rank runs the same driver on the staged deck, from
+the stage's ``plan.json`` (the deck's parts as data: its setup is the deck file's first
+``setup_chars`` characters); rank 0 writes ``outcome.json``.
 """
 
 from __future__ import annotations
@@ -11,7 +13,6 @@ import json
 import sys
 from pathlib import Path
 
-from wrapper.run.lammps.deck import DECK_NAME, setup_part
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.run.lammps.driver import LammpsError, RunPlan, execute
 
@@ -27,8 +28,8 @@ def _rank() -> int:
 
 def main(argv: list[str]) -> int:
     stage = Path(argv[0])
-    plan = RunPlan(**json.loads((stage / "plan.json").read_text()))
-    setup = setup_part((stage / DECK_NAME).read_text())
+    plan = RunPlan.from_dict(json.loads((stage / "plan.json").read_text()))
+    setup = (stage / plan.deck).read_text(encoding="utf-8")[:plan.setup_chars]
     try:
         outcome = execute(stage, setup, plan)
         result = dataclasses.asdict(outcome)

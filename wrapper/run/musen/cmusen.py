@@ -1,4 +1,4 @@
-"""Compress an agglomerate in MUSEN: export, run CMUSEN, import into a run folder.
+"""Run CMUSEN on a MUSEN folder: the MUSEN engine's *execute* (``wrapper.run.musen.engine``).
 
 CMUSEN is MUSEN's command-line program (``CMusen/CMusen.cpp``; the CMake target and the
 installed binary are called ``CMUSEN``, its usage text says ``cmusen``). Its command line
@@ -6,11 +6,12 @@ is ``CMUSEN -script=FILE [-threads=N]`` (``-key=value`` pairs; ``=`` separates k
 value, so the script's name must not hold one). It always exits with code 0, also when a
 job fails, so success is judged by the files the script makes it write.
 
-``run_musen(stage, AGGDIR, RUNDIR, settings, direction)`` writes the MUSEN folder
-``stage`` (``wrapper.run.musen.scene``), runs CMUSEN there (its output goes to
-``stage/cmusen.log``) and imports the results into RUNDIR (``wrapper.run.musen.outputs``).
-If CMUSEN fails, RUNDIR is still published with ``run.json`` saying ``"status":
-"failed"``, the error and the log's last lines, and :class:`MusenError` is raised.
+``run_musen(stage, AGGDIR, RUNDIR, settings, direction)`` compresses in MUSEN with the
+MUSEN folder ``stage``: writes it (``wrapper.run.musen.scene``), runs CMUSEN there (its
+output goes to ``stage/cmusen.log``) and imports the results into RUNDIR
+(``wrapper.run.musen.outputs``). If CMUSEN fails, RUNDIR is still published with
+``run.json`` saying ``"status": "failed"``, the error and the log's last lines, and
+:class:`MusenError` is raised.
 """
 
 from __future__ import annotations
@@ -21,33 +22,27 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wrapper import __version__
+from wrapper.deck.settings import SimulationSettings
+from wrapper.errors import ParameterError
+from wrapper.run.engine import run_test
+from wrapper.run.folder import EngineError, log_tail
 from wrapper.run.musen.scene import (
     CMUSEN_LOG,
     DEFAULT_SAVING_STEP,
+    FINAL_BONDS_NAME,
+    FORCE_BOTTOM_MONITOR,
+    FORCE_TOP_MONITOR,
     SCRIPT_NAME,
-    export_musen,
 )
-from wrapper.deck.settings import SimulationSettings, unit_direction
-from wrapper.errors import CoreShellError, ParameterError
-from wrapper.fileio import check_replaceable, json_text, new_stage, publish, write_text_atomic
-from wrapper.microstructure.parameters import check_integer
-from wrapper.run.folder import RUN_FILES, RUN_JSON
-from wrapper.run.lammps.driver import log_tail
-from wrapper.run.musen.outputs import FORCE_BOTTOM_CSV, FORCE_TOP_CSV, import_musen
 
 #: Names CMUSEN goes by on PATH (the CMake target first).
 CMUSEN_PROGRAMS = ("CMUSEN", "cmusen")
-#: Files the job script makes CMUSEN write (the text export without .gz).
-CMUSEN_OUTPUTS = (FORCE_TOP_CSV, FORCE_BOTTOM_CSV, "final_bonds.txt")
+#: Files the job script makes CMUSEN write (the monitors and the text export without .gz).
+CMUSEN_OUTPUTS = (f"{FORCE_TOP_MONITOR}.csv", f"{FORCE_BOTTOM_MONITOR}.csv", FINAL_BONDS_NAME)
 
 
-class MusenError(CoreShellError, RuntimeError):
+class MusenError(EngineError):
     """CMUSEN failed; ``log_tail`` holds the last lines of its output."""
-
-    def __init__(self, message: str, log_tail: str = "") -> None:
-        super().__init__(message)
-        self.log_tail = log_tail
 
 
 def find_cmusen() -> str:
@@ -95,16 +90,6 @@ def execute_cmusen(folder: Path, executable: str, threads: int = 1) -> float:
     return wall
 
 
-def _publish_failure(out_dir: Path, record: dict[str, Any]) -> None:
-    """A run folder holding only ``run.json`` (status failed), like a failed LAMMPS run."""
-    stage = new_stage(out_dir)
-    try:
-        write_text_atomic(stage / RUN_JSON, json_text(record))
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-
-
 def run_musen(
     stage: str | Path,
     agglomerate_dir: str | Path,
@@ -121,24 +106,8 @@ def run_musen(
     ``cmusen.log``); it is kept. Returns the record written to ``out_dir/run.json``.
     Raises :class:`ParameterError` (CMUSEN missing, bad settings or folders) before
     anything is written, :class:`~wrapper.errors.DataError` for a bad agglomerate or
-    outputs, and :class:`MusenError` after publishing a failed run.
+    outputs, and :class:`MusenError` after publishing a failed run. (``compress`` with
+    ``compression.engine = "musen"`` does the same with the folder ``OUT_DIR.musen``.)
     """
-    executable = find_cmusen()
-    threads = check_integer("threads", threads, 1)
-    stage, out_dir = Path(stage), Path(out_dir)
-    check_replaceable(out_dir, RUN_FILES)
-    d = unit_direction(direction)
-    export_musen(agglomerate_dir, stage, settings, d, saving_step=saving_step)
-    run_info = {"cmusen": executable, "threads": threads}
-    try:
-        wall = execute_cmusen(stage, executable, threads)
-    except MusenError as exc:
-        _publish_failure(out_dir, {
-            "status": "failed", "engine": "musen", "error": str(exc), "log_tail": exc.log_tail,
-            "musen": {"folder": str(stage.resolve()), **run_info},
-            "settings": settings.to_dict(), "direction": list(d), "coreshell_version": __version__,
-            "units": "SI (m, s, N)",
-        })
-        raise
-    return import_musen(stage, agglomerate_dir, out_dir, settings, d,
-                        extra={**run_info, "wall_time": wall})
+    return run_test("compression", agglomerate_dir, out_dir, settings, direction, ranks=threads,
+                    engine_name="musen", musen_dir=Path(stage), saving_step=saving_step)

@@ -1,4 +1,6 @@
-"""Read what CMUSEN wrote and turn it into a run folder that ``coreshell analyze`` reads.
+"""Read what CMUSEN wrote and turn it into a run folder that ``coreshell analyze`` reads:
+the MUSEN engine's *read* (``wrapper.run.musen.engine``), and ``import-musen`` for a
+MUSEN folder run by hand.
 
 A MUSEN folder (``wrapper.run.musen.scene``) holds after the run
 
@@ -36,7 +38,6 @@ from __future__ import annotations
 
 import csv
 import gzip
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -44,7 +45,15 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
+from wrapper.deck.geometry import CompressionGeometry, compression_geometry
+from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
+from wrapper.errors import DataError
+from wrapper.fileio import check_replaceable, fmt, write_text_atomic
 from wrapper.identity import code_identity
+from wrapper.microstructure.agglomerate import Agglomerate
+from wrapper.microstructure.io import read_agglomerate
+from wrapper.run.datafile import DATA_NAME, agglomerate_data
+from wrapper.run.folder import ANALYSIS_FILES, RUN_JSON, agglomerate_record, build_run_folder
 from wrapper.run.musen.scene import (
     ACTIVITY_END,
     BONDMAP_NAME,
@@ -55,15 +64,10 @@ from wrapper.run.musen.scene import (
     musen_steps,
     musen_timing,
 )
-from wrapper.run.lammps.deck import DATA_NAME, render_deck
-from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
-from wrapper.errors import DataError
-from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish, write_text_atomic
-from wrapper.microstructure.agglomerate import Agglomerate
-from wrapper.microstructure.io import read_agglomerate
-from wrapper.run.folder import RUN_FILES, RUN_JSON, agglomerate_record
-from wrapper.run.outputs import BROKEN_RAW, FORCE_RAW, write_csvs
+from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW, write_csvs
 
+#: Every file a MUSEN run folder may hold: what a LAMMPS run leaves that the analysis reads.
+RUN_FILES = frozenset({DATA_NAME, RUN_JSON, FORCE_RAW, BROKEN_RAW, FORCE_CSV, BROKEN_CSV, *ANALYSIS_FILES})
 FORCE_TOP_CSV = f"{FORCE_TOP_MONITOR}.csv"
 FORCE_BOTTOM_CSV = f"{FORCE_BOTTOM_MONITOR}.csv"
 MONITOR_COLUMNS = ("Time[s]", "X[N]", "Y[N]", "Z[N]", "Total[N]")
@@ -327,6 +331,39 @@ def musen_raw_files(musen_dir: Path, agg: Agglomerate, deck_meta: dict[str, Any]
     }
 
 
+def write_run_data(stage: Path, agg: Agglomerate, g: CompressionGeometry, settings: SimulationSettings) -> None:
+    """The run folder's ``agglomerate.data``: the rotated agglomerate, as a LAMMPS run's."""
+    write_text_atomic(Path(stage) / DATA_NAME, agglomerate_data(agg, g.positions, settings.particles.density,
+                                                                g.z_bottom, g.z_top))
+
+
+def write_run_records(stage: Path, raw: dict[str, Any]) -> None:
+    """The raw files of :func:`musen_raw_files` and the CSVs made from them, in ``stage``."""
+    write_text_atomic(Path(stage) / FORCE_RAW, raw["force"])
+    write_text_atomic(Path(stage) / BROKEN_RAW, raw["broken"])
+    write_csvs(stage)
+
+
+def run_fields(musen_dir: Path, raw: dict[str, Any], meta: dict[str, Any], compression: CompressionSettings,
+               extra: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What ``run.json`` records of a MUSEN run read from ``musen_dir``: the keys of a LAMMPS
+    run's record that studies read, and the ``musen`` entry (``extra``: how CMUSEN ran)."""
+    return {
+        "steps_done": raw["last_step"],
+        "stopped_early": False,
+        "musen": {
+            "folder": str(Path(musen_dir).resolve()),
+            "timestep": meta["timestep"],
+            "steps": musen_steps(meta, compression),
+            "steps_done": raw["last_step"],
+            "sample_every": raw["sample_every"],
+            "n_samples": raw["n_samples"],
+            "n_broken_bonds": raw["n_broken_bonds"],
+            **(extra or {}),
+        },
+    }
+
+
 def import_musen(
     musen_dir: str | Path,
     agglomerate_dir: str | Path,
@@ -352,41 +389,24 @@ def import_musen(
     check_replaceable(out_dir, RUN_FILES)
     d = unit_direction(direction)
     agg = read_agglomerate(agglomerate_dir)
-    deck = render_deck(agg, settings, d)
-    raw = musen_raw_files(musen_dir, agg, deck.meta, settings.compression)
+    g = compression_geometry(agg, settings, d)
+    meta = g.meta()
+    raw = musen_raw_files(musen_dir, agg, meta, settings.compression)  # (its errors before anything is written)
     record = {
-        "status": "ok",
+        "status": "running",
         "engine": "musen",
         "agglomerate": agglomerate_record(agg, agglomerate_dir),
         "settings": settings.to_dict(),
         "direction": list(d),
-        "deck": deck.meta,
-        # The same keys as a LAMMPS run's record (studies read them).
-        "steps_done": raw["last_step"],
-        "stopped_early": False,
+        "deck": meta,
         "wall_time": (extra or {}).get("wall_time"),
-        "musen": {
-            "folder": str(musen_dir.resolve()),
-            "timestep": deck.meta["timestep"],
-            "steps": musen_steps(deck.meta, settings.compression),
-            "steps_done": raw["last_step"],
-            "sample_every": raw["sample_every"],
-            "n_samples": raw["n_samples"],
-            "n_broken_bonds": raw["n_broken_bonds"],
-            **(extra or {}),
-        },
         "coreshell_version": __version__,
         "model": code_identity(),  # which code made it (wrapper.identity)
         "units": "SI (m, s, N)",
     }
-    stage = new_stage(out_dir)
-    try:
-        write_text_atomic(stage / DATA_NAME, deck.data)
-        write_text_atomic(stage / FORCE_RAW, raw["force"])
-        write_text_atomic(stage / BROKEN_RAW, raw["broken"])
-        write_csvs(stage)
-        write_text_atomic(stage / RUN_JSON, json_text(record))
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
-    return record
+
+    def read(stage: Path) -> dict[str, Any]:
+        write_run_records(stage, raw)
+        return run_fields(musen_dir, raw, meta, settings.compression, extra)
+
+    return build_run_folder(out_dir, record, lambda stage: write_run_data(stage, agg, g, settings), read)

@@ -2,8 +2,9 @@
 
 MUSEN (msolids/musen) is the DEM engine the paper used. Its command-line program CMUSEN
 imports a text scene (``COMPONENT IMPORT_FROM_TEXT``), simulates it and exports results,
-all driven by a job script. This module writes, for the same agglomerate, settings and
-direction as the LAMMPS deck (``wrapper.run.lammps.deck``):
+all driven by a job script. This module writes (the engine's *write*), for the same
+agglomerate, settings and direction as the LAMMPS deck and with the same test geometry
+(``wrapper.deck.geometry``):
 
 ``scene.txt``    the text scene, in the format that MUSEN's
                  ``Modules/SimResultsStorage/ImportFromText.cpp`` reads and
@@ -44,13 +45,13 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from wrapper.deck.physics import rotation_to_z
-from wrapper.run.lammps.deck import environment, render_deck
-from wrapper.deck.settings import CompressionSettings, SimulationSettings, unit_direction
+from wrapper.deck.geometry import CompressionGeometry, compression_geometry
+from wrapper.deck.settings import CompressionSettings, SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, fmt, new_stage, publish, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
+from wrapper.run.templating import environment
 
 SCENE_NAME = "scene.txt"
 SCRIPT_NAME = "script.txt"
@@ -100,10 +101,10 @@ _AT_REST = "15 0 0 0 16 0 0 0 18 0 20 0 0 0"
 
 @dataclass(frozen=True)
 class MusenTiming:
-    """The times [s] of the MUSEN job, derived from the LAMMPS deck's numbers.
+    """The times [s] of the MUSEN job, derived from the test's numbers (the LAMMPS deck's).
 
     ``steps`` is the number of time steps to ``max_deformation`` (plus twice the platen
-    gap), as the deck computes it before rounding up to whole chunks; ``end_time`` is
+    gap), as the geometry computes it before rounding up to whole chunks; ``end_time`` is
     ``steps`` x ``timestep``. The upper platen moves until ``motion_end`` (1 % past the
     end, so it still moves during MUSEN's last step); the bonds are exported from the
     saved time points in [``export_begin``, ``export_end``] around the end.
@@ -122,7 +123,7 @@ class MusenTiming:
 
 
 def musen_steps(meta: dict[str, Any], compression: CompressionSettings) -> int:
-    """Time steps to the final deformation: the deck's formula without its chunking."""
+    """Time steps to the final deformation: the geometry's formula without its chunking."""
     travel = compression.max_deformation * meta["height"] + 2.0 * meta["platen_gap"]
     return int(math.ceil(travel / (compression.speed * meta["timestep"])))
 
@@ -147,7 +148,7 @@ def musen_end_step(end_time: float, timestep: float) -> int:
 
 def musen_timing(meta: dict[str, Any], compression: CompressionSettings,
                  saving_step: float = DEFAULT_SAVING_STEP) -> MusenTiming:
-    """The job's times from the deck's ``meta`` (time step, height, gap) and the loading."""
+    """The job's times from the geometry's ``meta`` (time step, height, gap) and the loading."""
     if not (isinstance(saving_step, (int, float)) and math.isfinite(saving_step) and saving_step > 0):
         raise ParameterError(f"saving_step must be a positive number of seconds, got {saving_step!r}")
     saving_step = float(saving_step)
@@ -301,9 +302,9 @@ def script_path(value: Any) -> str:
 
 @lru_cache(maxsize=1)
 def script_environment() -> jinja2.Environment:
-    """The deck's Jinja environment (``num``, ``int``) plus the ``path`` filter.
+    """The engines' Jinja environment (``num``, ``int``) plus the ``path`` filter.
 
-    An overlay with its own filter table, so the deck's environment stays as it is.
+    An overlay with its own filter table, so the decks' environment stays as it is.
     """
     base = environment()
     env = base.overlay()
@@ -337,20 +338,32 @@ def script_text(timing: MusenTiming, speed: float, folder: str = ".") -> str:
 class MusenInput:
     """The texts of a MUSEN folder and the numbers they were made from.
 
-    ``meta`` holds the LAMMPS deck's ``meta`` (time step, heights, rotation, ...) under
-    ``deck`` and the job's times under ``musen`` (SI units).
+    ``meta`` holds the test geometry's ``meta`` (time step, heights, rotation, ...) under
+    ``deck`` (as a LAMMPS run's record names it) and the job's times under ``musen`` (SI
+    units); ``geometry`` is that geometry.
     """
 
     scene: str
     script: str
     bondmap: str
     meta: dict[str, Any]
+    geometry: CompressionGeometry
 
     def write(self, folder: Path) -> None:
         folder = Path(folder)
         write_text_atomic(folder / SCENE_NAME, self.scene)
         write_text_atomic(folder / SCRIPT_NAME, self.script)
         write_text_atomic(folder / BONDMAP_NAME, self.bondmap)
+
+    def publish(self, out_dir: Path) -> None:
+        """Write the MUSEN folder ``out_dir``, built beside it and renamed into place (all
+        or nothing)."""
+        stage = new_stage(out_dir)
+        try:
+            self.write(stage)
+            publish(stage, out_dir)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 def render_musen(
@@ -363,19 +376,18 @@ def render_musen(
 ) -> MusenInput:
     """Scene, script and bond map for compressing ``agg`` along ``direction`` in MUSEN.
 
-    The agglomerate is rotated as the LAMMPS deck rotates it (``direction`` -> +z); the
-    platens, time step and length of the run are the deck's (``render_deck(...).meta``).
+    The agglomerate is rotated as for every engine (``direction`` -> +z); the platens,
+    time step and length of the run are the test's (:func:`compression_geometry`).
     ``folder`` is how the script names the folder of its files (default ``.``: CMUSEN runs
     in that folder).
     """
-    d = unit_direction(direction)
-    meta = render_deck(agg, settings, d).meta
+    g = compression_geometry(agg, settings, direction)
+    meta = g.meta()
     timing = musen_timing(meta, settings.compression, saving_step)
-    positions = agg.positions @ rotation_to_z(d).T
-    scene = scene_text(agg, settings, positions, meta["z_bottom"], meta["z_top"])
+    scene = scene_text(agg, settings, g.positions, g.z_bottom, g.z_top)
     script = script_text(timing, settings.compression.speed, folder)
     return MusenInput(scene=scene, script=script, bondmap=bondmap_text(agg),
-                      meta={"deck": meta, "musen": timing.to_dict()})
+                      meta={"deck": meta, "musen": timing.to_dict()}, geometry=g)
 
 
 def export_musen(
@@ -391,10 +403,5 @@ def export_musen(
     out_dir = Path(out_dir)
     check_replaceable(out_dir, MUSEN_FILES)
     musen = render_musen(read_agglomerate(agglomerate_dir), settings, direction, saving_step=saving_step)
-    stage = new_stage(out_dir)
-    try:
-        musen.write(stage)
-        publish(stage, out_dir)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)
+    musen.publish(out_dir)
     return musen

@@ -1,0 +1,62 @@
+"""The Jinja environment every engine renders its input with (``templates/``).
+
+Only numbers reach an input file: the ``num`` filter renders a finite real number as
+exact text and ``int`` an integer, and refuse anything else (LAMMPS has a ``shell``
+command, so no text may pass); ``StrictUndefined`` refuses a value the renderer forgot.
+The LAMMPS decks (``wrapper.run.lammps.deck``) and MUSEN's job script
+(``wrapper.run.musen.scene``, with a ``path`` filter of its own) use it.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import jinja2
+import numpy as np
+
+from wrapper.fileio import fmt
+
+#: A template every installation has: where it lies is the template folder.
+_MARKER = "compress.lmp.j2"
+
+
+def _template_dir() -> Path:
+    """The templates shipped with the package (``wrapper/templates`` once installed) or,
+    in a checkout (an editable install), the top-level ``templates/`` folder."""
+    package = Path(__file__).resolve().parents[1]  # wrapper/ (this file: wrapper/run/templating.py)
+    for folder in (package / "templates", package.parent / "templates"):
+        if (folder / _MARKER).is_file():
+            return folder
+    raise FileNotFoundError(f"the deck templates are missing: neither {package / 'templates'} nor "
+                            f"{package.parent / 'templates'} holds {_MARKER}")
+
+
+def _num(value: Any) -> str:
+    """Jinja filter: a finite real number as exact text; anything else is refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise TypeError(f"only numbers may be rendered into a LAMMPS deck, got {value!r}")
+    if not math.isfinite(value):
+        raise TypeError(f"non-finite number {value!r} cannot be rendered into a LAMMPS deck")
+    return fmt(value) if isinstance(value, (float, np.floating)) else str(int(value))
+
+
+def _int(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise TypeError(f"only integers may be rendered here, got {value!r}")
+    return str(int(value))
+
+
+@lru_cache(maxsize=1)
+def environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(_template_dir())),
+        undefined=jinja2.StrictUndefined,
+        autoescape=False,
+        keep_trailing_newline=True,
+    )
+    env.filters["num"] = _num
+    env.filters["int"] = _int
+    return env
