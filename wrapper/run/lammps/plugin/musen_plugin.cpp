@@ -4,12 +4,27 @@
 #include "bond_musen_elastic.h"
 #include "fix_musen_bond_state.h"
 #include "fix_musen_broken.h"
+#include "fix_musen_contact_state.h"
 #include "fix_musen_nve.h"
 #include "fix_musen_rolling.h"
+#include "fix_musen_wall.h"
+#include "pair_musen_hertz_mindlin.h"
 #include "lammps.h"
 
 using namespace LAMMPS_NS;
 
+static void *pair_creator(void *lmp)
+{
+  return new PairMusenHertzMindlin((LAMMPS *) lmp);
+}
+static void *contact_state_creator(void *lmp, int argc, char **argv)
+{
+  return new FixMusenContactState((LAMMPS *) lmp, argc, argv);
+}
+static void *wall_creator(void *lmp, int argc, char **argv)
+{
+  return new FixMusenWall((LAMMPS *) lmp, argc, argv);
+}
 static void *bond_creator(void *lmp)
 {
   return new BondMusenElastic((LAMMPS *) lmp);
@@ -39,6 +54,12 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.author = "coreshell (after MUSEN's ModelSBElastic and HertzMindlin)";
   plugin.handle = handle;
 
+  plugin.style = "pair";
+  plugin.name = "musen/hertz-mindlin";
+  plugin.info = "MUSEN's Hertz-Mindlin contact with its rolling resistance, its own contact history";
+  plugin.creator.v1 = (coreshell_plugin_factory1 *) &pair_creator;
+  (*reg)(&plugin, lmp);
+
   plugin.style = "bond";
   plugin.name = "musen/elastic";
   plugin.info = "MUSEN's elastic solid bond (incremental forces and moments, MUSEN's breakage)";
@@ -54,6 +75,16 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.name = "MUSEN/BROKEN";
   plugin.info = "internal: broken bonds of bond_style musen/elastic as a local array";
   plugin.creator.v2 = (coreshell_plugin_factory2 *) &broken_creator;
+  (*reg)(&plugin, lmp);
+
+  plugin.name = "MUSEN/CONTACT/STATE";
+  plugin.info = "internal: contact history of pair_style musen/hertz-mindlin";
+  plugin.creator.v2 = (coreshell_plugin_factory2 *) &contact_state_creator;
+  (*reg)(&plugin, lmp);
+
+  plugin.name = "musen/wall";
+  plugin.info = "MUSEN's particle-wall Hertz-Mindlin with rolling resistance for (moving) planes";
+  plugin.creator.v2 = (coreshell_plugin_factory2 *) &wall_creator;
   (*reg)(&plugin, lmp);
 
   plugin.name = "musen/rolling";

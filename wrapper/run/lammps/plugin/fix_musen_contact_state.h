@@ -1,0 +1,78 @@
+/* Contact history of pair_style musen/hertz-mindlin, kept with the atoms.
+
+   MUSEN's Hertz-Mindlin contact carries one vector per touching pair: its tangential
+   overlap u_t [m], reset when the spheres part. The wheel's LAMMPS ships no
+   fix_neigh_history.h, so this internal fix (style MUSEN/CONTACT/STATE, created by the
+   pair style) keeps it the same way: between reneighbourings aligned with the pair
+   style's half neighbour list (`pairstore`, three numbers per list entry, found by
+   `first[i] + jj`), and per atom (the partner's tag and the vector, for each touching
+   partner) when atoms move between ranks, are sorted, or are written to a restart file.
+   Before reneighbouring (pre_exchange) the list copy is written to both atoms of each
+   touching pair that this rank owns; after the list is rebuilt (post_neighbor) each entry
+   looks its partner up in its atom's row. A pair of an owned and a ghost atom is in both
+   ranks' lists only with newton_pair off, which the pair style therefore requires where
+   there are ghost atoms (more than one rank, periodic boundaries).
+
+   u_t is stored the way MUSEN's source (src) sphere sees the contact, src being the lower
+   atom id, so both atoms keep the same numbers and every rank computes a pair the same
+   way round. The fix also holds the pair style's running sums of dissipated energy, so a
+   restart carries them on. */
+#ifndef CORESHELL_FIX_MUSEN_CONTACT_STATE_H
+#define CORESHELL_FIX_MUSEN_CONTACT_STATE_H
+
+#include "fix.h"
+
+namespace LAMMPS_NS {
+
+class FixMusenContactState : public Fix {
+ public:
+  static constexpr int NVALUE = 3;             // u_t
+  static constexpr int ENTRY = NVALUE + 1;     // per partner: tag, u_t
+  static constexpr int NSUM = 4;               // dissipated energies, see the pair style
+
+  FixMusenContactState(class LAMMPS *, int, char **);
+  ~FixMusenContactState() override;
+  int setmask() override;
+  void setup_pre_exchange() override;
+  void pre_exchange() override;
+  void min_pre_exchange() override;
+  void setup_post_neighbor() override;
+  void post_neighbor() override;
+  void min_post_neighbor() override;
+  void post_run() override;
+  double memory_usage() override;
+
+  void grow_arrays(int) override;
+  void copy_arrays(int, int, int) override;
+  int pack_exchange(int, double *) override;
+  int unpack_exchange(int, double *) override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
+  int pack_restart(int, double *) override;
+  void unpack_restart(int, int) override;
+  int size_restart(int) override;
+  int maxsize_restart() override;
+
+  class NeighList *list;    // the pair style's half list (set by the pair style)
+  double *pairstore;        // [3 * entries of list]: u_t of each list entry
+  int *first;               // [nlocal]: first entry of atom i in pairstore (units of 3)
+  double sums[NSUM];        // this rank's running sums of dissipated energy [J]
+
+ private:
+  int maxpartner;        // entries per atom row
+  int nlocal_neigh;      // owned atoms when the list was built
+  int nmax_atom;         // rows of atomstate
+  int nmax_first;
+  long nmax_pair;
+  int list_valid;        // 1 if pairstore holds the current state
+  double **atomstate;    // [nmax][1 + ENTRY * maxpartner]: count, then (tag, u_t) entries
+
+  void widen(int);
+  void append(int i, tagint partner, const double *u);
+  void store_to_atoms();
+  void load_from_atoms();
+};
+
+}    // namespace LAMMPS_NS
+
+#endif

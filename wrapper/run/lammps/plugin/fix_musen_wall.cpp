@@ -1,0 +1,410 @@
+/* See fix_musen_wall.h and docs/plugin/fix_musen_wall.md.
+
+   CModelPWHertzMindlin::CalculatePW (MUSEN, Models/ParticleWall/PWHertzMindlin) step by
+   step for a plane wall: the contact point is the centre's projection on the plane, rc
+   the vector from it to the centre, the wall's normal points to the spheres' side. */
+#include "fix_musen_wall.h"
+
+#include "atom.h"
+#include "comm.h"
+#include "error.h"
+#include "force.h"
+#include "memory.h"
+#include "update.h"
+
+#include <cmath>
+#include <cstring>
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+namespace {
+constexpr double SQRT_5_6_2 = 1.825741858350553711523232609336;    // MUSEN's _2_SQRT_5_6
+constexpr double MIN_SIGNIFICANT = 1e-100;
+constexpr double PI = 3.14159265358979323846;
+
+inline bool significant(const double *v)
+{
+  return fabs(v[0]) > MIN_SIGNIFICANT || fabs(v[1]) > MIN_SIGNIFICANT || fabs(v[2]) > MIN_SIGNIFICANT;
+}
+inline double dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+inline void cross(const double *a, const double *b, double *c)
+{
+  c[0] = a[1] * b[2] - a[2] * b[1];
+  c[1] = a[2] * b[0] - a[0] * b[2];
+  c[2] = a[0] * b[1] - a[1] * b[0];
+}
+}    // namespace
+
+FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
+    Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), local_elastic(0.0), total_valid(0),
+    last_ft(nullptr), last_tag(nullptr), nmax_last(0), last_step(-1), last_nlocal(-1)
+{
+  const char *usage = "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ...";
+  if (narg < 8) error->all(FLERR, "Illegal fix musen/wall command: {}", usage);
+  estar = utils::numeric(FLERR, arg[3], false, lmp);
+  gstar = utils::numeric(FLERR, arg[4], false, lmp);
+  restitution = utils::numeric(FLERR, arg[5], false, lmp);
+  mu_s = utils::numeric(FLERR, arg[6], false, lmp);
+  mu_r = utils::numeric(FLERR, arg[7], false, lmp);
+  if (!(estar > 0.0)) error->all(FLERR, "Illegal fix musen/wall command: E* must be > 0, got {}", arg[3]);
+  if (!(gstar > 0.0)) error->all(FLERR, "Illegal fix musen/wall command: G* must be > 0, got {}", arg[4]);
+  if (!(restitution > 0.0 && restitution <= 1.0))
+    error->all(FLERR, "Illegal fix musen/wall command: the restitution coefficient e must be in (0, 1], got {}", arg[5]);
+  if (!(mu_s >= 0.0)) error->all(FLERR, "Illegal fix musen/wall command: mu_s must be >= 0, got {}", arg[6]);
+  if (!(mu_r >= 0.0)) error->all(FLERR, "Illegal fix musen/wall command: mu_r must be >= 0, got {}", arg[7]);
+  alpha = log(restitution) / sqrt(PI * PI + pow(log(restitution), 2));
+
+  int iarg = 8;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "plane") == 0) {
+      if (iarg + 4 > narg) error->all(FLERR, "Illegal fix musen/wall command: plane needs DIM SIDE POS: {}", usage);
+      Plane p;
+      const char *dim = arg[iarg + 1];
+      if (strcmp(dim, "x") == 0) p.dim = 0;
+      else if (strcmp(dim, "y") == 0) p.dim = 1;
+      else if (strcmp(dim, "z") == 0) p.dim = 2;
+      else error->all(FLERR, "Illegal fix musen/wall command: plane dimension must be x, y or z, got {}", dim);
+      if (strcmp(arg[iarg + 2], "lo") == 0) p.sign = 1.0;
+      else if (strcmp(arg[iarg + 2], "hi") == 0) p.sign = -1.0;
+      else error->all(FLERR, "Illegal fix musen/wall command: plane side must be lo or hi, got {}", arg[iarg + 2]);
+      p.pos0 = utils::numeric(FLERR, arg[iarg + 3], false, lmp);
+      p.velocity = 0.0;
+      iarg += 4;
+      if (iarg < narg && strcmp(arg[iarg], "velocity") == 0) {
+        if (iarg + 2 > narg) error->all(FLERR, "Illegal fix musen/wall command: velocity needs a value");
+        p.velocity = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        iarg += 2;
+      }
+      planes.push_back(p);
+    } else {
+      error->all(FLERR, "Illegal fix musen/wall keyword: {} ({})", arg[iarg], usage);
+    }
+  }
+  nplanes = (int) planes.size();
+  if (nplanes == 0) error->all(FLERR, "Illegal fix musen/wall command: no plane ({})", usage);
+
+  scalar_flag = 1;
+  global_freq = 1;
+  extscalar = 1;
+  vector_flag = 1;
+  size_vector = PER_PLANE * nplanes + 1 + NSUM;
+  extvector = 1;
+  energy_global_flag = 1;
+  restart_global = 1;
+  restart_peratom = 1;
+  maxexchange = 3 * nplanes;
+  local.assign(PER_PLANE * nplanes, 0.0);
+  total.assign(size_vector, 0.0);
+  for (double &s : sums) s = 0.0;
+
+  grow_arrays(atom->nmax);
+  atom->add_callback(Atom::GROW);
+  atom->add_callback(Atom::RESTART);
+}
+
+FixMusenWall::~FixMusenWall()
+{
+  atom->delete_callback(id, Atom::GROW);
+  atom->delete_callback(id, Atom::RESTART);
+  memory->destroy(history);
+  memory->destroy(last_ft);
+  memory->destroy(last_tag);
+}
+
+int FixMusenWall::setmask()
+{
+  return POST_FORCE;
+}
+
+void FixMusenWall::init()
+{
+  if (!atom->radius_flag || !atom->rmass_flag || !atom->omega_flag || !atom->torque_flag)
+    error->all(FLERR, "Fix musen/wall needs atoms with radius, mass, omega and torque (atom_style sphere or bpm/sphere)");
+  if (update->whichflag == 2)
+    error->all(FLERR, "Fix musen/wall cannot be minimized: its tangential force depends on the path; use run");
+  last_step = -1;
+}
+
+double FixMusenWall::time_now() const
+{
+  return update->atime + (update->ntimestep - update->atimestep) * update->dt;
+}
+
+void FixMusenWall::setup(int /*vflag*/)
+{
+  if (can_replay()) {
+    double **f = atom->f, **torque = atom->torque;
+    for (int i = 0; i < atom->nlocal; i++)
+      for (int k = 0; k < 3; k++) {
+        f[i][k] += last_ft[i][k];
+        torque[i][k] += last_ft[i][3 + k];
+      }
+    total_valid = 0;
+    return;
+  }
+  apply(false);
+}
+
+void FixMusenWall::post_force(int /*vflag*/)
+{
+  apply(true);
+}
+
+bool FixMusenWall::can_replay() const
+{
+  if (update->ntimestep != last_step || atom->nlocal != last_nlocal) return false;
+  tagint *tag = atom->tag;
+  for (int i = 0; i < atom->nlocal; i++)
+    if (tag[i] != last_tag[i]) return false;
+  return true;
+}
+
+void FixMusenWall::apply(bool advance)
+{
+  double **x = atom->x, **v = atom->v, **f = atom->f, **omega = atom->omega, **torque = atom->torque;
+  double *radius = atom->radius, *rmass = atom->rmass;
+  int *mask = atom->mask;
+  tagint *tag = atom->tag;
+  const int nlocal = atom->nlocal;
+  const double dt = update->dt;
+  const double t = time_now();
+
+  if (advance && atom->nmax > nmax_last) {
+    nmax_last = atom->nmax;
+    memory->destroy(last_ft);
+    memory->destroy(last_tag);
+    memory->create(last_ft, nmax_last, 6, "musen/wall:last_ft");
+    memory->create(last_tag, nmax_last, "musen/wall:last_tag");
+  }
+  if (advance)
+    for (int i = 0; i < nlocal; i++) {
+      for (int k = 0; k < 6; k++) last_ft[i][k] = 0.0;
+      last_tag[i] = tag[i];
+    }
+  for (int p = 0; p < nplanes; p++)
+    for (int k = 0; k < 4; k++) local[PER_PLANE * p + k] = 0.0;    // the work runs on
+  local_elastic = 0.0;
+
+  for (int p = 0; p < nplanes; p++) {
+    const Plane &pl = planes[p];
+    const double pos = pl.pos0 + pl.velocity * t;
+    double nvec[3] = {0.0, 0.0, 0.0};    // NormalVector(): towards the spheres
+    nvec[pl.dim] = pl.sign;
+    double vwall[3] = {0.0, 0.0, 0.0};
+    vwall[pl.dim] = pl.velocity;
+    double *out = &local[PER_PLANE * p];
+    for (int i = 0; i < nlocal; i++) {
+      if (!(mask[i] & groupbit)) continue;
+      double *u = &history[i][3 * p];
+      const double r = radius[i];
+      // rc = centre - contact point (the projection on the plane)
+      double rc[3] = {0.0, 0.0, 0.0};
+      rc[pl.dim] = x[i][pl.dim] - pos;
+      const double rc_len = sqrt(rc[0] * rc[0] + rc[1] * rc[1] + rc[2] * rc[2]);
+      // normal overlap; only a sphere whose centre is on the wall's side touches it
+      const double overlap = r - rc_len;
+      if (!(overlap > 0.0) || !(rc[pl.dim] * pl.sign > 0.0)) {
+        if (advance) u[0] = u[1] = u[2] = 0.0;
+        continue;
+      }
+      const double rcn[3] = {rc[0] / rc_len, rc[1] / rc_len, rc[2] / rc_len};
+      const double *w = omega[i];
+      const double m = rmass[i];
+
+      // normal and tangential relative velocity (no rotating walls)
+      double rcn_w[3];
+      cross(rcn, w, rcn_w);
+      const double rel[3] = {v[i][0] - vwall[0] + rcn_w[0] * r, v[i][1] - vwall[1] + rcn_w[1] * r,
+                             v[i][2] - vwall[2] + rcn_w[2] * r};
+      const double vn = dot(nvec, rel);
+      const double tv[3] = {rel[0] - vn * nvec[0], rel[1] - vn * nvec[1], rel[2] - vn * nvec[2]};
+
+      // radius of the contact area
+      const double area_r = sqrt(r * overlap);
+
+      // normal force with damping
+      const double kn = 2 * estar * area_r;
+      const double fc = 2. / 3. * overlap * kn * fabs(dot(rcn, nvec));
+      const double fd = SQRT_5_6_2 * alpha * vn * sqrt(kn * m);
+      const double fn = fc + fd;
+
+      // rotate old tangential overlap
+      double ut[3];
+      {
+        const double nu = dot(nvec, u);
+        double rot[3] = {u[0] - nvec[0] * nu, u[1] - nvec[1] * nu, u[2] - nvec[2] * nu};
+        if (significant(rot)) {
+          const double scale = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) /
+              sqrt(rot[0] * rot[0] + rot[1] * rot[1] + rot[2] * rot[2]);
+          rot[0] *= scale;
+          rot[1] *= scale;
+          rot[2] *= scale;
+        }
+        ut[0] = rot[0] + tv[0] * dt;
+        ut[1] = rot[1] + tv[1] * dt;
+        ut[2] = rot[2] + tv[2] * dt;
+      }
+
+      // tangential force with damping
+      const double kt = 8 * gstar * area_r;
+      const double fs[3] = {-kt * ut[0], -kt * ut[1], -kt * ut[2]};
+      const double ctd = SQRT_5_6_2 * alpha * sqrt(kt * m);
+      const double ftd[3] = {tv[0] * ctd, tv[1] * ctd, tv[2] * ctd};
+
+      // check slipping condition and calculate total tangential force
+      double ft[3];
+      const double fs_len = sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]);
+      const double friction = mu_s * fabs(fn);
+      const bool slides = fs_len > friction;
+      double slide_loss = 0.0;
+      if (slides) {
+        const double trial = ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2];
+        for (int k = 0; k < 3; k++) {
+          ft[k] = fs[k] * friction / fs_len;
+          ut[k] = ft[k] / -kt;
+        }
+        slide_loss = 0.5 * kt * (trial - (ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2]));
+      } else {
+        for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
+      }
+
+      // rolling torque
+      double roll[3] = {0.0, 0.0, 0.0};
+      double w_len = 0.0;
+      if (mu_r != 0.0 && significant(w)) {
+        w_len = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+        const double scale = -mu_r * fabs(fc) * r / w_len;
+        for (int k = 0; k < 3; k++) roll[k] = w[k] * scale;
+      }
+
+      // final forces and moments
+      double nft[3];
+      cross(nvec, ft, nft);
+      const double tot[3] = {nvec[0] * fn + ft[0], nvec[1] * fn + ft[1], nvec[2] * fn + ft[2]};
+      const double mom[3] = {nft[0] * -r + roll[0], nft[1] * -r + roll[1], nft[2] * -r + roll[2]};
+      for (int k = 0; k < 3; k++) {
+        f[i][k] += tot[k];
+        torque[i][k] += mom[k];
+      }
+      out[0] += tot[0];
+      out[1] += tot[1];
+      out[2] += tot[2];
+      out[3] += 1.0;
+      const double *us = advance ? ut : u;
+      local_elastic += (2.0 / 5.0) * fabs(fc) * overlap + 0.5 * kt * dot(us, us);
+      if (advance) {
+        for (int k = 0; k < 3; k++) {
+          u[k] = ut[k];
+          last_ft[i][k] += tot[k];
+          last_ft[i][3 + k] += mom[k];
+        }
+        out[4] += dot(tot, vwall) * dt;    // work of the plane on the sphere
+        sums[0] += -fd * vn * dt;
+        if (slides) sums[2] += slide_loss;
+        else sums[1] += -dot(ftd, tv) * dt;
+        if (mu_r != 0.0) sums[3] += mu_r * fabs(fc) * r * w_len * dt;
+      }
+    }
+  }
+  if (advance) {
+    last_step = update->ntimestep;
+    last_nlocal = nlocal;
+  }
+  total_valid = 0;
+}
+
+double FixMusenWall::compute_vector(int n)
+{
+  if (!total_valid) {
+    const int m = PER_PLANE * nplanes;
+    std::vector<double> mine(size_vector);
+    for (int k = 0; k < m; k++) mine[k] = local[k];
+    mine[m] = local_elastic;
+    for (int k = 0; k < NSUM; k++) mine[m + 1 + k] = sums[k];
+    MPI_Allreduce(mine.data(), total.data(), size_vector, MPI_DOUBLE, MPI_SUM, world);
+    total_valid = 1;
+  }
+  return total[n];
+}
+
+double FixMusenWall::compute_scalar()
+{
+  return compute_vector(PER_PLANE * nplanes);
+}
+
+void FixMusenWall::grow_arrays(int nmax)
+{
+  memory->grow(history, nmax, 3 * nplanes, "musen/wall:history");
+  for (int i = nmax_hist; i < nmax; i++)
+    for (int k = 0; k < 3 * nplanes; k++) history[i][k] = 0.0;
+  if (nmax > nmax_hist) nmax_hist = nmax;
+}
+
+void FixMusenWall::copy_arrays(int i, int j, int /*delflag*/)
+{
+  memcpy(history[j], history[i], 3 * nplanes * sizeof(double));
+}
+
+int FixMusenWall::pack_exchange(int i, double *buf)
+{
+  for (int k = 0; k < 3 * nplanes; k++) buf[k] = history[i][k];
+  return 3 * nplanes;
+}
+
+int FixMusenWall::unpack_exchange(int nlocal, double *buf)
+{
+  for (int k = 0; k < 3 * nplanes; k++) history[nlocal][k] = buf[k];
+  return 3 * nplanes;
+}
+
+// Global part: the number of planes, each plane's work so far, the dissipated energies.
+void FixMusenWall::write_restart(FILE *fp)
+{
+  std::vector<double> mine(nplanes + NSUM), all(nplanes + NSUM);
+  for (int p = 0; p < nplanes; p++) mine[p] = local[PER_PLANE * p + 4];
+  for (int k = 0; k < NSUM; k++) mine[nplanes + k] = sums[k];
+  MPI_Allreduce(mine.data(), all.data(), nplanes + NSUM, MPI_DOUBLE, MPI_SUM, world);
+  if (comm->me == 0) {
+    int size = (1 + nplanes + NSUM) * sizeof(double);
+    double n = nplanes;
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(&n, sizeof(double), 1, fp);
+    fwrite(all.data(), sizeof(double), nplanes + NSUM, fp);
+  }
+}
+
+void FixMusenWall::restart(char *buf)
+{
+  double *data = (double *) buf;
+  if (static_cast<int>(data[0]) != nplanes)
+    error->all(FLERR, "Fix musen/wall: the restart file has {} planes for fix {}, this command {}",
+               static_cast<int>(data[0]), id, nplanes);
+  const int me = comm->me;
+  for (int p = 0; p < nplanes; p++) local[PER_PLANE * p + 4] = me == 0 ? data[1 + p] : 0.0;
+  for (int k = 0; k < NSUM; k++) sums[k] = me == 0 ? data[1 + nplanes + k] : 0.0;
+}
+
+int FixMusenWall::pack_restart(int i, double *buf)
+{
+  buf[0] = 3 * nplanes + 1;
+  for (int k = 0; k < 3 * nplanes; k++) buf[k + 1] = history[i][k];
+  return 3 * nplanes + 1;
+}
+
+void FixMusenWall::unpack_restart(int nlocal, int nth)
+{
+  double **extra = atom->extra;
+  int m = 0;
+  for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
+  m++;
+  for (int k = 0; k < 3 * nplanes; k++) history[nlocal][k] = extra[nlocal][m++];
+}
+
+int FixMusenWall::size_restart(int /*i*/) { return 3 * nplanes + 1; }
+int FixMusenWall::maxsize_restart() { return 3 * nplanes + 1; }
+
+double FixMusenWall::memory_usage()
+{
+  return (double) nmax_hist * 3 * nplanes * sizeof(double) + (double) nmax_last * (6 * sizeof(double) + sizeof(tagint));
+}
