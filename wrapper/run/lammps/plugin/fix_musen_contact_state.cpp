@@ -14,13 +14,14 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), maxpartner(8), nlocal_neigh(0),
+    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
+    last_natoms(-1), maxpartner(8), nlocal_neigh(0),
     nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), atomstate(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/CONTACT/STATE command (internal fix)");
   if (!atom->tag_enable) error->all(FLERR, "pair musen/hertz-mindlin needs atom IDs");
   for (double &s : sums) s = 0.0;
-  maxexchange = 1 + ENTRY * maxpartner;
+  maxexchange = LAST + 1 + ENTRY * maxpartner;
   maxexchange_dynamic = 1;    // rows widen when a sphere touches more partners
   restart_global = 1;         // the running sums; the list copy written back first
   restart_peratom = 1;        // the contacts, per atom
@@ -34,6 +35,7 @@ FixMusenContactState::~FixMusenContactState()
   atom->delete_callback(id, Atom::GROW);
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(atomstate);
+  memory->destroy(lastft);
   memory->destroy(first);
   memory->sfree(pairstore);
 }
@@ -59,7 +61,7 @@ void FixMusenContactState::widen(int n)
   memory->destroy(atomstate);
   atomstate = grown;
   maxpartner = wider;
-  maxexchange = now;
+  maxexchange = LAST + now;
 }
 
 void FixMusenContactState::append(int i, tagint partner, const double *u)
@@ -172,8 +174,11 @@ void FixMusenContactState::grow_arrays(int nmax)
 {
   const int width = 1 + ENTRY * maxpartner;
   memory->grow(atomstate, nmax, width, "musen/contact/state:atomstate");
-  for (int i = nmax_atom; i < nmax; i++)
+  memory->grow(lastft, nmax, LAST, "musen/contact/state:lastft");
+  for (int i = nmax_atom; i < nmax; i++) {
     for (int k = 0; k < width; k++) atomstate[i][k] = 0.0;
+    for (int k = 0; k < LAST; k++) lastft[i][k] = 0.0;
+  }
   if (nmax > nmax_atom) nmax_atom = nmax;
 }
 
@@ -181,21 +186,25 @@ void FixMusenContactState::copy_arrays(int i, int j, int /*delflag*/)
 {
   const int n = static_cast<int>(atomstate[i][0]);
   memcpy(atomstate[j], atomstate[i], (1 + ENTRY * n) * sizeof(double));
+  memcpy(lastft[j], lastft[i], LAST * sizeof(double));
 }
 
+// per atom: the last forces (LAST numbers), then the row (count, entries)
 int FixMusenContactState::pack_exchange(int i, double *buf)
 {
+  memcpy(buf, lastft[i], LAST * sizeof(double));
   const int n = 1 + ENTRY * static_cast<int>(atomstate[i][0]);
-  memcpy(buf, atomstate[i], n * sizeof(double));
-  return n;
+  memcpy(buf + LAST, atomstate[i], n * sizeof(double));
+  return LAST + n;
 }
 
 int FixMusenContactState::unpack_exchange(int nlocal, double *buf)
 {
-  const int n = static_cast<int>(buf[0]);
+  memcpy(lastft[nlocal], buf, LAST * sizeof(double));
+  const int n = static_cast<int>(buf[LAST]);
   widen(n);
-  memcpy(atomstate[nlocal], buf, (1 + ENTRY * n) * sizeof(double));
-  return 1 + ENTRY * n;
+  memcpy(atomstate[nlocal], buf + LAST, (1 + ENTRY * n) * sizeof(double));
+  return LAST + 1 + ENTRY * n;
 }
 
 // Global part (called on every rank before the atoms are packed): the list copy goes back
@@ -209,30 +218,33 @@ void FixMusenContactState::write_restart(FILE *fp)
   double total[NSUM];
   MPI_Allreduce(sums, total, NSUM, MPI_DOUBLE, MPI_SUM, world);
   if (comm->me == 0) {
-    int size = (NSUM + 1) * sizeof(double);
-    double data[NSUM + 1];
+    int size = (NSUM + 3) * sizeof(double);
+    double data[NSUM + 3];
     data[0] = NVALUE;
     for (int k = 0; k < NSUM; k++) data[k + 1] = total[k];
+    data[NSUM + 1] = (double) last_step;
+    data[NSUM + 2] = (double) last_natoms;
     fwrite(&size, sizeof(int), 1, fp);
-    fwrite(data, sizeof(double), NSUM + 1, fp);
+    fwrite(data, sizeof(double), NSUM + 3, fp);
   }
 }
 
 void FixMusenContactState::restart(char *buf)
 {
-  double data[NSUM + 1];
+  double data[NSUM + 3];
   memcpy(data, buf, sizeof(data));
   if (static_cast<int>(data[0]) != NVALUE)
     error->all(FLERR, "musen/hertz-mindlin: the restart file's contact history has {} numbers per contact, this "
                       "version {}", static_cast<int>(data[0]), NVALUE);
   for (int k = 0; k < NSUM; k++) sums[k] = comm->me == 0 ? data[k + 1] : 0.0;
+  last_step = (bigint) data[NSUM + 1];
+  last_natoms = (bigint) data[NSUM + 2];
 }
 
 int FixMusenContactState::pack_restart(int i, double *buf)
 {
-  const int n = 1 + ENTRY * static_cast<int>(atomstate[i][0]);
+  const int n = pack_exchange(i, buf + 1);
   buf[0] = n + 1;    // LAMMPS's layout: each fix's part starts with its length
-  memcpy(buf + 1, atomstate[i], n * sizeof(double));
   return n + 1;
 }
 
@@ -242,13 +254,11 @@ void FixMusenContactState::unpack_restart(int nlocal, int nth)
   int m = 0;
   for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
   m++;
-  const int n = static_cast<int>(extra[nlocal][m]);
-  widen(n);
-  memcpy(atomstate[nlocal], &extra[nlocal][m], (1 + ENTRY * n) * sizeof(double));
+  unpack_exchange(nlocal, &extra[nlocal][m]);
   list_valid = 0;
 }
 
-int FixMusenContactState::size_restart(int i) { return 2 + ENTRY * static_cast<int>(atomstate[i][0]); }
+int FixMusenContactState::size_restart(int i) { return LAST + 2 + ENTRY * static_cast<int>(atomstate[i][0]); }
 
 int FixMusenContactState::maxsize_restart()
 {
@@ -258,11 +268,11 @@ int FixMusenContactState::maxsize_restart()
     if (n > most) most = n;
   }
   MPI_Allreduce(&most, &all, 1, MPI_INT, MPI_MAX, world);
-  return 2 + ENTRY * all;
+  return LAST + 2 + ENTRY * all;
 }
 
 double FixMusenContactState::memory_usage()
 {
-  return (double) nmax_atom * (1 + ENTRY * maxpartner) * sizeof(double) + (double) nmax_pair * NVALUE * sizeof(double) +
+  return (double) nmax_atom * (LAST + 1 + ENTRY * maxpartner) * sizeof(double) + (double) nmax_pair * NVALUE * sizeof(double) +
       (double) nmax_first * sizeof(int);
 }

@@ -29,6 +29,7 @@ class FixMusenContactState : public Fix {
   static constexpr int NVALUE = 3;             // u_t
   static constexpr int ENTRY = NVALUE + 1;     // per partner: tag, u_t
   static constexpr int NSUM = 4;               // dissipated energies, see the pair style
+  static constexpr int LAST = 6;               // the last step's force and torque
 
   FixMusenContactState(class LAMMPS *, int, char **);
   ~FixMusenContactState() override;
@@ -57,6 +58,14 @@ class FixMusenContactState : public Fix {
   double *pairstore;        // [3 * entries of list]: u_t of each list entry
   int *first;               // [nlocal]: first entry of atom i in pairstore (units of 3)
   double sums[NSUM];        // this rank's running sums of dissipated energy [J]
+  // The pair style's forces and torques on each atom in the last step (6 per atom), with
+  // the atoms (sorting, exchange, restart files), and the step they belong to: a setup at
+  // that step gives them again (MUSEN's damping and rolling use the half-step velocities
+  // that a setup no longer has), so a run cut into pieces, or continued from a restart
+  // file, is the same run.
+  double **lastft;
+  bigint last_step;
+  bigint last_natoms;
 
  private:
   int maxpartner;        // entries per atom row

@@ -37,8 +37,8 @@ inline void cross(const double *a, const double *b, double *c)
 }    // namespace
 
 FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), local_elastic(0.0), total_valid(0),
-    last_ft(nullptr), last_tag(nullptr), nmax_last(0), last_step(-1), last_nlocal(-1)
+    Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), width(0), local_elastic(0.0), total_valid(0),
+    last_step(-1), last_natoms(-1)
 {
   const char *usage = "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ...";
   if (narg < 8) error->all(FLERR, "Illegal fix musen/wall command: {}", usage);
@@ -93,7 +93,8 @@ FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
   energy_global_flag = 1;
   restart_global = 1;
   restart_peratom = 1;
-  maxexchange = 3 * nplanes;
+  width = 3 * nplanes + 6;
+  maxexchange = width;
   local.assign(PER_PLANE * nplanes, 0.0);
   total.assign(size_vector, 0.0);
   for (double &s : sums) s = 0.0;
@@ -108,8 +109,6 @@ FixMusenWall::~FixMusenWall()
   atom->delete_callback(id, Atom::GROW);
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(history);
-  memory->destroy(last_ft);
-  memory->destroy(last_tag);
 }
 
 int FixMusenWall::setmask()
@@ -123,7 +122,6 @@ void FixMusenWall::init()
     error->all(FLERR, "Fix musen/wall needs atoms with radius, mass, omega and torque (atom_style sphere or bpm/sphere)");
   if (update->whichflag == 2)
     error->all(FLERR, "Fix musen/wall cannot be minimized: its tangential force depends on the path; use run");
-  last_step = -1;
 }
 
 double FixMusenWall::time_now() const
@@ -135,10 +133,11 @@ void FixMusenWall::setup(int /*vflag*/)
 {
   if (can_replay()) {
     double **f = atom->f, **torque = atom->torque;
+    const int last = 3 * nplanes;
     for (int i = 0; i < atom->nlocal; i++)
       for (int k = 0; k < 3; k++) {
-        f[i][k] += last_ft[i][k];
-        torque[i][k] += last_ft[i][3 + k];
+        f[i][k] += history[i][last + k];
+        torque[i][k] += history[i][last + 3 + k];
       }
     total_valid = 0;
     return;
@@ -153,11 +152,7 @@ void FixMusenWall::post_force(int /*vflag*/)
 
 bool FixMusenWall::can_replay() const
 {
-  if (update->ntimestep != last_step || atom->nlocal != last_nlocal) return false;
-  tagint *tag = atom->tag;
-  for (int i = 0; i < atom->nlocal; i++)
-    if (tag[i] != last_tag[i]) return false;
-  return true;
+  return update->ntimestep == last_step && atom->natoms == last_natoms;
 }
 
 void FixMusenWall::apply(bool advance)
@@ -165,23 +160,14 @@ void FixMusenWall::apply(bool advance)
   double **x = atom->x, **v = atom->v, **f = atom->f, **omega = atom->omega, **torque = atom->torque;
   double *radius = atom->radius, *rmass = atom->rmass;
   int *mask = atom->mask;
-  tagint *tag = atom->tag;
   const int nlocal = atom->nlocal;
   const double dt = update->dt;
   const double t = time_now();
+  const int last = 3 * nplanes;
 
-  if (advance && atom->nmax > nmax_last) {
-    nmax_last = atom->nmax;
-    memory->destroy(last_ft);
-    memory->destroy(last_tag);
-    memory->create(last_ft, nmax_last, 6, "musen/wall:last_ft");
-    memory->create(last_tag, nmax_last, "musen/wall:last_tag");
-  }
   if (advance)
-    for (int i = 0; i < nlocal; i++) {
-      for (int k = 0; k < 6; k++) last_ft[i][k] = 0.0;
-      last_tag[i] = tag[i];
-    }
+    for (int i = 0; i < nlocal; i++)
+      for (int k = 0; k < 6; k++) history[i][last + k] = 0.0;
   for (int p = 0; p < nplanes; p++)
     for (int k = 0; k < 4; k++) local[PER_PLANE * p + k] = 0.0;    // the work runs on
   local_elastic = 0.0;
@@ -296,8 +282,8 @@ void FixMusenWall::apply(bool advance)
       if (advance) {
         for (int k = 0; k < 3; k++) {
           u[k] = ut[k];
-          last_ft[i][k] += tot[k];
-          last_ft[i][3 + k] += mom[k];
+          history[i][last + k] += tot[k];
+          history[i][last + 3 + k] += mom[k];
         }
         out[4] += dot(tot, vwall) * dt;    // work of the plane on the sphere
         sums[0] += -fd * vn * dt;
@@ -309,7 +295,7 @@ void FixMusenWall::apply(bool advance)
   }
   if (advance) {
     last_step = update->ntimestep;
-    last_nlocal = nlocal;
+    last_natoms = atom->natoms;
   }
   total_valid = 0;
 }
@@ -335,42 +321,44 @@ double FixMusenWall::compute_scalar()
 
 void FixMusenWall::grow_arrays(int nmax)
 {
-  memory->grow(history, nmax, 3 * nplanes, "musen/wall:history");
+  memory->grow(history, nmax, width, "musen/wall:history");
   for (int i = nmax_hist; i < nmax; i++)
-    for (int k = 0; k < 3 * nplanes; k++) history[i][k] = 0.0;
+    for (int k = 0; k < width; k++) history[i][k] = 0.0;
   if (nmax > nmax_hist) nmax_hist = nmax;
 }
 
 void FixMusenWall::copy_arrays(int i, int j, int /*delflag*/)
 {
-  memcpy(history[j], history[i], 3 * nplanes * sizeof(double));
+  memcpy(history[j], history[i], width * sizeof(double));
 }
 
 int FixMusenWall::pack_exchange(int i, double *buf)
 {
-  for (int k = 0; k < 3 * nplanes; k++) buf[k] = history[i][k];
-  return 3 * nplanes;
+  for (int k = 0; k < width; k++) buf[k] = history[i][k];
+  return width;
 }
 
 int FixMusenWall::unpack_exchange(int nlocal, double *buf)
 {
-  for (int k = 0; k < 3 * nplanes; k++) history[nlocal][k] = buf[k];
-  return 3 * nplanes;
+  for (int k = 0; k < width; k++) history[nlocal][k] = buf[k];
+  return width;
 }
 
 // Global part: the number of planes, each plane's work so far, the dissipated energies.
 void FixMusenWall::write_restart(FILE *fp)
 {
-  std::vector<double> mine(nplanes + NSUM), all(nplanes + NSUM);
+  std::vector<double> mine(nplanes + NSUM), all(nplanes + NSUM + 2);
   for (int p = 0; p < nplanes; p++) mine[p] = local[PER_PLANE * p + 4];
   for (int k = 0; k < NSUM; k++) mine[nplanes + k] = sums[k];
   MPI_Allreduce(mine.data(), all.data(), nplanes + NSUM, MPI_DOUBLE, MPI_SUM, world);
+  all[nplanes + NSUM] = (double) last_step;
+  all[nplanes + NSUM + 1] = (double) last_natoms;
   if (comm->me == 0) {
-    int size = (1 + nplanes + NSUM) * sizeof(double);
+    int size = (3 + nplanes + NSUM) * sizeof(double);
     double n = nplanes;
     fwrite(&size, sizeof(int), 1, fp);
     fwrite(&n, sizeof(double), 1, fp);
-    fwrite(all.data(), sizeof(double), nplanes + NSUM, fp);
+    fwrite(all.data(), sizeof(double), nplanes + NSUM + 2, fp);
   }
 }
 
@@ -383,13 +371,15 @@ void FixMusenWall::restart(char *buf)
   const int me = comm->me;
   for (int p = 0; p < nplanes; p++) local[PER_PLANE * p + 4] = me == 0 ? data[1 + p] : 0.0;
   for (int k = 0; k < NSUM; k++) sums[k] = me == 0 ? data[1 + nplanes + k] : 0.0;
+  last_step = (bigint) data[1 + nplanes + NSUM];
+  last_natoms = (bigint) data[2 + nplanes + NSUM];
 }
 
 int FixMusenWall::pack_restart(int i, double *buf)
 {
-  buf[0] = 3 * nplanes + 1;
-  for (int k = 0; k < 3 * nplanes; k++) buf[k + 1] = history[i][k];
-  return 3 * nplanes + 1;
+  buf[0] = width + 1;
+  for (int k = 0; k < width; k++) buf[k + 1] = history[i][k];
+  return width + 1;
 }
 
 void FixMusenWall::unpack_restart(int nlocal, int nth)
@@ -398,13 +388,13 @@ void FixMusenWall::unpack_restart(int nlocal, int nth)
   int m = 0;
   for (int i = 0; i < nth; i++) m += static_cast<int>(extra[nlocal][m]);
   m++;
-  for (int k = 0; k < 3 * nplanes; k++) history[nlocal][k] = extra[nlocal][m++];
+  for (int k = 0; k < width; k++) history[nlocal][k] = extra[nlocal][m++];
 }
 
-int FixMusenWall::size_restart(int /*i*/) { return 3 * nplanes + 1; }
-int FixMusenWall::maxsize_restart() { return 3 * nplanes + 1; }
+int FixMusenWall::size_restart(int /*i*/) { return width + 1; }
+int FixMusenWall::maxsize_restart() { return width + 1; }
 
 double FixMusenWall::memory_usage()
 {
-  return (double) nmax_hist * 3 * nplanes * sizeof(double) + (double) nmax_last * (6 * sizeof(double) + sizeof(tagint));
+  return (double) nmax_hist * width * sizeof(double);
 }

@@ -59,8 +59,12 @@ class FixMusenWall : public Fix {
   double estar, gstar, restitution, alpha, mu_s, mu_r;
   int nplanes;
 
-  double **history;    // [nmax][3 * nplanes]: tangential overlap per plane [m]
+  // [nmax][3 * nplanes + 6]: the tangential overlap per plane [m], then this fix's force
+  // and torque on the sphere in the last step (given again by a setup at that step: a run
+  // cut into pieces or continued from a restart file is the same run)
+  double **history;
   int nmax_hist;
+  int width;
 
   // this rank's running sums and the last step's values
   std::vector<double> local;    // PER_PLANE * nplanes: this step's force, contacts, running work
@@ -69,12 +73,8 @@ class FixMusenWall : public Fix {
   std::vector<double> total;    // the vector summed over ranks (when asked)
   int total_valid;
 
-  // the forces and torques of the last step, given again by a setup at the same step
-  double **last_ft;    // [nmax][6]
-  tagint *last_tag;
-  int nmax_last;
   bigint last_step;
-  int last_nlocal;
+  bigint last_natoms;
 
   void apply(bool advance);
   bool can_replay() const;

@@ -45,8 +45,7 @@ inline void cross(const double *a, const double *b, double *c)
 
 PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
     Pair(lmp), estar(nullptr), gstar(nullptr), restitution(nullptr), alpha(nullptr), mu_s(nullptr), mu_r(nullptr),
-    maxrad(nullptr), id_state(nullptr), state(nullptr), nmax_last(0), last_f(nullptr), last_t(nullptr),
-    last_tag(nullptr), last_step(-1), last_nlocal(-1), last_nall(-1)
+    maxrad(nullptr), id_state(nullptr), state(nullptr)
 {
   single_enable = 0;          // a contact's force depends on its history
   restartinfo = 1;
@@ -66,9 +65,6 @@ PairMusenHertzMindlin::~PairMusenHertzMindlin()
   if (id_state && modify->get_fix_by_id(id_state)) modify->delete_fix(id_state);
   delete[] id_state;
   delete[] pvector;
-  memory->destroy(last_f);
-  memory->destroy(last_t);
-  memory->destroy(last_tag);
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(cutsq);
@@ -139,6 +135,7 @@ void PairMusenHertzMindlin::coeff(int narg, char **arg)
     }
   }
   if (count == 0) error->all(FLERR, "Incorrect args for pair coefficients");
+  if (state) state->last_step = -1;    // new coefficients: the last step's forces are not theirs
 }
 
 void PairMusenHertzMindlin::create_state()
@@ -179,7 +176,6 @@ void PairMusenHertzMindlin::init_style()
 
   neighbor->add_request(this, NeighConst::REQ_SIZE);
   create_state();
-  last_step = -1;    // coefficients or atoms may have changed since the last run
 }
 
 void PairMusenHertzMindlin::init_list(int /*id*/, NeighList *ptr)
@@ -205,46 +201,27 @@ double PairMusenHertzMindlin::init_one(int i, int j)
   return cut;
 }
 
-// Forces and torques of this step: kept for a setup at the same step.
+// Forces and torques of this step on the owned atoms (complete: no ghost atoms with
+// newton_pair on, each rank's own pairs with it off), kept with the atoms for a setup at
+// the same step.
 void PairMusenHertzMindlin::save_last(double **before_f, double **before_t)
 {
   const int nlocal = atom->nlocal;
-  const int nall = nlocal + atom->nghost;
-  if (atom->nmax > nmax_last) {
-    nmax_last = atom->nmax;
-    memory->destroy(last_f);
-    memory->destroy(last_t);
-    memory->destroy(last_tag);
-    memory->create(last_f, nmax_last, 3, "pair:last_f");
-    memory->create(last_t, nmax_last, 3, "pair:last_t");
-    memory->create(last_tag, nmax_last, "pair:last_tag");
-  }
-  const int n = force->newton ? nall : nlocal;
-  double **f = atom->f, **torque = atom->torque;
-  tagint *tag = atom->tag;
-  for (int i = 0; i < n; i++) {
+  double **f = atom->f, **torque = atom->torque, **last = state->lastft;
+  for (int i = 0; i < nlocal; i++) {
     for (int k = 0; k < 3; k++) {
-      last_f[i][k] = before_f ? f[i][k] - before_f[i][k] : f[i][k];
-      last_t[i][k] = before_t ? torque[i][k] - before_t[i][k] : torque[i][k];
+      last[i][k] = before_f ? f[i][k] - before_f[i][k] : f[i][k];
+      last[i][3 + k] = before_t ? torque[i][k] - before_t[i][k] : torque[i][k];
     }
   }
-  for (int i = 0; i < nall; i++) last_tag[i] = tag[i];
-  last_step = update->ntimestep;
-  last_nlocal = nlocal;
-  last_nall = nall;
+  state->last_step = update->ntimestep;
+  state->last_natoms = atom->natoms;
 }
 
-// A setup at the step the last forces were computed, on the same atoms in the same order:
-// those forces are given again.
+// A setup at the step of the last forces, with the same atoms: those forces again.
 bool PairMusenHertzMindlin::can_replay() const
 {
-  const int nlocal = atom->nlocal;
-  const int nall = nlocal + atom->nghost;
-  if (update->ntimestep != last_step || nlocal != last_nlocal || nall != last_nall) return false;
-  tagint *tag = atom->tag;
-  for (int i = 0; i < nall; i++)
-    if (tag[i] != last_tag[i]) return false;
-  return true;
+  return update->ntimestep == state->last_step && atom->natoms == state->last_natoms;
 }
 
 void PairMusenHertzMindlin::compute(int eflag, int vflag)
@@ -439,12 +416,13 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   }
 
   if (setup && can_replay()) {
-    // the setup's own forces give way to those of the last step
-    double **lf = last_f, **lt = last_t;
+    // the setup's own forces give way to those of the last step (owned atoms: a ghost's
+    // share is its owner's)
+    double **last = state->lastft;
     for (int i = 0; i < nsave; i++)
       for (int k = 0; k < 3; k++) {
-        f[i][k] = before_f[i][k] + lf[i][k];
-        torque[i][k] = before_t[i][k] + lt[i][k];
+        f[i][k] = before_f[i][k] + (i < nlocal ? last[i][k] : 0.0);
+        torque[i][k] = before_t[i][k] + (i < nlocal ? last[i][3 + k] : 0.0);
       }
   }
   if (!setup) save_last(clean ? nullptr : before_f, clean ? nullptr : before_t);
@@ -509,5 +487,5 @@ void PairMusenHertzMindlin::write_data_all(FILE *fp)
 
 double PairMusenHertzMindlin::memory_usage()
 {
-  return (double) nmax_last * (6 * sizeof(double) + sizeof(tagint));
+  return 0.0;    // the history and the last forces are the state fix's
 }

@@ -46,15 +46,6 @@ class PairMusenHertzMindlin : public Pair {
   char *id_state;
   class FixMusenContactState *state;
 
-  // The forces and torques of the last step, given again by the setup of a following
-  // run at the same step (`run N pre no`): MUSEN's damping and rolling use the half-step
-  // velocities that a setup no longer has, so a run cut into pieces is the same run.
-  int nmax_last;
-  double **last_f, **last_t;
-  tagint *last_tag;
-  bigint last_step;
-  int last_nlocal, last_nall;
-
   void allocate();
   void create_state();
   void save_last(double **before_f, double **before_t);
