@@ -8,9 +8,13 @@ profile's values in turn. ``profile = "lammps"`` in a config file or a study's
 ``default``  MUSEN's models as the paper's engine computes them, compiled into LAMMPS
              (``wrapper/run/lammps/plugin``): ``bond_style musen/elastic`` (incremental
              forces and moments, MUSEN's two breakage criteria in every step, no
-             damping) and ``fix musen/rolling`` (MUSEN's rolling torque in every
-             step); the deck alone is the whole simulation. Measured against MUSEN
+             damping), ``pair_style musen/hertz-mindlin`` and ``fix musen/wall`` (MUSEN's
+             Hertz-Mindlin contacts between spheres and with the platens, with its
+             rolling resistance in the same pass); the deck alone is the whole simulation. Measured against MUSEN
              itself in ``docs/musen.md``.
+``granular`` the default before MUSEN's contact law was compiled: the compiled bond and
+             rolling with LAMMPS's own Hertz-Mindlin (``pair_style granular``, ``fix
+             wall/gran``) for the contacts; kept so every comparison can be run again.
 ``lammps``   the LAMMPS-native model of ``docs/compression.md``: the stock
              ``bpm/rotational`` bond with its own breakage rule (one sum of four
              ratios), bonds damped at 0.1 of critical, LAMMPS's rolling spring-slider.
@@ -32,13 +36,14 @@ from wrapper.errors import ParameterError
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "default": {},
+    "granular": {"contact": {"model": "granular"}},
     "lammps": {
         "binder": {"bond_model": "bpm/rotational", "breakage_rule": "sum", "damping_ratio": 0.1},
-        "contact": {"rolling_model": "sds"},
+        "contact": {"model": "granular", "rolling_model": "sds"},
     },
     "musen": {
         "binder": {"bond_model": "bpm/rotational", "breakage_rule": "musen", "damping_ratio": 0.0},
-        "contact": {"rolling_model": "musen"},
+        "contact": {"model": "granular", "rolling_model": "musen"},
     },
 }
 

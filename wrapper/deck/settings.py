@@ -52,6 +52,9 @@ BOND_MODELS = ("bpm/rotational", "musen/elastic")
 ROLLING_MODELS = ("sds", "musen", "musen/rolling")
 #: Twisting resistance at contacts (``contact.twisting_model``), see :class:`ContactSettings`.
 TWISTING_MODELS = ("marshall", "none")
+#: Contact laws of the sphere pairs and the platens: MUSEN's Hertz-Mindlin compiled
+#: (``pair_style musen/hertz-mindlin``, ``fix musen/wall``) or LAMMPS's ``granular``.
+CONTACT_MODELS = ("musen/hertz-mindlin", "granular")
 #: DEM engines that run a compression (``compression.engine``).
 ENGINES = ("lammps", "musen")
 
@@ -202,7 +205,17 @@ class ContactSettings(_FromMapping):
     ``"none"`` leaves twisting free, as MUSEN's Hertz-Mindlin does. ``tangential_damping``
     is LAMMPS's ``mindlin`` damping scale: the tangential damping coefficient as a multiple
     of the normal one (LAMMPS's 1.0; MUSEN's ``sqrt(4 G*/E*)`` is 0.94 for glass).
-    ``rolling_cap`` (``"musen/rolling"`` only): MUSEN's torque has a constant size and the
+    ``model`` (:data:`CONTACT_MODELS`): ``"musen/hertz-mindlin"`` (the default) is MUSEN's
+    Hertz-Mindlin as MUSEN computes it, compiled (``pair_style musen/hertz-mindlin`` and
+    ``fix musen/wall``: its damping of both components from the restitution, its tangential
+    overlap update, the sliding limit, no twisting friction), with MUSEN's rolling
+    resistance in the same pass (``rolling_model`` stays ``"musen/rolling"``; the LAMMPS-only
+    ``twisting_model``, ``tangential_damping``, ``rolling_stiffness`` and
+    ``rolling_damping_ratio`` do not apply to it); ``"granular"`` is LAMMPS's ``pair_style
+    granular`` and ``wall/gran`` fixes (hertz/material, mindlin, twisting marshall), the
+    default before (profile ``granular``).
+
+    ``rolling_cap`` (``"musen/rolling"`` with ``model = "granular"`` only): MUSEN's torque has a constant size and the
     sign of the spin, so on a sphere whose spin it can stop within one step it overshoots
     and chatters (the spin frozen at an arbitrary value, the torque flipping every step);
     MUSEN does the same. ``true`` caps it so that it at most stops the spin in a step.
@@ -210,6 +223,7 @@ class ContactSettings(_FromMapping):
     """
 
     section = "contact"
+    model: str = "musen/hertz-mindlin"
     restitution: float = 0.9
     friction: float = 0.45
     rolling_friction: float = 0.05
@@ -225,8 +239,16 @@ class ContactSettings(_FromMapping):
         _check_fields(self, positive=("rolling_stiffness",))
         if not 0.0 < self.restitution <= 1.0:
             raise ParameterError(f"restitution must lie in (0, 1], got {self.restitution:g}")
+        _choice("model", self.model, CONTACT_MODELS)
         _choice("rolling_model", self.rolling_model, ROLLING_MODELS)
         _choice("twisting_model", self.twisting_model, TWISTING_MODELS)
+        if self.model == "musen/hertz-mindlin" and self.rolling_model != "musen/rolling":
+            raise ParameterError(f"contact.model = \"musen/hertz-mindlin\" computes MUSEN's rolling resistance in the "
+                                 f"contact itself (rolling_model = \"musen/rolling\"); rolling_model = "
+                                 f"{self.rolling_model!r} needs contact.model = \"granular\" (profile granular or lammps)")
+        if self.model == "musen/hertz-mindlin" and self.rolling_cap:
+            raise ParameterError("rolling_cap is a setting of the separate rolling fix (contact.model = \"granular\", "
+                                 "profile granular); MUSEN's contact law has no cap")
         if not isinstance(self.rolling_cap, bool):
             raise ParameterError(f"rolling_cap must be true or false, got {self.rolling_cap!r}")
         if self.rolling_cap and self.rolling_model != "musen/rolling":
@@ -505,7 +527,7 @@ class SimulationSettings:
 LATER_SETTINGS = {
     "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
     "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0,
-                "rolling_cap": False},
+                "rolling_cap": False, "model": "granular"},
     "compression": {"check_every": 10, "engine": "lammps", "profile": "default"},
     "impact": {f.name: f.default for f in dataclasses.fields(ImpactSettings)},
 }

@@ -137,6 +137,13 @@ def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:
     return 1.0 / ((1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2)
 
 
+def mindlin_gstar(e1: float, nu1: float, e2: float, nu2: float) -> float:
+    """MUSEN's effective shear modulus G* = ((2 - nu1)/G1 + (2 - nu2)/G2)^-1 [Pa],
+    G = E/(2 (1 + nu)) (``CSimplifiedScene::CalculateInteractionProperty``)."""
+    g1, g2 = e1 / (2.0 * (1.0 + nu1)), e2 / (2.0 * (1.0 + nu2))
+    return 1.0 / ((2.0 - nu1) / g1 + (2.0 - nu2) / g2)
+
+
 def setup_part(deck_text: str) -> str:
     """The part of a rendered deck before its run section."""
     head, sep, _ = deck_text.partition(RUN_MARKER)
@@ -265,9 +272,10 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
             2.0 * np.asarray(agg.bond_radii, dtype=float), np.asarray(agg.bond_lengths, dtype=float),
             np.full(len(agg.bonds), binder.normal_strength), np.full(len(agg.bonds), binder.tangential_strength),
         ]).reshape(-1, 6)
-    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
-                             settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    wall = (settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, *wall)
     pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
+    musen_contact = contact.model == "musen/hertz-mindlin"
 
     values = dict(
         particle_E=part.youngs_modulus,
@@ -288,8 +296,11 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, positions: np.n
         rolling_cap=contact.rolling_cap,
         pair_estar=pair_estar,
         wall_estar=wall_estar,
+        musen_contact=musen_contact,
+        pair_gstar=mindlin_gstar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio),
+        wall_gstar=mindlin_gstar(part.youngs_modulus, part.poisson_ratio, *wall),
         musen_bond=musen_bond,
-        plugin=musen_bond or plugin_rolling,
+        plugin=musen_bond or plugin_rolling or musen_contact,
         wall_E=effective_wall_modulus(part, settings.wall),
         spin_gamma=spin_gamma,
         spin_scale_large=inertia[0] / inertia[1],
