@@ -14,6 +14,7 @@ import numpy as np
 from reference.bond import BondCoefficients
 from reference.contact import ContactModel
 from reference.musen_bond import MusenBondCoefficients
+from reference.musen_contact import MusenInteraction
 
 DEFAULTS: dict[str, dict[str, Any]] = {
     "particles": {"density": 2500.0, "youngs_modulus": 6e10, "poisson_ratio": 0.21},
@@ -119,3 +120,20 @@ def rolling_model(settings: Mapping[str, Any]) -> str:
 def rolling_friction(settings: Mapping[str, Any]) -> float:
     """MUSEN's rolling friction mu_r of the settings (``contact.rolling_friction``) [-]."""
     return float(section(settings, "contact")["rolling_friction"])
+
+
+def musen_interactions(settings: Mapping[str, Any]) -> tuple[MusenInteraction, MusenInteraction]:
+    """(sphere-sphere, sphere-platen) interaction properties of MUSEN's Hertz-Mindlin.
+
+    E* and G* from the two materials with MUSEN's formulas (the platen: the wall's E and nu
+    with the particles'), the restitution e, sliding friction mu_s (``contact.friction``)
+    and rolling friction mu_r (``contact.rolling_friction``) of the settings, the same for
+    both contacts.
+    """
+    p, c, w = section(settings, "particles"), section(settings, "contact"), section(settings, "wall")
+    common = (float(c["restitution"]), float(c["friction"]), float(c["rolling_friction"]))
+    pair = MusenInteraction.from_materials(p["youngs_modulus"], p["poisson_ratio"], p["youngs_modulus"],
+                                           p["poisson_ratio"], *common)
+    wall = MusenInteraction.from_materials(w["youngs_modulus"], w["poisson_ratio"], p["youngs_modulus"],
+                                           p["poisson_ratio"], *common)
+    return pair, wall

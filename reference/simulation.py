@@ -14,7 +14,7 @@ histories (LAMMPS's setup). ``resetup_every`` mimics a deck of several ``run`` c
 with setup (``pre yes``), which recomputes the forces from the full-step velocities; the
 decks' chunks (``run N pre no``) do not. SI units.
 
-Two options follow MUSEN instead of LAMMPS's granular models:
+Three options follow MUSEN instead of LAMMPS's granular models:
 
 - ``bond_model="musen"``: MUSEN's elastic solid bond (:mod:`reference.musen_bond`) with
   :class:`~reference.musen_bond.MusenBondCoefficients`. Its history (tangential overlap,
@@ -22,6 +22,18 @@ Two options follow MUSEN instead of LAMMPS's granular models:
   evaluation; the setup evaluations (the first one, which sets the previous bond vector
   to x_L - x_R, and those of ``resetup_every``) use it unchanged. The breakage rule is
   checked at every evaluation; a bond that breaks applies no force from then on.
+- ``contact="musen"``: MUSEN's Hertz-Mindlin contact law (:mod:`reference.musen_contact`)
+  for the sphere pairs and both platens, with its rolling resistance built in; ``pair_model``
+  and ``wall_model`` are then :class:`~reference.musen_contact.MusenInteraction`. Pairs:
+  src the lower index, dst the higher; a pair touches while ``(r_i + r_j)^2 > |x_j - x_i|^2``
+  and loses its tangential overlap when it stops touching. Platens: the lower plane
+  ``z = z_bottom`` (normal +z, at rest), the upper plane ``z = z_top - speed (step dt)``
+  (normal -z, velocity ``-speed`` from step 0 on); the contact point is the centre's
+  projection onto the plane, a sphere touches a plane while its centre lies on the plane's
+  side and ``r - |x - contact point| > 0``. The history advances at every step's force
+  evaluation; a setup evaluation uses the stored tangential overlaps unchanged and
+  dissipates nothing. The energies: :meth:`Simulation.elastic_contact_energy`,
+  ``Simulation.dissipation`` (running sums by mechanism), ``Simulation.platen_work``.
 - ``rolling="musen"``: MUSEN's rolling resistance: in every force evaluation each sphere
   with a significant omega gets ``-mu_r r_i (sum of the elastic Hertz normal forces of its
   contacts) omega_i/|omega_i|`` (contacts: spheres it overlaps, bonded or not, and the
@@ -40,9 +52,13 @@ from reference.bond import BondCoefficients, bond_forces, breaks
 from reference.contact import HISTORY, ContactModel, contact_forces, hertz_elastic_force, hertz_energy, \
     musen_rolling_torque
 from reference.musen_bond import MusenBondCoefficients, MusenBondState, musen_bond_energy, musen_bond_forces
+from reference.musen_contact import (MusenDissipation, MusenInteraction, musen_plane_contacts, musen_pp_forces,
+                                     musen_pp_geometry, musen_pw_forces)
 
 BOND_MODELS = ("bpm/rotational", "musen")
 ROLLING_MODELS = ("sds", "musen")
+CONTACT_MODELS = ("lammps", "musen")
+MUSEN_HISTORY = 3  # the tangential overlap of a MUSEN contact [m]
 
 
 @dataclass
@@ -86,7 +102,9 @@ class Simulation:
         (LAMMPS's ``bpm/rotational``, the default), or
         :class:`~reference.musen_bond.MusenBondCoefficients` for ``bond_model="musen"``
         (MUSEN's elastic bond, which carries its own breakage rule and initial lengths).
-    pair_model, wall_model : contact coefficients between spheres and with the platens.
+    pair_model, wall_model : contact coefficients between spheres and with the platens:
+        :class:`~reference.contact.ContactModel` (``contact="lammps"``, the default) or
+        :class:`~reference.musen_contact.MusenInteraction` (``contact="musen"``).
     dt : time step [s].
     z_bottom, z_top : initial platen heights [m]; the upper one moves at ``-speed`` [m/s].
         ``platens=False`` leaves them out.
@@ -95,10 +113,14 @@ class Simulation:
         criteria), see :mod:`reference.bond`; only for ``bond_model="bpm/rotational"``.
     spin_drag : c of a viscous torque ``-c I / dt omega`` on every sphere (LAMMPS's
         ``fix viscous/sphere``), applied with the other forces; 0 by default.
-    rolling : ``"sds"`` (the contact models' own rolling resistance, the default) or
+    rolling : ``"sds"`` (the contact models' own rolling resistance, the default when unset) or
         ``"musen"`` (MUSEN's rolling torque with ``rolling_friction`` mu_r [-]; the contact
         models must have ``mu_roll = 0``, e.g. ``dataclasses.replace(model, mu_roll=0.0)``,
-        or a ValueError is raised).
+        or a ValueError is raised). With ``contact="musen"`` the rolling resistance is the
+        law's own (mu_r of the interactions): ``rolling`` must be left unset and
+        ``rolling_friction`` 0.
+    contact : ``"lammps"`` (LAMMPS's granular Hertz-Mindlin, :mod:`reference.contact`, the
+        default) or ``"musen"`` (MUSEN's Hertz-Mindlin, :mod:`reference.musen_contact`).
     """
 
     def __init__(self, positions, radii, bonds, bond_coefficients: BondCoefficients | MusenBondCoefficients,
@@ -106,16 +128,33 @@ class Simulation:
                  z_bottom: float = 0.0, z_top: float = 0.0, speed: float = 0.0, *, platens: bool = True,
                  velocities=None, angular_velocities=None, skin: float | None = None,
                  breakage_rule: str = "sum", spin_drag: float = 0.0, bond_model: str = "bpm/rotational",
-                 rolling: str = "sds", rolling_friction: float = 0.0) -> None:
+                 rolling: str | None = None, rolling_friction: float = 0.0, contact: str = "lammps") -> None:
+        if contact not in CONTACT_MODELS:
+            raise ValueError(f"unknown contact model {contact!r} (one of {', '.join(CONTACT_MODELS)})")
+        if contact == "musen":
+            if rolling is not None:
+                raise ValueError("contact='musen' has MUSEN's rolling resistance built in (mu_r of the "
+                                 f"MusenInteraction): leave rolling unset, not {rolling!r}")
+            if rolling_friction != 0.0:
+                raise ValueError("contact='musen' takes mu_r from the MusenInteraction: rolling_friction must be 0")
+            for name, model in (("pair_model", pair_model), ("wall_model", wall_model)):
+                if not isinstance(model, MusenInteraction):
+                    raise TypeError(f"contact='musen' needs a MusenInteraction as {name}, not {type(model).__name__}")
+        else:
+            for name, model in (("pair_model", pair_model), ("wall_model", wall_model)):
+                if not isinstance(model, ContactModel):
+                    raise TypeError(f"contact='lammps' needs a ContactModel as {name}, not {type(model).__name__}")
+            rolling = "sds" if rolling is None else rolling
+        self.contact = contact
         if bond_model not in BOND_MODELS:
             raise ValueError(f"unknown bond model {bond_model!r} (one of {', '.join(BOND_MODELS)})")
         wanted = MusenBondCoefficients if bond_model == "musen" else BondCoefficients
         if not isinstance(bond_coefficients, wanted):
             raise TypeError(f"bond_model={bond_model!r} needs {wanted.__name__}, "
                             f"not {type(bond_coefficients).__name__}")
-        if rolling not in ROLLING_MODELS:
+        if contact == "lammps" and rolling not in ROLLING_MODELS:
             raise ValueError(f"unknown rolling model {rolling!r} (one of {', '.join(ROLLING_MODELS)})")
-        if rolling == "musen" and (pair_model.mu_roll != 0.0 or wall_model.mu_roll != 0.0):
+        if contact == "lammps" and rolling == "musen" and (pair_model.mu_roll != 0.0 or wall_model.mu_roll != 0.0):
             raise ValueError("rolling='musen' needs the contact models' own rolling resistance off (mu_roll = 0)")
         self.bond_model, self.rolling, self.rolling_friction = bond_model, rolling, float(rolling_friction)
         self.x = np.array(positions, dtype=float)
@@ -142,11 +181,17 @@ class Simulation:
         self.step = 0
         self.record = Record()
         self.skin = 0.2 * float(self.radius.min()) if skin is None else skin
+        self._history_width = MUSEN_HISTORY if contact == "musen" else HISTORY
         self._pairs = np.empty((0, 2), dtype=np.int64)
-        self._pair_history = np.zeros((0, HISTORY))
+        self._pair_history = np.zeros((0, self._history_width))
         self._x_at_build = None
-        self.bottom_history = np.zeros((n, HISTORY))
-        self.top_history = np.zeros((n, HISTORY))
+        self.bottom_history = np.zeros((n, self._history_width))
+        self.top_history = np.zeros((n, self._history_width))
+        # contact="musen": running sums of the dissipated energies, the elastic energies of the
+        # last force evaluation (pairs, lower and upper platen) and the platens' work [J].
+        self.dissipation = MusenDissipation() if contact == "musen" else None
+        self.elastic_energies = {"pairs": 0.0, "bottom": 0.0, "top": 0.0}
+        self.platen_work = 0.0
         self._plane_shift_prev = 0.0
         self._wall_velocity = 0.0
         self.f = np.zeros((n, 3))
@@ -168,7 +213,7 @@ class Simulation:
         d2 = np.sum((self.x[i] - self.x[j]) ** 2, axis=1)
         near = d2 < (self.radius[i] + self.radius[j] + self.skin) ** 2
         pairs = np.stack([i[near], j[near]], axis=1)
-        history = np.zeros((len(pairs), HISTORY))
+        history = np.zeros((len(pairs), self._history_width))
         if len(self._pairs) and len(pairs):
             old = self._pairs[:, 0] * n + self._pairs[:, 1]
             new = pairs[:, 0] * n + pairs[:, 1]
@@ -295,17 +340,76 @@ class Simulation:
         self.top_history[~matched] = kept
         self.force_top = -total
 
+    def _musen_pair_forces(self, update_history: bool) -> None:
+        """MUSEN's Hertz-Mindlin between touching spheres (src = i < j = dst)."""
+        self._neighbours()
+        self.elastic_energies["pairs"] = 0.0
+        if len(self._pairs) == 0:
+            return
+        i, j = self._pairs[:, 0], self._pairs[:, 1]
+        d, overlap, r_eq, m_eq, touch = musen_pp_geometry(self.x[i], self.x[j], self.radius[i], self.radius[j],
+                                                          self.mass[i], self.mass[j])
+        self._pair_history[~touch] = 0.0  # a collision that ends is removed with its overlap
+        if not touch.any():
+            return
+        ti, tj = i[touch], j[touch]
+        res = musen_pp_forces(d[touch], overlap[touch], self.radius[ti], self.radius[tj], self.v[ti], self.v[tj],
+                              self.omega[ti], self.omega[tj], r_eq[touch], m_eq[touch], self._pair_history[touch],
+                              self.pair_model, self.dt, increment=update_history)
+        self._pair_history[touch] = res.tang_overlap
+        if update_history:
+            self.dissipation.add(res)
+        self.elastic_energies["pairs"] = float(res.elastic_energy.sum())
+        _scatter_add(self.f, ti, res.force)
+        _scatter_add(self.f, tj, -res.force)
+        _scatter_add(self.torque, ti, res.moment_1)
+        _scatter_add(self.torque, tj, res.moment_2)
+
+    def _musen_wall(self, name: str, z_plane: float, normal_z: float, velocity_z: float, history: np.ndarray,
+                    update_history: bool) -> float:
+        """MUSEN's Hertz-Mindlin with one plane perpendicular to z; returns sum fz on the spheres."""
+        normal = np.array([0.0, 0.0, normal_z])
+        point, touch = musen_plane_contacts(self.x, self.radius, np.array([0.0, 0.0, z_plane]), normal)
+        history[~touch] = 0.0
+        self.elastic_energies[name] = 0.0
+        idx = np.flatnonzero(touch)
+        if len(idx) == 0:
+            return 0.0
+        wall_velocity = np.array([0.0, 0.0, velocity_z])
+        res = musen_pw_forces(self.x[idx], point[idx], self.radius[idx], self.mass[idx], self.v[idx],
+                              self.omega[idx], wall_velocity, normal, history[idx], self.wall_model, self.dt,
+                              increment=update_history)
+        history[idx] = res.tang_overlap
+        if update_history:
+            self.dissipation.add(res)
+            # The wall's work on the spheres over the step, with this evaluation's force.
+            self.platen_work += float(res.force[:, 2].sum()) * velocity_z * self.dt
+        self.elastic_energies[name] = float(res.elastic_energy.sum())
+        _scatter_add(self.f, idx, res.force)
+        _scatter_add(self.torque, idx, res.moment_1)
+        return float(res.force[:, 2].sum())
+
+    def _musen_platen_forces(self, update_history: bool) -> None:
+        self.force_bottom = self._musen_wall("bottom", self.z_bottom, 1.0, 0.0, self.bottom_history, update_history)
+        z_top = self.z_top - self.speed * (self.step * self.dt)
+        self.force_top = -self._musen_wall("top", z_top, -1.0, -self.speed, self.top_history, update_history)
+
     def _compute_forces(self, update_history: bool, setup: bool = True) -> None:
         self.f[:] = 0.0
         self.torque[:] = 0.0
         if self.rolling == "musen":
             self.rolling_load[:] = 0.0
-        self._pair_forces(update_history)
+        if self.contact == "musen":
+            self._musen_pair_forces(update_history)
+        else:
+            self._pair_forces(update_history)
         if self.bond_model == "musen":
             self._musen_bond_forces(update_history)
         else:
             self._bond_forces()
-        if self.platens:
+        if self.platens and self.contact == "musen":
+            self._musen_platen_forces(update_history)
+        elif self.platens:
             self._platen_forces(update_history, setup)
         if self.rolling == "musen":
             self.torque += musen_rolling_torque(self.omega, self.radius, self.rolling_load, self.rolling_friction)
@@ -350,13 +454,23 @@ class Simulation:
                      + 0.5 * np.sum(self.inertia * np.sum(self.omega**2, axis=1)))
 
     def contact_energy(self) -> float:
-        """Elastic energy of the sphere contacts [J] (Hertz)."""
+        """Elastic energy of the sphere contacts [J] (Hertz; with ``contact="musen"`` MUSEN's
+        normal and tangential energy of the pairs at the last force evaluation)."""
+        if self.contact == "musen":
+            return self.elastic_energies["pairs"]
         if len(self._pairs) == 0:
             return 0.0
         i, j = self._pairs[:, 0], self._pairs[:, 1]
         r = np.sqrt(np.sum((self.x[i] - self.x[j]) ** 2, axis=1))
         ri, rj = self.radius[i], self.radius[j]
         return float(hertz_energy(self.pair_model, ri + rj - r, ri * rj / (ri + rj)).sum())
+
+    def elastic_contact_energy(self) -> float:
+        """Elastic energy of all MUSEN contacts, pairs and platens, at the last force evaluation
+        [J]: ``(2/5) |Fc| delta + (1/2) Kt |u|^2`` each (``contact="musen"`` only)."""
+        if self.contact != "musen":
+            raise ValueError("elastic_contact_energy() is for contact='musen'; see contact_energy()")
+        return float(sum(self.elastic_energies.values()))
 
     def bond_normal_energy(self) -> float:
         """Elastic energy of the bonds' normal springs, 0.5 Kr (r - r0)^2 [J]
