@@ -56,7 +56,9 @@ projection onto the plane):
 ``(2/5) |Fc| delta + (1/2) Kt |u|^2`` (u the stored, post-step overlap, Kt at the current
 overlap); per force evaluation that advances the history, the dissipated energies
 ``Fd v_n dt`` (pair; wall ``-Fd v_n dt``), ``F_t,damping . v_t dt`` (pair; wall minus it)
-when not sliding, ``(1/2) Kt (|u_trial|^2 - |u|^2)`` when sliding, and
+when not sliding, the work of the capped force against the slip ``|F_t| |u_trial - u|``
+when sliding (independent of dt; ``(1/2) Kt (|u_trial|^2 - |u|^2)`` would count the step's
+``(1/2) Kt |u_trial - u|^2`` as lost too, all of it at mu_s = 0), and
 ``mu_r |Fc| r_i |w_i| dt`` per sphere with a significant spin. All are >= 0 for
 ``alpha <= 0`` (0 < e <= 1). :class:`MusenDissipation` keeps their running sums.
 
@@ -352,7 +354,8 @@ def musen_pp_forces(contact_vector: np.ndarray, overlap: np.ndarray, radius_src:
     if increment:
         normal_loss = fd * vn * dt
         tangential_loss = _dot(tang_damping, vt) * dt
-        sliding_loss = np.where(sliding, 0.5 * kt * (_dot(u_trial, u_trial) - _dot(u_new, u_new)), 0.0)
+        slip = u_trial - u_new
+        sliding_loss = np.where(sliding, np.sqrt(_dot(tang_force, tang_force)) * np.sqrt(_dot(slip, slip)), 0.0)
         rolling_loss = props.rolling_friction * np.abs(fc) * (r1 * w1_len + r2 * w2_len) * dt
     else:
         normal_loss = tangential_loss = sliding_loss = rolling_loss = np.zeros(k)
@@ -438,7 +441,8 @@ def musen_pw_forces(x: np.ndarray, contact_point: np.ndarray, radius: np.ndarray
     if increment:
         normal_loss = -fd * vn * dt
         tangential_loss = -_dot(tang_damping, vt) * dt
-        sliding_loss = np.where(sliding, 0.5 * kt * (_dot(u_trial, u_trial) - _dot(u_new, u_new)), 0.0)
+        slip = u_trial - u_new
+        sliding_loss = np.where(sliding, np.sqrt(_dot(tang_force, tang_force)) * np.sqrt(_dot(slip, slip)), 0.0)
         rolling_loss = props.rolling_friction * np.abs(fc) * r * w_len * dt
     else:
         normal_loss = tangential_loss = sliding_loss = rolling_loss = np.zeros(k)

@@ -107,8 +107,9 @@ def test_newton_bond_on_gives_the_run_of_off(tmp_path, ranks):
         run.mkdir()
         deck.write(run)
         text = (run / "in.compress").read_text()
-        assert "newton          on off" in text
-        (run / "in.compress").write_text(text.replace("newton          on off", f"newton          on {newton}"))
+        # the default's contacts need newton_pair off on more than one rank
+        assert "newton          off off" in text
+        (run / "in.compress").write_text(text.replace("newton          off off", f"newton          off {newton}"))
         out = subprocess.run([mpiexec_executable(), "-n", str(ranks), lmp_executable(), "-in", "in.compress",
                               "-log", "log.lammps", "-screen", "none"], cwd=run, capture_output=True, text=True,
                              timeout=300)

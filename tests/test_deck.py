@@ -25,7 +25,7 @@ from wrapper.errors import ParameterError
 SNAPSHOTS = Path(__file__).parent / "snapshots"
 
 
-@pytest.mark.parametrize("profile, suffix", [("default", ""), ("lammps", ".lammps")])
+@pytest.mark.parametrize("profile, suffix", [("default", ""), ("granular", ".granular"), ("lammps", ".lammps")])
 def test_deck_matches_reviewed_snapshot(profile, suffix):
     deck = render_deck(four_spheres(), SimulationSettings.from_mapping({"profile": profile}), (0.3, -0.2, 0.9))
     for name, text in (("in.compress" + suffix, deck.text), ("agglomerate.data", deck.data)):
@@ -157,9 +157,10 @@ def test_deck_geometry_and_steps():
 
 def test_twisting_and_tangential_damping_reach_every_contact_model(tmp_path):
     # The three granular models (sphere pairs and both platens) share the contact settings.
-    default = render_deck(four_spheres(), SimulationSettings()).text
+    default = render_deck(four_spheres(), SimulationSettings.from_mapping({"profile": "granular"})).text
     assert default.count("twisting marshall") == 3 and default.count("tangential mindlin NULL 1.0 ") == 3
-    free = SimulationSettings.from_mapping({"contact": {"twisting_model": "none", "tangential_damping": 0.94}})
+    free = SimulationSettings.from_mapping({"profile": "granular",
+                                            "contact": {"twisting_model": "none", "tangential_damping": 0.94}})
     text = render_deck(four_spheres(), free).text
     assert "twisting" not in text.replace("# Contacts: Hertz-Mindlin with restitution, sliding and twisting", "")
     assert text.count("tangential mindlin NULL 0.94 ") == 3

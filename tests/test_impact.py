@@ -57,7 +57,12 @@ def test_deck_starts_every_sphere_at_the_velocity_just_above_the_target(agg_dir)
     assert deck.meta["mass_specific_energy"] == pytest.approx(0.5 * 12.0**2)
     # The time step resolves the smallest sphere's Hertz contact on the target.
     assert deck.meta["timestep"] <= deck.meta["contact_time_smallest"] / settings.impact.contact_steps
-    assert "fix             target all wall/gran granular hertz/material" in deck.text
+    # The target: MUSEN's particle-wall Hertz-Mindlin compiled (the default), LAMMPS's
+    # granular wall in the profile granular.
+    assert f"plane z lo {deck.meta['z_target']!r}" in deck.text
+    assert "fix             target all musen/wall " in deck.text and "wall/gran" not in deck.text
+    granular = render_impact(agg, SimulationSettings.from_mapping({"profile": "granular"}), (1.0, 0.0, 0.0))
+    assert "fix             target all wall/gran granular hertz/material" in granular.text
 
 
 def test_run_records_the_impact_and_stops_when_settled(run_dir, agg_dir):

@@ -90,14 +90,26 @@ def test_deck_loads_the_plugin_and_has_musen_coefficients(agg_dir):
     np.testing.assert_array_equal(values[:, 2], 2 * agg.bond_radii)
     np.testing.assert_array_equal(values[:, 3], agg.bond_lengths)
     np.testing.assert_array_equal(values[:, 4:], [[binder.normal_strength, binder.tangential_strength]] * len(agg.bonds))
-    rolling = next(line for line in lines if line.startswith("fix             rolling"))
-    mu, e_pp = (float(v) for v in rolling.split()[4:6])
-    p = PLUGIN.particles
-    assert mu == PLUGIN.contact.rolling_friction
-    assert e_pp == pytest.approx(p.youngs_modulus / (2 * (1 - p.poisson_ratio**2)), rel=1e-14)
-    # LAMMPS's own rolling resistance is not in the deck (the sphere pairs, both platens).
-    gran = [line for line in lines if "hertz/material" in line]
-    assert len(gran) == 3 and not any("rolling" in line for line in gran)
+    # MUSEN's contacts: E* G* e mu_s mu_r of two glass spheres and of glass on a platen
+    # (MUSEN's formulas for two materials), the rolling resistance inside the contact law.
+    p, w, c = PLUGIN.particles, PLUGIN.wall, PLUGIN.contact
+    g_p, g_w = p.youngs_modulus / (2 * (1 + p.poisson_ratio)), w.youngs_modulus / (2 * (1 + w.poisson_ratio))
+    pair = next(line for line in lines if line.startswith("pair_coeff"))
+    assert pair.split()[:3] == ["pair_coeff", "*", "*"]
+    estar, gstar, e, mu, mur = (float(v) for v in pair.split()[3:8])
+    assert estar == pytest.approx(p.youngs_modulus / (2 * (1 - p.poisson_ratio**2)), rel=1e-14)
+    assert gstar == pytest.approx(g_p / (2 * (2 - p.poisson_ratio)), rel=1e-14)
+    assert (e, mu, mur) == (c.restitution, c.friction, c.rolling_friction)
+    wall = next(line for line in lines if line.startswith("fix             platens")).split()
+    estar_w, gstar_w = float(wall[4]), float(wall[5])
+    assert estar_w == pytest.approx(1 / ((1 - p.poisson_ratio**2) / p.youngs_modulus
+                                         + (1 - w.poisson_ratio**2) / w.youngs_modulus), rel=1e-14)
+    assert gstar_w == pytest.approx(1 / ((2 - p.poisson_ratio) / g_p + (2 - w.poisson_ratio) / g_w), rel=1e-14)
+    assert wall[6:9] == [repr(c.restitution), repr(c.friction), repr(c.rolling_friction)]
+    assert wall[9:12] == ["plane", "z", "lo"] and wall[13:16] == ["plane", "z", "hi"]
+    assert wall[17:] == ["velocity", f"-{PLUGIN.compression.speed!r}"]
+    # none of LAMMPS's granular models nor the separate rolling fix is left
+    assert not any("hertz/material" in line or line.startswith("fix             rolling") for line in lines)
 
 
 def test_library_is_cached_and_installed_as_its_own_copy(tmp_path):

@@ -134,7 +134,7 @@ def test_hand_computed_pair_contact_sliding():
     np.testing.assert_allclose(res.tang_force, [[0.027060029618427538, 0.0, 0.0]], rtol=1e-13, atol=1e-25)
     np.testing.assert_allclose(res.tang_overlap, [[8.456259255758606e-08, 0.0, 0.0]], rtol=1e-13, atol=1e-25)
     np.testing.assert_allclose(res.tang_overlap_trial, [[9.10803902718557e-8, 0.0, 0.0]], rtol=1e-13, atol=1e-25)
-    np.testing.assert_allclose(res.sliding_loss, [1.8316886912211826e-10], rtol=1e-9)  # (1/2) Kt (u_tr^2 - u^2)
+    np.testing.assert_allclose(res.sliding_loss, [1.76371799195056e-10], rtol=1e-9)  # |F_t| |u_tr - u|
     np.testing.assert_allclose(res.elastic_energy, [2.1334477466462946e-05], rtol=1e-13)
     assert res.tangential_damping_loss[0] == 0.0
     np.testing.assert_array_equal(res.tang_damping_force, [[0.0, 0.0, 0.0]])
@@ -480,9 +480,9 @@ def test_damped_oblique_impact_with_spin_dissipates_what_it_loses():
     # e = 0.7, mu_s = 0.3, mu_r = 0.05, v_t = v_n and a spin: normal and tangential damping,
     # sliding and rolling all dissipate. The kinetic energy lost equals the sum of the four
     # (plus Mindlin's variable-stiffness term, as above) to 2.0e-3 of the impact energy with
-    # 2000 steps per contact, 4.0e-3 with 1000: first order in dt. Most of it is the sliding
-    # term (1/2) Kt (|u_trial|^2 - |u|^2), which counts the step's (1/2) Kt |v_t dt|^2 as lost
-    # too: the work of the capped force, Kt |u| |u_trial - u|, would not.
+    # 2000 steps per contact, 4.0e-3 with 1000 (before: with the sliding loss counted as
+    # (1/2) Kt (|u_trial|^2 - |u|^2), which counts the step's (1/2) Kt |u_trial - u|^2 as
+    # lost too; now the capped force's work against the slip, |F_t| |u_trial - u|).
     spin = (3e2, -2e2, 1e2)
     sim, t, tc, rows = oblique(1.0, e=0.7, mu=0.3, mu_r=0.05, spin=spin)
     d = sim.dissipation

@@ -50,8 +50,11 @@ def test_musens_rolling_torque_chatters_and_the_cap_stops_it(tmp_path):
 def test_the_cap_is_a_setting_of_the_compiled_rolling():
     from wrapper.deck.settings import SimulationSettings
 
-    s = SimulationSettings().replace("contact", rolling_cap=True)
+    s = SimulationSettings.from_mapping({"profile": "granular"}).replace("contact", rolling_cap=True)
     assert s.contact.rolling_cap is True
+    # MUSEN's contact law (the default) has its rolling resistance inside, without a cap
+    with pytest.raises(ParameterError, match="MUSEN's contact law has no cap"):
+        SimulationSettings().replace("contact", rolling_cap=True)
     with pytest.raises(ParameterError, match="rolling_cap applies"):
         SimulationSettings.from_mapping({"profile": "lammps", "contact": {"rolling_cap": True}})
     with pytest.raises(ParameterError, match="true or false"):

@@ -78,9 +78,13 @@ def reference_models(settings: SimulationSettings, ref_agg) -> tuple:
     rule, spin drag, bond and rolling model) for the project's ``settings``: the compiled
     MUSEN models (the default profile) against the reference's own, or LAMMPS's stock ones."""
     sim_settings = settings.to_dict()
-    pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
+    musen_contact = settings.contact.model == "musen/hertz-mindlin"
     musen_bond = settings.binder.bond_model == "musen/elastic"
-    musen_rolling = settings.contact.rolling_model == "musen/rolling"
+    musen_rolling = settings.contact.rolling_model == "musen/rolling" and not musen_contact
+    if musen_contact:  # MUSEN's Hertz-Mindlin with its rolling resistance inside
+        pair, wall = reference.musen_interactions(sim_settings)
+    else:
+        pair, wall = reference.contact_models(sim_settings, float(ref_agg.radii.min()))
     if musen_rolling:  # MUSEN's torque replaces the rolling spring
         pair, wall = (dataclasses.replace(model, mu_roll=0.0) for model in (pair, wall))
     if musen_bond:
@@ -89,8 +93,12 @@ def reference_models(settings: SimulationSettings, ref_agg) -> tuple:
         coeffs = reference.bond_coefficients(ref_agg.radii, ref_agg.bonds, ref_agg.bond_radii, ref_agg.bond_lengths,
                                              sim_settings)
     models = dict(breakage_rule=reference.breakage_rule(sim_settings), spin_drag=reference.spin_drag(sim_settings),
-                  bond_model="musen" if musen_bond else "bpm/rotational", rolling="musen" if musen_rolling else "sds",
-                  rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
+                  bond_model="musen" if musen_bond else "bpm/rotational")
+    if musen_contact:
+        models["contact"] = "musen"
+    else:
+        models.update(rolling="musen" if musen_rolling else "sds",
+                      rolling_friction=settings.contact.rolling_friction if musen_rolling else 0.0)
     return pair, wall, coeffs, models
 
 

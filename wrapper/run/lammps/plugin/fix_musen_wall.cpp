@@ -245,12 +245,14 @@ void FixMusenWall::apply(bool advance)
       const bool slides = fs_len > friction;
       double slide_loss = 0.0;
       if (slides) {
-        const double trial = ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2];
+        const double trial[3] = {ut[0], ut[1], ut[2]};
         for (int k = 0; k < 3; k++) {
           ft[k] = fs[k] * friction / fs_len;
           ut[k] = ft[k] / -kt;
         }
-        slide_loss = 0.5 * kt * (trial - (ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2]));
+        // the work of the capped force against the slip (independent of dt)
+        const double slip[3] = {trial[0] - ut[0], trial[1] - ut[1], trial[2] - ut[2]};
+        slide_loss = sqrt(dot(ft, ft)) * sqrt(dot(slip, slip));
       } else {
         for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
       }

@@ -347,12 +347,14 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       const bool slides = fs_len > friction;
       double slide_loss = 0.0;
       if (slides) {
-        const double trial = ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2];
+        const double trial[3] = {ut[0], ut[1], ut[2]};
         for (int k = 0; k < 3; k++) {
           ft[k] = fs[k] * friction / fs_len;
           ut[k] = ft[k] / kt;
         }
-        slide_loss = 0.5 * kt * (trial - (ut[0] * ut[0] + ut[1] * ut[1] + ut[2] * ut[2]));
+        // the work of the capped force against the slip (independent of dt)
+        const double slip[3] = {trial[0] - ut[0], trial[1] - ut[1], trial[2] - ut[2]};
+        slide_loss = sqrt(dot(ft, ft)) * sqrt(dot(slip, slip));
       } else {
         for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
       }
@@ -378,18 +380,25 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       double nft[3];
       cross(n, ft, nft);
       const double total[3] = {n[0] * fn + ft[0], n[1] * fn + ft[1], n[2] * fn + ft[2]};
-      f[s][0] += total[0];
-      f[s][1] += total[1];
-      f[s][2] += total[2];
-      f[d][0] -= total[0];
-      f[d][1] -= total[1];
-      f[d][2] -= total[2];
-      torque[s][0] += nft[0] * r1 + roll1[0];
-      torque[s][1] += nft[1] * r1 + roll1[1];
-      torque[s][2] += nft[2] * r1 + roll1[2];
-      torque[d][0] += nft[0] * r2 + roll2[0];
-      torque[d][1] += nft[1] * r2 + roll2[1];
-      torque[d][2] += nft[2] * r2 + roll2[2];
+      // a ghost sphere gets its share only with newton_pair on (then it goes to its owner);
+      // with it off its own rank computes the pair for it (force->newton may still be on for
+      // the bonds, and would send a ghost's force home again)
+      if (newton_pair || s < nlocal) {
+        f[s][0] += total[0];
+        f[s][1] += total[1];
+        f[s][2] += total[2];
+        torque[s][0] += nft[0] * r1 + roll1[0];
+        torque[s][1] += nft[1] * r1 + roll1[1];
+        torque[s][2] += nft[2] * r1 + roll1[2];
+      }
+      if (newton_pair || d < nlocal) {
+        f[d][0] -= total[0];
+        f[d][1] -= total[1];
+        f[d][2] -= total[2];
+        torque[d][0] += nft[0] * r2 + roll2[0];
+        torque[d][1] += nft[1] * r2 + roll2[1];
+        torque[d][2] += nft[2] * r2 + roll2[2];
+      }
 
       // a pair with a ghost is computed by both ranks (newton_pair off): half each
       const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
