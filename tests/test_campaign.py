@@ -22,7 +22,8 @@ from wrapper.errors import ParameterError
 TINY = TINY_STUDY.format(max_deformation=0.06)
 
 COMPARED = ["run_id", "agglomerate", "agglomerate_seed", "core_mixing", "direction_x", "direction_y",
-            "direction_z", "status", "broken", "peak_force", "final_deformation", "n_broken_bonds", "steps"]
+            "direction_z", "status", "broken", "peak_force", "final_deformation", "n_broken_bonds", "steps",
+            "n_broken_normal", "n_broken_core_shell"]
 
 
 @pytest.fixture(scope="module")
@@ -66,6 +67,18 @@ def test_local_pool_runs_everything_once(local_run):
     np.testing.assert_allclose(table.breakage_energy_per_mass[broken],
                                table.breakage_energy[broken] / table.agglomerate_mass[broken])
     assert table.breakage_energy_per_mass[~broken].isna().all()
+    # How the bonds failed: per mode and per region pair (integers), each group summing to
+    # the broken bonds, as each run's result.json says; at the peak only where it broke.
+    modes = ["n_broken_normal", "n_broken_shear", "n_broken_both"]
+    pairs = ["n_broken_core_core", "n_broken_core_shell", "n_broken_shell_shell"]
+    assert table.n_broken_bonds.sum() > 0
+    assert (table[modes].sum(axis=1) == table.n_broken_bonds).all()
+    assert (table[pairs].sum(axis=1) == table.n_broken_bonds).all()
+    for row in table.itertuples():
+        breakage = json.loads((out / "runs" / row.run_id / "result.json").read_text())["breakage"]
+        assert [getattr(row, key) for key in modes + pairs] == [breakage[key] for key in modes + pairs]
+    assert table.loc[~broken, [f"{key}_at_peak" for key in modes + pairs]].isna().all().all()
+    assert all(str(parquet[key].dtype) == "Int64" for key in modes + pairs)
 
 
 def test_resume_runs_nothing_again(local_run, tiny_toml):

@@ -46,7 +46,8 @@ def test_files_and_record(run_dir):
         assert (run_dir / name).is_file(), name
     force, broken = _tables(run_dir)
     assert list(force.columns) == ["time", "displacement", "deformation", "force_top", "force_bottom", "bonds_intact"]
-    assert list(broken.columns) == ["time", "i", "j"]
+    assert list(broken.columns) == ["time", "i", "j", "mode", "normal_stress", "tangential_stress", "region_i",
+                                    "region_j"]
     record = json.loads((run_dir / "run.json").read_text())
     assert record["status"] == "ok"
     assert record["steps_done"] == record["deck"]["steps"]
@@ -150,6 +151,9 @@ def test_early_stop(agg_dir, tmp_path):
     assert record["steps_done"] < record["deck"]["steps"]
     force, broken = _tables(tmp_path / "early")
     assert force.deformation.iloc[-1] >= record["breakage_detected_at"] + 0.01 - 1e-9
+    # bpm/rotational records no failure mode (empty), the regions are the agglomerate's.
+    assert len(broken) > 0 and broken["mode"].isna().all() and broken.normal_stress.isna().all()
+    assert set(broken.region_i) | set(broken.region_j) <= {"core", "shell"} and broken.region_j.notna().all()
     # At the stop the agglomerate is broken by the paper's criterion.
     agg = read_agglomerate(agg_dir)
     intact = {tuple(b) for b in agg.bonds} - set(zip(broken.i, broken.j))

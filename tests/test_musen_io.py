@@ -32,6 +32,7 @@ from wrapper.errors import DataError, ParameterError
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
 from wrapper.run.musen.cmusen import MusenError, cmusen_command, run_musen
 from wrapper.run.musen.outputs import import_musen
+from wrapper.run.outputs import BROKEN_COLUMNS
 
 REFERENCE = Path(os.environ.get(
     "CORESHELL_MUSEN_REFERENCE", Path(__file__).resolve().parents[2] / "shared" / "musen-reference"
@@ -82,10 +83,21 @@ def test_import_matches_reference(case, tmp_path):
     run = tmp_path / "run"
     args = ["import-musen", str(case / "musen"), "--agglomerate", str(case / "agglomerate"), "--out", str(run)]
     assert main([*args, *_direction_args(case)]) == 0
-    for name in ("force.csv", "broken_bonds.csv"):
-        assert (run / name).read_bytes() == (case / "run" / name).read_bytes(), name
-    result = analyze_run(run, plot=False).to_dict()
+    assert (run / "force.csv").read_bytes() == (case / "run" / "force.csv").read_bytes()
+    # broken_bonds.csv: the stored time,i,j (made before the failure modes); MUSEN's runs
+    # record no mode, the regions are the agglomerate's
+    made = (run / "broken_bonds.csv").read_text().splitlines()
+    stored_rows = (case / "run" / "broken_bonds.csv").read_text().splitlines()
+    assert stored_rows[0] == "time,i,j" and made[0] == ",".join(BROKEN_COLUMNS)
+    assert [",".join(line.split(",")[:3]) for line in made[1:]] == stored_rows[1:]
+    assert all(line.split(",")[3:6] == ["", "", ""] and "" not in line.split(",")[6:] for line in made[1:])
+    analysed = analyze_run(run, plot=False)
+    assert analysed.n_broken_normal is None and analysed.n_broken_shear_at_peak is None
+    assert analysed.n_broken_core_core + analysed.n_broken_core_shell + analysed.n_broken_shell_shell == \
+        analysed.n_broken_bonds
     stored = json.loads((case / "run" / "breakage.json").read_text())
+    # (the stored breakage.json predates the counts of the failure modes)
+    result = {key: value for key, value in analysed.to_dict().items() if key in stored}
     if result != stored:
         # The stored breakage.json predates the criterion's holding a largest fragment of
         # exactly 90 % (fragments.largest_within; the float sums round it a few ulps above

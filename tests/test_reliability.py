@@ -431,7 +431,7 @@ def test_a_failure_after_lammps_keeps_the_folder_and_the_traceback(tiny_done, tm
     base, done = tiny_done
     agg = done / Study.from_toml(base / "tiny.toml").agglomerate_plan()[0].folder
 
-    def broken_csvs(stage):
+    def broken_csvs(stage, regions=None):
         raise DataError(f"{stage}/force.txt: something odd")
 
     monkeypatch.setattr(lammps_compress, "write_csvs", broken_csvs)

@@ -383,9 +383,26 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             f"force {result.breakage_force:.4g} N, energy {result.breakage_energy:.4g} J, "
             f"{result.n_fragments} fragments (largest {result.largest_fragment_fraction:.3f}){note}"
         )
+        print(f"  broken bonds at the peak: {_failures(result, '_at_peak')}")
+        print(f"  broken bonds at breakage: {_failures(result)}")
     else:
         print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}{note}")
+        print(f"  broken bonds at the end: {_failures(result)}")
     return 0
+
+
+def _failures(result: Any, suffix: str = "") -> str:
+    """``N (normal a, shear b, both c; core-core x, core-shell y, shell-shell z)`` of a
+    breakage result's counts (``suffix`` "_at_peak": at the force peak); "?" unknown."""
+    from wrapper.analysis.breakage import FAILURE_MODES, REGION_PAIRS
+
+    def count(key: str) -> str:
+        value = getattr(result, f"n_broken_{key}{suffix}")
+        return "?" if value is None else str(value)
+
+    modes = ", ".join(f"{mode} {count(mode)}" for mode in FAILURE_MODES)
+    pairs = ", ".join(f"{pair.replace('_', '-')} {count(pair)}" for pair in REGION_PAIRS)
+    return f"{count('bonds')} ({modes}; {pairs})"
 
 
 def _parse_value(text: str) -> Any:

@@ -15,6 +15,15 @@ From the recorded force curve, the initial bond network and the broken-bond time
 The force is the moving (top) platen's by default (``platen="bottom"`` or ``"mean"`` are
 the alternatives). A run that never breaks is reported as unbroken, with the breakage
 characteristics ``None``, never zero.
+
+How the bonds failed (:func:`failure_counts`): the broken bonds counted per failure mode
+(``normal``, ``shear``, ``both``: the criterion of MUSEN's bond that broke each,
+``broken_bonds.csv``) and per region pair of their spheres (core-core, core-shell,
+shell-shell; any shell of a model with several counts as shell), over the bonds broken at
+or before the breakage sample (at the end of the run where it did not break, as
+``n_broken_bonds``) and at or before the force peak (``*_at_peak``, ``None`` where it did
+not break, as ``deformation_at_peak``; ``n_broken_bonds_at_peak`` all bonds broken by then). A count is ``None`` where a bond it would count
+has no mode (a bond model that does not record it) or no region (agglomerate unknown).
 """
 
 from __future__ import annotations
@@ -146,12 +155,60 @@ class Breakage:
     platen: str
     min_fragment_particles: int = MIN_FRAGMENT_PARTICLES
     max_largest_fraction: float = MAX_LARGEST_FRACTION
+    # How the bonds failed (module docstring): counts at breakage (end of run where unbroken)
+    n_broken_normal: int | None = None
+    n_broken_shear: int | None = None
+    n_broken_both: int | None = None
+    n_broken_core_core: int | None = None
+    n_broken_core_shell: int | None = None
+    n_broken_shell_shell: int | None = None
+    # ... and at the force peak (None where unbroken), with all bonds broken by then
+    n_broken_bonds_at_peak: int | None = None
+    n_broken_normal_at_peak: int | None = None
+    n_broken_shear_at_peak: int | None = None
+    n_broken_both_at_peak: int | None = None
+    n_broken_core_core_at_peak: int | None = None
+    n_broken_core_shell_at_peak: int | None = None
+    n_broken_shell_shell_at_peak: int | None = None
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
         data["units"] = "SI: deformation -, displacement m, time s, force N, energy J"
         data["fragments_at"] = "breakage" if self.broken else "end of run"
         return data
+
+
+#: The failure modes of broken_bonds.csv and the region pairs the counts distinguish.
+FAILURE_MODES = ("normal", "shear", "both")
+REGION_PAIRS = ("core_core", "core_shell", "shell_shell")
+#: The keys of the counts at breakage (Breakage's attributes); at the peak each + "_at_peak".
+FAILURE_KEYS = (*(f"n_broken_{m}" for m in FAILURE_MODES), *(f"n_broken_{p}" for p in REGION_PAIRS))
+
+
+def region_pair(region_i: str, region_j: str) -> str:
+    """``core_core``, ``core_shell`` or ``shell_shell`` for the regions of a bond's two
+    spheres (particles.csv names; every shell<k> is a shell), "" where one is unknown."""
+    if not region_i or not region_j:
+        return ""
+    cores = (region_i == "core") + (region_j == "core")
+    return REGION_PAIRS[2 - cores]
+
+
+def failure_counts(broken: BrokenBonds, counted: np.ndarray) -> dict[str, int | None]:
+    """The bonds of ``broken`` where ``counted`` (a boolean mask) per failure mode and per
+    region pair (the keys of FAILURE_KEYS); a group's counts are None where a counted bond
+    lacks what it needs (its mode, its regions)."""
+    counted = np.asarray(counted, dtype=bool)
+    modes = broken.mode_names[counted]
+    pairs = [region_pair(a, b) for a, b in zip(broken.region_i[counted], broken.region_j[counted])]
+    known_modes = bool(np.all(modes != ""))
+    known_pairs = all(pairs)
+    counts: dict[str, int | None] = {}
+    for mode in FAILURE_MODES:
+        counts[f"n_broken_{mode}"] = int(np.sum(modes == mode)) if known_modes else None
+    for pair in REGION_PAIRS:
+        counts[f"n_broken_{pair}"] = sum(1 for p in pairs if p == pair) if known_pairs else None
+    return counts
 
 
 def platen_force(curve: ForceCurve, platen: str = "top") -> np.ndarray:
@@ -197,6 +254,12 @@ def analyze_breakage(
     k = int(hits[0]) if len(hits) else None
     at = k if k is not None else len(curve) - 1
     peak = int(np.argmax(force[: k + 1])) if k is not None else None
+    # How the bonds failed, up to the breakage sample (the end where unbroken; the bonds
+    # history.n_broken_bonds counts) and up to the peak.
+    failures = failure_counts(broken, sample_of <= at)
+    if peak is not None:
+        failures.update({f"{key}_at_peak": value for key, value in failure_counts(broken, sample_of <= peak).items()})
+        failures["n_broken_bonds_at_peak"] = int(history.n_broken_bonds[peak])
     result = Breakage(
         broken=k is not None,
         deformation_at_breakage=float(curve.deformation[k]) if k is not None else None,
@@ -214,6 +277,7 @@ def analyze_breakage(
         final_deformation=float(curve.deformation[-1]),
         platen=platen,
         max_largest_fraction=max_largest_fraction,
+        **failures,
     )
     return result, history
 

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from wrapper.errors import DataError
-from wrapper.run.outputs import BROKEN_CSV, FORCE_CSV
+from wrapper.run.outputs import FORCE_CSV, read_broken_csv
 
 BREAKAGE_JSON = "breakage.json"
 #: Characteristics compared as ratios run / reference (keys of breakage.json): the peak
@@ -69,8 +69,7 @@ def read_run_curves(run_dir: str | Path) -> RunCurves:
     if breakage.get("platen", "top") != "top":
         raise DataError(f"{path}: analysed on the {breakage['platen']} platen; compare the top one")
     force = _csv(run_dir / FORCE_CSV, ("displacement", "force_top"))
-    broken = _csv(run_dir / BROKEN_CSV, ("time",))
-    return RunCurves(force["displacement"], force["force_top"], broken["time"], breakage)
+    return RunCurves(force["displacement"], force["force_top"], read_broken_csv(run_dir).time, breakage)
 
 
 @dataclass(frozen=True)

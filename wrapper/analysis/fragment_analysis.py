@@ -31,7 +31,7 @@ from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
 from wrapper.run.lammps.deck import DATA_NAME
-from wrapper.run.outputs import BROKEN_COLUMNS, FORCE_CSV, read_broken_csv, read_data_file, read_force_csv, read_table
+from wrapper.run.outputs import FORCE_CSV, read_broken_csv, read_data_file, read_force_csv, read_table
 
 FRAGMENTS_JSON = "fragments.json"
 FRAGMENTS_PNG = "fragments.png"
@@ -101,7 +101,7 @@ def _fragments(run_dir: Path, partial: bool):
     is_partial = check_finished(run_dir, record, partial)
     data = read_data_file(run_dir / DATA_NAME)
     density = record_density(run_dir, record)
-    broken = _frame(read_broken_csv(run_dir), BROKEN_COLUMNS)
+    broken = read_broken_csv(run_dir).frame()
     mass = float(density * np.sum(4.0 / 3.0 * np.pi * data.radii**3))
     if record.get("test") == "impact":
         result, positions, report = _impact(run_dir, record, data, broken, density, mass)

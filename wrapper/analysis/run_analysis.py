@@ -5,12 +5,20 @@ Works on any folder the deck wrote, including a kept deck run by plain ``lmp`` o
 ``broken_bonds.txt`` (and writes ``force.csv`` and ``broken_bonds.csv`` if they are missing).
 A stage folder or an unfinished run (``run.json`` status other than ``ok``) is refused
 unless ``partial`` (``wrapper.analysis.run_state``).
+
+The regions of the broken bonds' spheres (for the counts per region pair) come from
+``broken_bonds.csv`` where it has them, else from the particles.csv of the agglomerate
+folder ``run.json`` names, where that still holds the run's spheres (the same radii as the
+data file); else they are unknown.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import NamedTuple
+
+import numpy as np
 
 from wrapper.analysis.breakage import (
     PLATENS,
@@ -36,6 +44,7 @@ from wrapper.run.outputs import (
     read_data_file,
     read_force_csv,
     read_force_raw,
+    read_particle_regions,
     write_csvs,
 )
 
@@ -79,20 +88,43 @@ def read_breakage(run_dir: str | Path, *, platen: str = "top", partial: bool = F
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         raise DataError(f"run folder {run_dir} does not exist")
-    is_partial = check_finished(run_dir, read_run_json(run_dir), partial)
+    record = read_run_json(run_dir)
+    is_partial = check_finished(run_dir, record, partial)
     if platen not in PLATENS:  # before any file is written
         raise ParameterError(f"platen must be one of {', '.join(PLATENS)}, got {platen!r}")
     data = read_data_file(run_dir / DATA_NAME)
     if not (run_dir / FORCE_CSV).exists() or not (run_dir / BROKEN_CSV).exists():
-        curve, broken = write_csvs(run_dir)
+        curve, broken = write_csvs(run_dir, agglomerate_regions(record, data))
     else:
         curve = read_force_raw(run_dir)
         broken = read_broken_raw(run_dir, curve.timestep)
         # What the fragment analysis reads (after breakage.json is written): checked now.
         read_force_csv(run_dir)
-        read_broken_csv(run_dir)
+        table = read_broken_csv(run_dir)
+        # The regions it recorded when the run was made, where it holds the same bonds.
+        same = np.array_equal(table.i, broken.i) and np.array_equal(table.j, broken.j)
+        if same and np.all(table.region_i != "") and np.all(table.region_j != ""):
+            broken = dataclasses.replace(broken, region_i=table.region_i, region_j=table.region_j)
+        else:
+            regions = agglomerate_regions(record, data)
+            if regions is not None:
+                broken = broken.with_regions(regions)
     result, history = analyze_breakage(curve, broken, data.bonds, sphere_volumes(data.radii), platen=platen)
     return RunBreakage(result, history, curve, broken, data, is_partial)
+
+
+def agglomerate_regions(record: dict | None, data: DataFileContents) -> list[str] | None:
+    """The region of every sphere from the particles.csv of the agglomerate folder that
+    the run's ``record`` (its run.json) names, None where there is none (no record, a
+    folder moved or gone) or it no longer holds the run's spheres (other radii than the
+    run's data file ``data``)."""
+    folder = ((record or {}).get("agglomerate") or {}).get("folder")
+    if not isinstance(folder, str) or not (Path(folder) / "particles.csv").is_file():
+        return None
+    radii, regions = read_particle_regions(folder)
+    if len(radii) != len(data.radii) or not np.array_equal(radii, data.radii):
+        return None
+    return regions
 
 
 def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, path: Path) -> Path:

@@ -8,7 +8,14 @@ agglomerate's frame), ``status``, ``broken``, ``deformation_at_breakage`` [-],
 ``displacement_at_breakage`` [m], ``time_at_breakage`` [s], ``breakage_force`` [N],
 ``breakage_energy`` [J], ``deformation_at_peak`` [-] and ``energy_at_peak`` [J] (at the
 largest force before breakage), ``n_fragments``, ``largest_fragment_fraction``,
-``n_broken_bonds``, ``peak_force`` [N], ``final_deformation``, ``agglomerate_mass`` [kg]
+``n_broken_bonds``, how those bonds failed (counts: ``n_broken_normal``,
+``n_broken_shear``, ``n_broken_both`` per failure mode, the criterion of MUSEN's bond that
+broke each; ``n_broken_core_core``, ``n_broken_core_shell``, ``n_broken_shell_shell`` per
+region pair of their spheres; at breakage, or at the end where unbroken, as
+``n_broken_bonds``; each again with ``_at_peak``, at the largest force before breakage,
+with ``n_broken_bonds_at_peak`` all bonds broken by then;
+empty where unknown: a bond model that records no modes, ``wrapper.analysis.breakage``),
+``peak_force`` [N], ``final_deformation``, ``agglomerate_mass`` [kg]
 (its spheres' volume from ``summary.json`` times the particle density),
 ``breakage_energy_per_mass`` [J/kg], ``steps``, ``stopped_early``, ``wall_time`` [s],
 ``error``. Written by the coordinator, as
@@ -27,6 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pandas as pd
 
+from wrapper.analysis.breakage import FAILURE_KEYS
 from wrapper.campaign.store import item_lock, read_result
 from wrapper.campaign.task import IMPACT_END_KEYS, IMPACT_KEYS
 from wrapper.errors import DataError
@@ -39,14 +47,17 @@ RESULTS_CSV = "results.csv"
 RESULTS_PARQUET = "results.parquet"
 BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage", "time_at_breakage",
                  "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments",
-                 "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation")
+                 "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation",
+                 *FAILURE_KEYS, "n_broken_bonds_at_peak", *(f"{key}_at_peak" for key in FAILURE_KEYS))
+#: Counts that may be unknown (None): integer columns with missing values (pandas Int64).
+COUNT_KEYS = (*FAILURE_KEYS, "n_broken_bonds_at_peak", *(f"{key}_at_peak" for key in FAILURE_KEYS))
 # Floats (None where a run did not break: NaN in the table); the others are bool or int.
 #: The columns of an impact study (besides the agglomerate's and the run's): SI units,
 #: velocity [m/s], angle [degree], mass [kg], mass_specific_energy W_m = v^2/2 [J/kg],
 #: impact_energy [J], peak_force [N], contact_duration [s], the largest fragment's
 #: rebound_ratio and rebound_speed_ratio, and the fragments at the end.
 IMPACT_COLUMNS = (*IMPACT_KEYS, *IMPACT_END_KEYS)
-FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds")),
+FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds", *COUNT_KEYS)),
               "core_radius", "wall_time", "agglomerate_mass", "breakage_energy_per_mass")
 
 
@@ -108,6 +119,9 @@ def study_table(study: "Study", out: Path) -> pd.DataFrame:
     for key in FLOAT_KEYS:
         if key in frame:
             frame[key] = pd.to_numeric(frame[key], errors="coerce").astype(float)
+    for key in COUNT_KEYS:
+        if key in frame:
+            frame[key] = pd.to_numeric(frame[key], errors="coerce").astype("Int64")
     return frame
 
 

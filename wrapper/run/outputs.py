@@ -5,17 +5,35 @@ leaves the same raw files):
 
 ``force.txt``          ``fix print``: step time displacement deformation force_top
                        force_bottom bonds_intact (SI units; compressive load positive)
-``broken_bonds.txt``   ``dump local`` of ``store/local``: step id1 id2 of each broken bond
+``broken_bonds.txt``   ``dump local`` of ``store/local``: step id1 id2 of each broken bond,
+                       and with MUSEN's bond (``musen/elastic``) its mode (1 normal, 2
+                       shear, 3 both) and the two criteria's stresses [Pa]
 
 From them this module writes ``force.csv``
 (``time,displacement,deformation,force_top,force_bottom,bonds_intact``) and
-``broken_bonds.csv`` (``time,i,j`` with the ids of particles.csv, ``i < j``).
+``broken_bonds.csv``: ``time,i,j,mode,normal_stress,tangential_stress,region_i,region_j``,
+one row per broken bond in the order it broke:
+
+``time``               when it broke [s]
+``i``, ``j``           the ids of its two spheres in particles.csv, ``i < j``
+``mode``               the criterion of MUSEN's bond that broke it: ``normal`` (the normal
+                       stress with bending reached the normal strength), ``shear`` (the
+                       shear stress with torsion reached the tangential strength), ``both``
+                       (both in the same step); empty where the bond model does not say
+                       (LAMMPS's ``bpm/rotational``, MUSEN's own runs, folders from before)
+``normal_stress``      s |F_n|/A + |M_t| D/(2 I) at that step [Pa] (s = -1 in compression)
+``tangential_stress``  |F_t|/A + |M_n| D/(4 I) at that step [Pa]; both empty where ``mode`` is
+``region_i``, ``region_j``  the regions of spheres i and j in particles.csv (``core``,
+                       ``shell`` or ``shell<k>``); empty where the agglomerate is unknown
+
+Older folders hold ``time,i,j`` only; they are read with the other columns empty.
 Chunked runs may print a boundary step twice; a step is kept once (the last print), a
 broken bond once (its first record).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +48,13 @@ BROKEN_RAW = "broken_bonds.txt"
 FORCE_CSV = "force.csv"
 BROKEN_CSV = "broken_bonds.csv"
 FORCE_COLUMNS = ("time", "displacement", "deformation", "force_top", "force_bottom", "bonds_intact")
-BROKEN_COLUMNS = ("time", "i", "j")
+BROKEN_COLUMNS = ("time", "i", "j", "mode", "normal_stress", "tangential_stress", "region_i", "region_j")
+#: The columns of broken_bonds.csv before the failure modes (read as well).
+BROKEN_COLUMNS_V1 = ("time", "i", "j")
+#: The mode codes of the plugin's broken-bond record (its 4th column: which of MUSEN's
+#: criteria held, bits 1 normal and 2 shear) and their names; 0: not recorded.
+MODE_NAMES = {0: "", 1: "normal", 2: "shear", 3: "both"}
+MODE_CODES = {name: code for code, name in MODE_NAMES.items()}
 
 
 @dataclass(frozen=True)
@@ -59,19 +83,57 @@ class ForceCurve:
 
 @dataclass(frozen=True)
 class BrokenBonds:
-    """Broken bonds: step and time [s] of the break and the two particles.csv ids (i < j)."""
+    """Broken bonds: step and time [s] of the break and the two particles.csv ids (i < j);
+    how each broke where the bond model records it: ``mode`` (codes of MODE_NAMES, 0 not
+    recorded) and the stresses of MUSEN's two criteria [Pa] (NaN not recorded); and the
+    regions of its spheres (``region_i``, ``region_j``: particles.csv names, "" unknown).
+    Left out, the last five are unknown."""
 
     step: np.ndarray
     time: np.ndarray
     i: np.ndarray
     j: np.ndarray
+    mode: np.ndarray | None = None
+    normal_stress: np.ndarray | None = None
+    tangential_stress: np.ndarray | None = None
+    region_i: np.ndarray | None = None
+    region_j: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        n = len(self.step)
+        unknown = {"mode": np.zeros(n, dtype=np.int64), "normal_stress": np.full(n, np.nan),
+                   "tangential_stress": np.full(n, np.nan), "region_i": np.full(n, "", dtype=object),
+                   "region_j": np.full(n, "", dtype=object)}
+        for name, empty in unknown.items():
+            value = getattr(self, name)
+            value = empty if value is None else np.asarray(value, dtype=empty.dtype)
+            if len(value) != n:
+                raise ValueError(f"BrokenBonds.{name} has {len(value)} entries for {n} bonds")
+            object.__setattr__(self, name, value)
 
     def __len__(self) -> int:
         return len(self.step)
 
+    @property
+    def mode_names(self) -> np.ndarray:
+        """``mode`` as names: ``normal``, ``shear``, ``both``, "" where not recorded."""
+        return np.array([MODE_NAMES[int(m)] for m in self.mode], dtype=object)
+
+    def with_regions(self, regions) -> "BrokenBonds":
+        """The same bonds with the regions of their spheres from ``regions`` (the region
+        name of every particles.csv id, in id order)."""
+        names = np.asarray(list(regions), dtype=object)
+        if len(self) and max(int(self.i.max()), int(self.j.max())) >= len(names):
+            raise DataError(f"a broken bond names sphere {max(int(self.i.max()), int(self.j.max()))}, beyond the "
+                            f"{len(names)} spheres whose regions are known")
+        return dataclasses.replace(self, region_i=names[self.i], region_j=names[self.j])
+
 
 FORCE_RAW_COLUMNS = ("step", "time", "displacement", "deformation", "force_top", "force_bottom", "bonds_intact")
 BROKEN_RAW_COLUMNS = ("step", "id1", "id2")
+#: The record of MUSEN's bond (plugin musen/elastic): besides, the mode code and the
+#: normal and tangential stress of its criteria [Pa].
+BROKEN_RAW_MODE_COLUMNS = ("step", "id1", "id2", "mode", "normal_stress", "tangential_stress")
 
 
 def _check_finite(path: Path, number: int, names: tuple[str, ...], values: list[float]) -> None:
@@ -161,10 +223,128 @@ def read_force_csv(folder: Path) -> np.ndarray:
     return read_table(Path(folder) / FORCE_CSV, FORCE_COLUMNS, what="sample")
 
 
-def read_broken_csv(folder: Path) -> np.ndarray:
-    """``broken_bonds.csv`` of ``folder`` as an (n, 3) array of BROKEN_COLUMNS (no row:
-    no bond broke), checked."""
-    return read_table(Path(folder) / BROKEN_CSV, BROKEN_COLUMNS, what="")
+@dataclass(frozen=True)
+class BrokenCsv:
+    """``broken_bonds.csv`` as read (its columns; those an older file lacks: "" or NaN)."""
+
+    time: np.ndarray  # s
+    i: np.ndarray
+    j: np.ndarray
+    mode: np.ndarray  # names ("" not recorded)
+    normal_stress: np.ndarray  # Pa (NaN not recorded)
+    tangential_stress: np.ndarray  # Pa
+    region_i: np.ndarray  # region names ("" unknown)
+    region_j: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.time)
+
+    def frame(self):
+        """As a pandas DataFrame with the columns BROKEN_COLUMNS."""
+        import pandas as pd
+
+        return pd.DataFrame({name: getattr(self, name) for name in BROKEN_COLUMNS})
+
+
+def region_names(agg) -> list[str]:
+    """The region of every sphere of the agglomerate ``agg`` as particles.csv names it
+    (``core``, ``shell``, ``shell<k>``), in id order."""
+    from wrapper.microstructure.model import region_name
+
+    n_regions = len(agg.model.bounds())
+    return [region_name(int(g), n_regions) for g in agg.region]
+
+
+def read_particle_regions(folder: Path) -> tuple[np.ndarray, list[str]]:
+    """The radii [m] and region names of the spheres in ``folder``'s particles.csv, in id
+    order, without reading the rest of the agglomerate: its header, ids 0, 1, 2, ..., the
+    radii numbers and the regions region names, else :class:`~wrapper.errors.DataError`."""
+    import csv
+
+    from wrapper.microstructure.io import PARTICLE_COLUMNS
+    from wrapper.microstructure.model import region_index
+
+    path = Path(folder) / "particles.csv"
+    if not path.is_file():
+        raise DataError(f"{path} is missing")
+    with path.open(newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or tuple(rows[0]) != PARTICLE_COLUMNS:
+        raise DataError(f"{path}: header must be {','.join(PARTICLE_COLUMNS)}")
+    rows = rows[1:]
+    if [row[0] if row else "" for row in rows] != [str(k) for k in range(len(rows))]:
+        raise DataError(f"{path}: ids must run 0, 1, 2, ... in order")
+    radii, regions = [], []
+    for number, row in enumerate(rows, start=2):
+        if len(row) != len(PARTICLE_COLUMNS):
+            raise DataError(f"{path}: line {number} has {len(row)} fields, expected {len(PARTICLE_COLUMNS)}")
+        try:
+            radii.append(float(row[4]))
+            region_index(row[5])
+        except ValueError:
+            raise DataError(f"{path}: line {number}: radius must be a number and region core, shell or "
+                            f"shell<k>") from None
+        regions.append(row[5])
+    return np.array(radii, dtype=float), regions
+
+
+def _region_field(path: Path, number: int, name: str, text: str) -> str:
+    from wrapper.microstructure.model import region_index
+
+    if text:
+        try:
+            region_index(text)
+        except ValueError:
+            raise DataError(f"{path}: line {number}: {name} must be core, shell, shell<k> or empty, "
+                            f"got {text!r}") from None
+    return text
+
+
+def read_broken_csv(folder: Path) -> BrokenCsv:
+    """``broken_bonds.csv`` of ``folder`` (no row: no bond broke), checked: the header
+    BROKEN_COLUMNS (or BROKEN_COLUMNS_V1 of older folders, read with the failure modes and
+    regions empty), every time and id a finite number, every mode one of MODE_NAMES, every
+    stress a finite number or empty (empty exactly where the mode is), every region a
+    region name or empty; else :class:`~wrapper.errors.DataError` naming the line."""
+    path = Path(folder) / BROKEN_CSV
+    if not path.is_file():
+        raise DataError(f"{path} is missing")
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
+    header = tuple(c.strip() for c in lines[0].split(",")) if lines else ()
+    if header not in (BROKEN_COLUMNS, BROKEN_COLUMNS_V1):
+        raise DataError(f"{path}: header must be {','.join(BROKEN_COLUMNS)} (or {','.join(BROKEN_COLUMNS_V1)} "
+                        f"of older run folders)")
+    numbers, modes, stresses, regions = [], [], [], []
+    for number, line in enumerate(lines[1:], start=2):
+        if not line.strip():
+            continue
+        parts = [p.strip() for p in line.split(",")]
+        if len(parts) != len(header):
+            raise DataError(f"{path}: line {number} has {len(parts)} fields, expected {len(header)}")
+        numbers.append(_row(path, number, parts[:3], BROKEN_COLUMNS_V1))
+        if header == BROKEN_COLUMNS_V1:
+            modes.append("")
+            stresses.append([math.nan, math.nan])
+            regions.append(["", ""])
+            continue
+        mode = parts[3]
+        if mode not in MODE_CODES:
+            raise DataError(f"{path}: line {number}: mode must be normal, shear, both or empty, got {mode!r}")
+        if bool(mode) != bool(parts[4]) or bool(mode) != bool(parts[5]):
+            raise DataError(f"{path}: line {number}: the stresses must be given exactly where the mode is")
+        modes.append(mode)
+        stresses.append(_row(path, number, parts[4:6], BROKEN_COLUMNS[4:6]) if mode else [math.nan, math.nan])
+        regions.append([_region_field(path, number, name, text)
+                        for name, text in zip(BROKEN_COLUMNS[6:], parts[6:8])])
+    values = np.array(numbers, dtype=float).reshape(-1, 3)
+    stress = np.array(stresses, dtype=float).reshape(-1, 2)
+    region = np.array(regions, dtype=object).reshape(-1, 2)
+    return BrokenCsv(time=values[:, 0], i=values[:, 1].astype(np.int64), j=values[:, 2].astype(np.int64),
+                     mode=np.array(modes, dtype=object), normal_stress=stress[:, 0], tangential_stress=stress[:, 1],
+                     region_i=region[:, 0], region_j=region[:, 1])
 
 
 def read_force_raw(folder: Path) -> ForceCurve:
@@ -188,25 +368,55 @@ def read_force_raw(folder: Path) -> ForceCurve:
     )
 
 
-def read_broken_raw(folder: Path, timestep: float) -> BrokenBonds:
-    path = Path(folder) / BROKEN_RAW
-    data = _load_rows(path, BROKEN_RAW_COLUMNS) if path.exists() else np.empty((0, 3))
+def _broken_raw_rows(path: Path) -> np.ndarray:
+    """The rows of a broken-bond record: (n, 3) of BROKEN_RAW_COLUMNS, or (n, 6) of
+    BROKEN_RAW_MODE_COLUMNS (MUSEN's bond), whichever the file's first row has; every row
+    must have as many."""
+    if not path.exists():
+        return np.empty((0, 3))
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise DataError(f"{path} is corrupt: not UTF-8 text") from None
+    first = next((line.split() for line in text.splitlines() if line.strip() and not line.lstrip().startswith("#")),
+                 None)
+    names = BROKEN_RAW_MODE_COLUMNS if first is not None and len(first) == len(BROKEN_RAW_MODE_COLUMNS) \
+        else BROKEN_RAW_COLUMNS
+    data = _load_rows(path, names)
+    if names is BROKEN_RAW_MODE_COLUMNS and len(data):
+        bad = ~np.isin(data[:, 3], [1.0, 2.0, 3.0])
+        if bad.any():
+            raise DataError(f"{path}: a broken bond's mode must be 1 (normal), 2 (shear) or 3 (both), got "
+                            f"{data[bad][0, 3]:g}")
+    return data
+
+
+def read_broken_raw(folder: Path, timestep: float, regions=None) -> BrokenBonds:
+    """``broken_bonds.txt`` of ``folder`` (none: no bond broke) as :class:`BrokenBonds`,
+    each bond once (its first record), in the order they broke; the time of a step is
+    ``step * timestep`` [s]. ``regions``: the region name of every particles.csv id, for
+    the regions of the broken bonds' spheres (None: unknown)."""
+    data = _broken_raw_rows(Path(folder) / BROKEN_RAW)
     step = data[:, 0].astype(np.int64)
     a, b = data[:, 1].astype(np.int64) - 1, data[:, 2].astype(np.int64) - 1
     i, j = np.minimum(a, b), np.maximum(a, b)
     order = np.lexsort((j, i, step))
-    step, i, j = step[order], i[order], j[order]
-    _, first = np.unique(np.stack([i, j], axis=1), axis=0, return_index=True)
-    keep = np.sort(first)
+    _, first = np.unique(np.stack([i[order], j[order]], axis=1), axis=0, return_index=True)
+    keep = order[np.sort(first)]
     step, i, j = step[keep], i[keep], j[keep]
-    return BrokenBonds(step=step, time=step * timestep, i=i, j=j)
+    extra = {}
+    if data.shape[1] == len(BROKEN_RAW_MODE_COLUMNS):
+        extra = dict(mode=data[keep, 3].astype(np.int64), normal_stress=data[keep, 4], tangential_stress=data[keep, 5])
+    broken = BrokenBonds(step=step, time=step * timestep, i=i, j=j, **extra)
+    return broken if regions is None else broken.with_regions(regions)
 
 
-def write_csvs(folder: Path) -> tuple[ForceCurve, BrokenBonds]:
-    """Parse the raw files of ``folder`` and write force.csv and broken_bonds.csv there."""
+def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
+    """Parse the raw files of ``folder`` and write force.csv and broken_bonds.csv there
+    (``regions``: as :func:`read_broken_raw`)."""
     folder = Path(folder)
     curve = read_force_raw(folder)
-    broken = read_broken_raw(folder, curve.timestep)
+    broken = read_broken_raw(folder, curve.timestep, regions)
     lines = [",".join(FORCE_COLUMNS)]
     for k in range(len(curve)):
         lines.append(
@@ -219,9 +429,12 @@ def write_csvs(folder: Path) -> tuple[ForceCurve, BrokenBonds]:
 
 
 def write_broken_csv(folder: Path, broken: BrokenBonds) -> None:
-    """broken_bonds.csv: ``time,i,j`` (s; ids of particles.csv, i < j), one row per bond."""
+    """broken_bonds.csv (BROKEN_COLUMNS, see the module docstring), one row per bond."""
     lines = [",".join(BROKEN_COLUMNS)]
-    lines += [f"{fmt(t)},{a},{b}" for t, a, b in zip(broken.time, broken.i, broken.j)]
+    for t, a, b, mode, sn, st, ra, rb in zip(broken.time, broken.i, broken.j, broken.mode, broken.normal_stress,
+                                             broken.tangential_stress, broken.region_i, broken.region_j):
+        stresses = f"{fmt(sn)},{fmt(st)}" if mode else ","
+        lines.append(f"{fmt(t)},{a},{b},{MODE_NAMES[int(mode)]},{stresses},{ra},{rb}")
     write_text_atomic(Path(folder) / BROKEN_CSV, "\n".join(lines) + "\n")
 
 

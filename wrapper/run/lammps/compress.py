@@ -28,7 +28,7 @@ from wrapper.run.lammps.deck import render_deck
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, RunOutcome, RunPlan, execute, log_tail
 from wrapper.run.lammps.loader import mpiexec_executable
 from wrapper.run.lammps.plugin_build import plugin_library
-from wrapper.run.outputs import write_csvs
+from wrapper.run.outputs import region_names, write_csvs
 
 
 def _run_mpi(stage: Path, ranks: int) -> RunOutcome:
@@ -96,7 +96,7 @@ def compress_lammps(
 
     def run(stage: Path) -> dict[str, Any]:
         outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
-        write_csvs(stage)
+        write_csvs(stage, region_names(agg))
         return dict(steps_done=outcome.steps_done, stopped_early=outcome.stopped_early,
                     breakage_detected_at=outcome.breakage_detected_at, shear_breaks=outcome.shear_breaks,
                     shear_check_time=outcome.shear_check_time, rolling_time=outcome.rolling_time,

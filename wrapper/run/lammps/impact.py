@@ -50,7 +50,7 @@ from wrapper.run.lammps.deck import (  # (SAMPLES_PER_CHUNK: the stop rule is ch
 )
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, lammps_session
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME, install_plugin, plugin_library
-from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw, write_broken_csv
+from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw, region_names, write_broken_csv
 
 IMPACT_DECK = "in.impact"
 IMPACT_TEMPLATE = "impact.lmp.j2"
@@ -241,9 +241,10 @@ def execute_impact(folder: Path, deck: ImpactDeck, progress: bool | str | None =
                          wall_time=time.perf_counter() - t0, lammps_version=int(version))
 
 
-def write_impact_csvs(folder: Path, timestep: float) -> None:
-    """impact.txt -> impact.csv, broken_bonds.txt -> broken_bonds.csv, final.dump ->
-    final_state.csv (ids of particles.csv: atom id - 1)."""
+def write_impact_csvs(folder: Path, timestep: float, regions=None) -> None:
+    """impact.txt -> impact.csv, broken_bonds.txt -> broken_bonds.csv (``regions``: the
+    region of every sphere, for its region columns), final.dump -> final_state.csv (ids of
+    particles.csv: atom id - 1)."""
     folder = Path(folder)
     rows = np.loadtxt(folder / IMPACT_RAW, comments="#", ndmin=2)
     lines = [",".join(IMPACT_COLUMNS)]
@@ -251,7 +252,7 @@ def write_impact_csvs(folder: Path, timestep: float) -> None:
         lines.append(f"{fmt(float(r[1]))},{fmt(float(r[2]))},{int(round(r[3]))},{fmt(float(r[4]))},"
                      f"{fmt(float(r[5]))},{int(round(r[6]))}")
     write_text_atomic(folder / IMPACT_CSV, "\n".join(lines) + "\n")
-    write_broken_csv(folder, read_broken_raw(folder, timestep))
+    write_broken_csv(folder, read_broken_raw(folder, timestep, regions))
     dump = (folder / FINAL_DUMP).read_text().splitlines()
     start = next(k for k, line in enumerate(dump) if line.startswith("ITEM: ATOMS")) + 1
     state = np.array([[float(v) for v in line.split()] for line in dump[start:]])
@@ -293,7 +294,7 @@ def impact_lammps(agglomerate_dir: str | Path, out_dir: str | Path,
 
     def run(stage: Path) -> dict[str, Any]:
         outcome = execute_impact(stage, deck, progress)
-        write_impact_csvs(stage, deck.meta["timestep"])
+        write_impact_csvs(stage, deck.meta["timestep"], region_names(agg))
         return dict(steps_done=outcome.steps_done, stop_reason=outcome.stop_reason,
                     simulated_time=outcome.steps_done * deck.meta["timestep"], wall_time=outcome.wall_time,
                     lammps_version=outcome.lammps_version)

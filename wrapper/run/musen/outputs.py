@@ -62,7 +62,7 @@ from wrapper.fileio import check_replaceable, fmt, json_text, new_stage, publish
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.microstructure.io import read_agglomerate
 from wrapper.run.folder import RUN_FILES, RUN_JSON, agglomerate_record
-from wrapper.run.outputs import BROKEN_RAW, FORCE_RAW, write_csvs
+from wrapper.run.outputs import BROKEN_RAW, FORCE_RAW, region_names, write_csvs
 
 FORCE_TOP_CSV = f"{FORCE_TOP_MONITOR}.csv"
 FORCE_BOTTOM_CSV = f"{FORCE_BOTTOM_MONITOR}.csv"
@@ -384,7 +384,7 @@ def import_musen(
         write_text_atomic(stage / DATA_NAME, deck.data)
         write_text_atomic(stage / FORCE_RAW, raw["force"])
         write_text_atomic(stage / BROKEN_RAW, raw["broken"])
-        write_csvs(stage)
+        write_csvs(stage, region_names(agg))
         write_text_atomic(stage / RUN_JSON, json_text(record))
         publish(stage, out_dir)
     finally:

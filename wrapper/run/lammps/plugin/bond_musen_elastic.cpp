@@ -31,7 +31,8 @@ namespace LAMMPS_NS {
 struct BondBatch {
   static constexpr int SIZE = 64;
   static constexpr int NDATA = FixMusenBondState::NDATA;
-  int live[SIZE], fresh[SIZE], breaks[SIZE];
+  int live[SIZE], fresh[SIZE];
+  int breaks[SIZE];    // 0 intact, else the criteria met (FixMusenBroken::NORMAL | SHEAR)
   alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
   alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
   alignas(64) double wl[3][SIZE];    // spin of L [1/s]
@@ -41,6 +42,10 @@ struct BondBatch {
   alignas(64) double F[3][SIZE];     // force on L [N]
   alignas(64) double TL[3][SIZE];    // torque on L [N m]
   alignas(64) double TR[3][SIZE];    // minus the torque on R [N m]
+  // the stresses of MUSEN's two criteria [Pa] (recorded for a bond that breaks): normal
+  // s |F_n|/A + |M_t| D/(2I), tangential |F_t|/A + |M_n| D/(4I)
+  alignas(64) double normal_stress[SIZE];
+  alignas(64) double tangential_stress[SIZE];
 };
 }    // namespace LAMMPS_NS
 
@@ -212,9 +217,11 @@ double BondMusenElastic::equilibrium_distance(int i)
   return length0[i];
 }
 
-// The bond in list entry n between the local or ghost atoms left and right breaks: it
-// leaves this step's list and the atoms' bond arrays (type 0) and is recorded once.
-void BondMusenElastic::break_bond(int n, int left, int right)
+// The bond in list entry n between the local or ghost atoms left and right breaks, by the
+// criteria `mode` (FixMusenBroken::NORMAL | SHEAR) at the stresses of MUSEN's two criteria
+// [Pa]: it leaves this step's list and the atoms' bond arrays (type 0) and is recorded once.
+void BondMusenElastic::break_bond(int n, int left, int right, int mode, double normal_stress,
+                                  double tangential_stress)
 {
   int nlocal = atom->nlocal;
   tagint *tag = atom->tag;
@@ -228,7 +235,8 @@ void BondMusenElastic::break_bond(int n, int left, int right)
   }
   // With newton_bond off a bond between two ranks is computed (identically) on both:
   // the rank that owns the left atom records it.
-  if (broken && (force->newton_bond || left < nlocal)) broken->add(update->ntimestep, tag[left], tag[right]);
+  if (broken && (force->newton_bond || left < nlocal))
+    broken->add(update->ntimestep, tag[left], tag[right], mode, normal_stress, tangential_stress);
 }
 
 // The arithmetic of one batch of bonds, lane by lane: MUSEN's CModelSBElastic::CalculateSB
@@ -345,9 +353,15 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
       const double maxTorque1 = sqrt(g0 * g0 + g1 * g1 + g2 * g2) / A;
       const double maxTorque2 = sqrt(st[3] * st[3] + st[4] * st[4] + st[5] * st[5]) * D / (4.0 * I);
       const double sigma = sigma_[b], tau = tau_[b];
-      const int standard = (maxStress1 + maxStress2 >= sigma) | (maxTorque1 + maxTorque2 >= tau);
-      const int alternative = (maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0)) |
-          (maxTorque1 >= tau) | (maxTorque2 >= tau);
+      const double normalStress = maxStress1 + maxStress2, tangStress = maxTorque1 + maxTorque2;
+      B.normal_stress[b] = normalStress;
+      B.tangential_stress[b] = tangStress;
+      // which criteria hold, as the mode a broken bond is recorded with: NORMAL (normal
+      // stress with bending), SHEAR (shear stress with torsion), both where both hold
+      const int standard = (normalStress >= sigma) * FixMusenBroken::NORMAL |
+          (tangStress >= tau) * FixMusenBroken::SHEAR;
+      const int alternative = ((maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0))) * FixMusenBroken::NORMAL |
+          ((maxTorque1 >= tau) | (maxTorque2 >= tau)) * FixMusenBroken::SHEAR;
       B.breaks[b] = RULE == 1 ? standard : (RULE == 2 ? alternative : 0);
     }
   }
@@ -497,7 +511,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
       if (!B.live[b]) continue;
       const int n = first + b, left = listends[0][n], right = listends[1][n];
       if (B.breaks[b]) {
-        break_bond(n, left, right);
+        break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b]);
         continue;    // a bond that breaks acts no more, already in this step
       }
       if (newton_bond || left < nlocal) {

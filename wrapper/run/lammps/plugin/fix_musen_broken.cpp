@@ -16,7 +16,7 @@ FixMusenBroken::FixMusenBroken(LAMMPS *lmp, int narg, char **arg) :
   if (every <= 0) error->all(FLERR, "Illegal fix MUSEN/BROKEN command: N must be > 0");
   local_flag = 1;
   local_freq = every;
-  size_local_cols = 3;
+  size_local_cols = NCOLS;
   size_local_rows = 0;
 }
 
@@ -30,16 +30,20 @@ int FixMusenBroken::setmask()
   return POST_FORCE;
 }
 
-void FixMusenBroken::add(bigint step, tagint id1, tagint id2)
+void FixMusenBroken::add(bigint step, tagint id1, tagint id2, int mode, double normal_stress,
+                         double tangential_stress)
 {
   if (nrows >= nalloc) {
     nalloc += 1024;
-    memory->grow(rows, nalloc, 3, "musen/broken:rows");
+    memory->grow(rows, nalloc, NCOLS, "musen/broken:rows");
     array_local = rows;
   }
   rows[nrows][0] = (double) step;
   rows[nrows][1] = (double) id1;
   rows[nrows][2] = (double) id2;
+  rows[nrows][3] = (double) mode;
+  rows[nrows][4] = normal_stress;
+  rows[nrows][5] = tangential_stress;
   nrows++;
 }
 
@@ -55,5 +59,5 @@ void FixMusenBroken::post_force(int /*vflag*/)
 
 double FixMusenBroken::memory_usage()
 {
-  return (double) nalloc * 3 * sizeof(double);
+  return (double) nalloc * NCOLS * sizeof(double);
 }

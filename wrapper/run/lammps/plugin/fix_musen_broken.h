@@ -1,8 +1,13 @@
 /* Broken bonds of the musen/elastic bond style as a local array (style MUSEN/BROKEN,
    created by `bond_style musen/elastic store/local ID N`): one row per bond broken since
-   the last multiple of N steps, columns: step, id of the lower-id atom, id of the other.
-   Read it with `dump ID all local N FILE f_ID[1] f_ID[2] f_ID[3]`, as the stock BPM
-   bonds' store/local. Each broken bond is recorded once over all MPI ranks. */
+   the last multiple of N steps, columns:
+     1 step, 2 id of the lower-id atom, 3 id of the other,
+     4 mode: the criteria that broke it, 1 normal (normal stress with bending), 2 shear
+       (shear stress with torsion), 3 both in the same step,
+     5 the normal stress of MUSEN's criterion s |F_n|/A + |M_t| D/(2I) [pressure units]
+       (s = -1 in compression), 6 the shear one |F_t|/A + |M_n| D/(4I), at the breaking step.
+   Read it with `dump ID all local N FILE f_ID[1] ... f_ID[6]`, as the stock BPM bonds'
+   store/local. Each broken bond is recorded once over all MPI ranks. */
 #ifndef CORESHELL_FIX_MUSEN_BROKEN_H
 #define CORESHELL_FIX_MUSEN_BROKEN_H
 
@@ -12,13 +17,17 @@ namespace LAMMPS_NS {
 
 class FixMusenBroken : public Fix {
  public:
+  // the mode column: which of MUSEN's criteria held (bits, so both = 3)
+  static constexpr int NORMAL = 1, SHEAR = 2;
+  static constexpr int NCOLS = 6;
+
   FixMusenBroken(class LAMMPS *, int, char **);
   ~FixMusenBroken() override;
   int setmask() override;
   void post_force(int) override;
   double memory_usage() override;
 
-  void add(bigint step, tagint id1, tagint id2);
+  void add(bigint step, tagint id1, tagint id2, int mode, double normal_stress, double tangential_stress);
 
  private:
   int every;      // rows are published (and the count restarts) every this many steps
