@@ -555,6 +555,117 @@ def case_impact(plots: list | None = None) -> list[Row]:
     return rows
 
 
+# --------------------------------------------------------------------- 10. MUSEN's contacts
+def _musen_settings(**sections) -> SimulationSettings:
+    """The default model (MUSEN's Hertz-Mindlin compiled) with some values changed."""
+    s = SimulationSettings()
+    for name, values in sections.items():
+        s = s.replace(name, **values)
+    return s
+
+
+def _max_rel(a: np.ndarray, b: np.ndarray) -> float:
+    scale = float(np.max(np.abs(a)))
+    return float(np.max(np.abs(a - b))) / scale if scale > 0 else float(np.max(np.abs(b)))
+
+
+def case_musen_contact(plots: list | None = None) -> list[Row]:
+    """MUSEN's Hertz-Mindlin compiled (pair_style musen/hertz-mindlin, fix musen/wall)
+    against Hertz, Mindlin and rolling-resistance theory and against the reference's
+    MUSEN law (reference.musen_contact, written from MUSEN's source independently)."""
+    plots = [] if plots is None else plots
+    rows: list[Row] = []
+    p, w = SimulationSettings().particles, SimulationSettings().wall
+    m = p.density * 4 / 3 * math.pi * R**3
+    inertia = 0.4 * m * R**2
+    estar_pp = p.youngs_modulus / (2 * (1 - p.poisson_ratio**2))
+    estar_pw = 1 / ((1 - p.poisson_ratio**2) / p.youngs_modulus + (1 - w.poisson_ratio**2) / w.youngs_modulus)
+    case = "10 MUSEN contact"
+
+    # a) Head on, two spheres at 1 m/s relative: Hertz's time and force (e = 1), MUSEN's e.
+    dt, speed = 2e-9, 0.5
+    agg = hand_made([[-R - 2e-7, 0, 0], [R + 2e-7, 0, 0]], [R, R])
+    for e in (1.0, 0.5):
+        settings = _musen_settings(contact={"restitution": e, "friction": 0.0},
+                                   compression={**AWAY, "timestep": dt})
+        both = run_both(agg, settings, steps=2500, dump_every=1,
+                        velocities=np.array([[speed, 0, 0], [-speed, 0, 0]]))
+        lf, rf = both.lammps_frames, both.reference_frames
+        touching = np.flatnonzero(np.abs(lf.f[:, 0, 0]) > 0)
+        t_c = (touching[-1] - touching[0] + 1) * dt
+        rebound = -(lf.v[-1, 0, 0] - lf.v[-1, 1, 0]) / (2 * speed)
+        if e == 1.0:
+            t_hertz = hertz_contact_time(m / 2, 4 / 3 * estar_pp, R / 2, 2 * speed)
+            delta = (15 * (m / 2) * (2 * speed) ** 2 / (16 * estar_pp * math.sqrt(R / 2))) ** 0.4
+            f_hertz = 4 / 3 * estar_pp * math.sqrt(R / 2) * delta**1.5
+            rows += _row(case, "two spheres head on: contact time, e = 1 [s]", t_c, t_c, t_hertz, tol=0.01)
+            rows += _row(case, "two spheres head on: peak force, e = 1 [N]", float(np.abs(lf.f[:, 0, 0]).max()),
+                         float(np.abs(rf.f[:, 0, 0]).max()), f_hertz, tol=1e-3)
+            plots.append(Plot("10 MUSEN contact: two spheres head on, e = 1", "time [us]", "force on sphere 1 [N]", [
+                ("LAMMPS", lf.step * dt * 1e6, -lf.f[:, 0, 0], "-"), ("reference", rf.step * dt * 1e6, -rf.f[:, 0, 0], "--")]))
+        rows += _row(case, f"two spheres head on: restitution, e = {e:g}", rebound, rebound, e, tol=1e-3)
+        rows.append(Row(case, f"two spheres head on, e = {e:g}: forces in every step, LAMMPS vs reference",
+                        float(np.abs(lf.f).max()), float(np.abs(rf.f).max()), None, _max_rel(lf.f, rf.f), 1e-12))
+
+    # b) A sphere thrown at the target 60 degrees from its normal, mu_s = 0.2, e = 1: it
+    # slides throughout (v_t/v_n = 1.7 > 3.5 mu_s): the tangential impulse is mu_s times
+    # the normal one and the spin it gives is that impulse times r over I.
+    mu = 0.2
+    sphere = hand_made([[0.0, 0.0, 0.0]], [R])
+    settings = _musen_settings(contact={"restitution": 1.0, "friction": mu, "rolling_friction": 0.0},
+                               impact={"velocity": 2.0, "angle": 60.0, "settle_time": 2e-6, "max_time": 4e-5,
+                                       "sample_time": 2e-8})
+    both = run_impact_both(sphere, settings)
+    lf, rf = both.lammps_frames, both.reference_frames
+    v0 = lf.v[0, 0]
+    dv = lf.v[-1, 0] - v0
+    tangential = math.hypot(dv[0], dv[1])
+    rows += _row(case, "oblique impact, sliding: tangential / normal impulse", tangential / dv[2],
+                 math.hypot(*(rf.v[-1, 0, :2] - rf.v[0, 0, :2])) / (rf.v[-1, 0, 2] - rf.v[0, 0, 2]), mu, tol=2e-3)
+    spin = float(np.linalg.norm(lf.omega[-1, 0]))
+    rows += _row(case, "oblique impact, sliding: spin after [1/s]", spin, float(np.linalg.norm(rf.omega[-1, 0])),
+                 m * tangential * R / inertia, tol=2e-3)
+    rows.append(Row(case, "oblique impact: velocities and spins in every frame, LAMMPS vs reference",
+                    float(np.abs(lf.v).max()), float(np.abs(rf.v).max()), None,
+                    max(_max_rel(lf.v, rf.v), _max_rel(lf.omega, rf.omega)), 1e-12))
+
+    # c) A sphere between the platens, spinning about their normal, pressed as the upper
+    # one comes down (e = 1: no damping): no tangential force, only MUSEN's rolling torque
+    # mu_r |F_el| r at each platen, so omega_z falls by mu_r (F_top + F_bottom) r dt / I in each step.
+    mur, w0, steps = 0.05, 2000.0, 3000
+    settings = _musen_settings(contact={"restitution": 1.0, "rolling_friction": mur},
+                               compression={"speed": 0.5, "timestep": 2e-9})
+    both = run_both(sphere, settings, steps=steps, sample_every=1, dump_every=1,
+                    angular_velocities=np.array([[0.0, 0.0, w0]]))
+    lf, rf = both.lammps_frames, both.reference_frames
+    load = both.lammps_samples[:, 4] + both.lammps_samples[:, 5]  # both platens' loads (elastic: e = 1)
+    spinning = lf.omega[:, 0, 2] > 0
+    k = int(np.flatnonzero(spinning)[-1])
+    # velocity Verlet: omega(n+1) = omega(n) - (T(n) + T(n+1)) dt / (2 I), T = mu_r r (F_top + F_bottom)
+    torque = mur * R * load[:k + 1]
+    predicted = w0 - np.cumsum(0.5 * (torque[:-1] + torque[1:]) * settings.compression.timestep / inertia)
+    rows.append(Row(case, "sphere between the platens: spin against mu_r rolling theory, max error / w0",
+                    float(lf.omega[k, 0, 2]), float(rf.omega[k, 0, 2]), float(predicted[-1]),
+                    float(np.max(np.abs(lf.omega[1:k + 1, 0, 2] - predicted))) / w0, 1e-9))
+    rows.append(Row(case, "sphere between the platens: forces and torques in every step, LAMMPS vs reference",
+                    float(np.abs(lf.torque).max()), float(np.abs(rf.torque).max()), None,
+                    max(_max_rel(lf.f, rf.f), _max_rel(lf.torque, rf.torque)), 1e-12))
+    plots.append(Plot("10 MUSEN contact: a spinning sphere between the platens", "step", "omega_z [1/s]", [
+        ("LAMMPS", lf.step, lf.omega[:, 0, 2], "-"), ("reference", rf.step, rf.omega[:, 0, 2], "--"),
+        ("mu_r theory", np.arange(1, k + 1), predicted, ":")]))
+
+    # d) A bonded cluster of 62 spheres compressed: both codes step by step to round-off
+    # over the first 50 steps (later MUSEN's model amplifies round-off: its rolling torque
+    # at the platens flips with the spin; docs/validation.md).
+    agg = generate_agglomerate(CLUSTER, 3)
+    both = run_both(agg, _musen_settings(compression={"speed": 2.0}), steps=50, sample_every=1, dump_every=1)
+    lf, rf = both.lammps_frames, both.reference_frames
+    rows.append(Row(case, f"cluster of {agg.n_particles} spheres, {len(agg.bonds)} bonds, 50 steps: forces and "
+                    "torques, LAMMPS vs reference", float(np.abs(lf.f).max()), float(np.abs(rf.f).max()), None,
+                    max(_max_rel(lf.f, rf.f), _max_rel(lf.torque, rf.torque)), 1e-12))
+    return rows
+
+
 # --------------------------------------------------------------------- 6. energy
 def case_energy(plots: list | None = None, steps: int = 3000) -> list[Row]:
     plots = [] if plots is None else plots
@@ -598,4 +709,5 @@ CASES = {
     "musen": case_musen_rule,
     "plugin": case_plugin_bond,
     "impact": case_impact,
+    "contact": case_musen_contact,
 }
