@@ -5,8 +5,10 @@ its overhead against the plain ``lmp`` executable on the same deck for the same 
 measured alternately in one run (medians of --repeats each).
 
 With ``--profiles``, the cost per step of settings profiles instead, measured alternately
-in one run: ``lammps`` (the LAMMPS-native model) and ``default`` (MUSEN's bond and
-rolling compiled into LAMMPS), each relative to ``lammps``, and the default's speed-up; and
+in one run: ``lammps`` (the LAMMPS-native model), ``granular`` (the compiled bond and
+rolling with LAMMPS's granular contacts, the default before) and ``default`` (MUSEN's
+bond, contacts and rolling compiled into LAMMPS), each relative to ``lammps``, the
+default's speed-up and its cost against ``granular`` (target <= 0.6); and
 LAMMPS's own timing breakdown (Pair, Bond, Neigh, Comm, Modify, ... as % of the loop) of
 each profile's deck run once by plain ``lmp`` for the same steps, with the bond style's
 cost per bond and step. (The retired driver-side ``musen`` profile measured 2.29 ms per
@@ -98,6 +100,7 @@ def main() -> None:
 #: Settings compared by --profiles: name -> tables for SimulationSettings.from_mapping.
 PROFILES = {
     "lammps": {"profile": "lammps"},
+    "granular": {"profile": "granular"},
     "default": {},
 }
 
@@ -158,8 +161,10 @@ def profiles(repeats: int, deformation: float) -> None:
             "repeats": repeats,
             "ms_per_step_median": {name: 1e3 * v for name, v in median.items()},
             "cost_vs_lammps": {name: v / median["lammps"] for name, v in median.items()},
-            "speedup_of_default": {"vs_lammps": median["lammps"] / median["default"]},
-            "targets": {"default_vs_lammps_at_least": 2.0},
+            "speedup_of_default": {"vs_lammps": median["lammps"] / median["default"],
+                                   "vs_granular": median["granular"] / median["default"]},
+            "default_vs_granular": median["default"] / median["granular"],
+            "targets": {"default_vs_lammps_at_least": 2.0, "default_vs_granular_at_most": 0.6},
             "lammps_timing_one_run": breakdown,
         }
         print(json.dumps(result, indent=2))
