@@ -682,7 +682,7 @@ def build_parser() -> argparse.ArgumentParser:
     srep.set_defaults(func=cmd_study_report)
 
     val = sub.add_parser("validate", help="compare the LAMMPS decks with the reference integrator")
-    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact")
+    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact,contact")
     val.add_argument("--report", help="write a Markdown report with plots (e.g. docs/validation.md)")
     val.set_defaults(func=cmd_validate)
     return parser

@@ -105,7 +105,20 @@ value where there is one, otherwise between LAMMPS and the reference. SI units.
 6. Energy conservation of the reference without damping and friction (normal bond springs
    and Hertz contacts, random initial velocities).
 (Case 7, MUSEN's breakage rule applied by the driver around `bpm/rotational`, was retired
-with the driver-side `musen` profile; case 8 checks MUSEN's bond compiled into LAMMPS.)
+with the driver-side `musen` profile.)
+8. MUSEN's elastic bond compiled (`bond_style musen/elastic`) against the reference's MUSEN
+   bond and the beam stiffnesses, in each mode and combined, and a bonded cluster in the
+   default model.
+9. The impact: a sphere thrown at the target (Hertz's contact time and force, the
+   restitution) and a bonded pair that breaks on it, in the default model (MUSEN's contacts).
+10. MUSEN's Hertz-Mindlin compiled (`pair_style musen/hertz-mindlin`, `fix musen/wall`)
+   against theory and the reference's MUSEN law (`reference.musen_contact`, written from
+   MUSEN's source independently of the C++): two spheres head on (Hertz, restitution), a
+   sphere sliding over the target at 60 degrees (tangential impulse mu_s times the normal
+   one, the spin it gives), a spinning sphere between the platens slowed by MUSEN's rolling
+   torque alone, and the first 50 steps of a 62-sphere cluster, every step compared. Over
+   longer runs the two codes part as any two summation orders do: MUSEN's model amplifies
+   round-off quickly (its rolling torque at the platens flips with the spin).
 
 Rows marked "info" are values to read, not checks (MUSEN's criterion at LAMMPS's breakage).
 """
