@@ -92,3 +92,54 @@ def plugin_folder(folder, data_name: str, data: str):
     (folder / data_name).write_text(data)
     shutil.copy(plugin_build.plugin_library(), folder / plugin_build.PLUGIN_NAME)
     return folder
+
+
+class InProcess:
+    """A LAMMPS instance of this process (the wheel's Python module) that has loaded the
+    compiled models from ``folder`` (a copy of the library put there), its log in
+    ``folder/log.lammps``: commands, thermo values and per-atom arrays sorted by atom ID."""
+
+    def __init__(self, folder, name: str = "log.lammps"):
+        import shutil
+        from pathlib import Path
+
+        from wrapper.run.lammps import plugin_build
+        from wrapper.run.lammps.loader import lammps_module
+
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        library = self.folder / plugin_build.PLUGIN_NAME
+        if not library.exists():
+            shutil.copy(plugin_build.plugin_library(), library)
+        self.log = self.folder / name
+        self.lmp = lammps_module().lammps(cmdargs=["-screen", "none", "-log", str(self.log), "-nocite"])
+        self.lmp.command(f"plugin load {library}")
+
+    def __call__(self, text: str) -> "InProcess":
+        self.lmp.commands_string(text)
+        return self
+
+    def thermo(self, name: str) -> float:
+        return self.lmp.get_thermo(name)
+
+    def scalar(self, compute: str) -> float:
+        return self.lmp.extract_compute(compute, 0, 0)
+
+    def atoms(self, name: str, width: int = 3) -> np.ndarray:
+        """A per-atom property (``x``, ``f``, ``torque`` ...) or ``c_ID``, ordered by atom ID."""
+        if name.startswith(("c_", "f_", "v_")):
+            data = self.lmp.gather(name, 1, width)
+        else:
+            data = self.lmp.gather_atoms(name, 1, width)
+        return np.array(data[:], dtype=float).reshape(-1, width)
+
+    def local(self, compute: str) -> np.ndarray:
+        """A local array (``compute bond/local`` and the like), rows as this rank has them."""
+        from lammps import LMP_STYLE_LOCAL, LMP_TYPE_ARRAY
+
+        return np.array(self.lmp.numpy.extract_compute(compute, LMP_STYLE_LOCAL, LMP_TYPE_ARRAY), dtype=float)
+
+    def close(self) -> str:
+        """Closes the instance; the log's text."""
+        self.lmp.close()
+        return self.log.read_text()

@@ -57,7 +57,7 @@ BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
     sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), listends(nullptr),
     nmax_listcoef(0),
-    listcoef_stamp(-1), breakage(1),
+    listcoef_stamp(-1), first_lengths(0), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch), entry_of(new std::unordered_map<long long, int>), entry_stamp(-1)
 {
@@ -143,7 +143,8 @@ void BondMusenElastic::settings(int narg, char **arg)
 
 /* bond_coeff T E G D L0 sigma tau
    E, G: the binder's Young's and shear modulus [Pa]; D: bond diameter [m];
-   L0: initial length (centre distance) [m]; sigma, tau: normal and tangential strength [Pa] */
+   L0: initial length (centre distance) [m], or NULL: each bond's centre distance at its
+   first evaluation; sigma, tau: normal and tangential strength [Pa] */
 void BondMusenElastic::coeff(int narg, char **arg)
 {
   if (narg != 7)
@@ -155,9 +156,14 @@ void BondMusenElastic::coeff(int narg, char **arg)
   const char *names[6] = {"E", "G", "D", "L0", "sigma", "tau"};
   double v[6];
   for (int k = 0; k < 6; k++) {
+    if (k == 3 && strcmp(arg[k + 1], "NULL") == 0) {
+      v[k] = 0.0;    // each bond's own length (the state keeps it)
+      continue;
+    }
     v[k] = utils::numeric(FLERR, arg[k + 1], false, lmp);
     if (!(v[k] > 0.0))
-      error->all(FLERR, "Incorrect args for bond coefficients: {} must be > 0, got {}", names[k], arg[k + 1]);
+      error->all(FLERR, "Incorrect args for bond coefficients: {} must be > 0{}, got {}", names[k],
+                 k == 3 ? " or NULL (each bond's length at its first evaluation)" : "", arg[k + 1]);
   }
   int count = 0;
   for (int i = ilo; i <= ihi; i++) {
@@ -173,6 +179,14 @@ void BondMusenElastic::coeff(int narg, char **arg)
     count++;
   }
   if (count == 0) error->all(FLERR, "Incorrect args for bond coefficients");
+  count_first_lengths();
+}
+
+void BondMusenElastic::count_first_lengths()
+{
+  first_lengths = 0;
+  for (int i = 1; i <= atom->nbondtypes; i++)
+    if (setflag[i] && length0[i] == 0.0) first_lengths = 1;
 }
 
 // The internal fixes (the state, and the broken-bond record of store/local), created by
@@ -212,9 +226,27 @@ void BondMusenElastic::init_style()
   }
 }
 
+// A type's L0; for L0 NULL (each bond its own, known only once it has been evaluated) the
+// largest centre distance of its bonds now, over all ranks (LAMMPS asks this of every
+// rank at once, to check the communication cutoff, as bond_style bpm/rotational answers).
 double BondMusenElastic::equilibrium_distance(int i)
 {
-  return length0[i];
+  if (length0[i] > 0.0) return length0[i];
+  double longest = 0.0;
+  double **x = atom->x;
+  for (int a = 0; a < atom->nlocal; a++)
+    for (int m = 0; m < atom->num_bond[a]; m++) {
+      if (atom->bond_type[a][m] != i) continue;
+      const int b = atom->map(atom->bond_atom[a][m]);
+      if (b < 0) continue;
+      double d[3] = {x[a][0] - x[b][0], x[a][1] - x[b][1], x[a][2] - x[b][2]};
+      domain->minimum_image(FLERR, d);
+      const double r = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+      if (r > longest) longest = r;
+    }
+  double all = 0.0;
+  MPI_Allreduce(&longest, &all, 1, MPI_DOUBLE, MPI_MAX, world);
+  return all;
 }
 
 // The bond in list entry n between the local or ghost atoms left and right breaks, by the
@@ -462,7 +494,8 @@ void BondMusenElastic::compute(int eflag, int vflag)
       c[0][n] = youngs[type];
       c[1][n] = shear[type];
       c[2][n] = diameter[type];
-      c[3][n] = length0[type];
+      // L0 NULL: the bond's own (0 until its first evaluation, which sets it below)
+      c[3][n] = length0[type] > 0.0 ? length0[type] : store[FixMusenBondState::LENGTH0][n];
       c[4][n] = area[type];
       c[5][n] = inertia[type];
       c[6][n] = sigma[type];
@@ -493,6 +526,13 @@ void BondMusenElastic::compute(int eflag, int vflag)
       // First evaluation (t = 0): MUSEN starts from a zero state.
       B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
       any_fresh |= B.fresh[b] & B.live[b];
+      // L0 NULL: a bond evaluated for the first time with it takes its centre distance now
+      // as its initial length, kept in its state from then on
+      if (first_lengths && B.live[b] && listcoef[3][n] == 0.0) {
+        const double r = sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]);
+        store[FixMusenBondState::LENGTH0][n] = r;
+        listcoef[3][n] = r;
+      }
     }
     for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k] = store[k] + first;
     B.E = listcoef[0] + first;
@@ -544,12 +584,16 @@ void BondMusenElastic::compute(int eflag, int vflag)
 // run from it starts at zero: said once, plainly).
 void BondMusenElastic::write_data(FILE *fp)
 {
-  for (int i = 1; i <= atom->nbondtypes; i++)
-    fmt::print(fp, "{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", i, youngs[i], shear[i], diameter[i],
-               length0[i], sigma[i], tau[i]);
+  for (int i = 1; i <= atom->nbondtypes; i++) {
+    const std::string l0 = length0[i] > 0.0 ? fmt::format("{:.17g}", length0[i]) : std::string("NULL");
+    fmt::print(fp, "{} {:.17g} {:.17g} {:.17g} {} {:.17g} {:.17g}\n", i, youngs[i], shear[i], diameter[i], l0,
+               sigma[i], tau[i]);
+  }
   error->warning(FLERR, "write_data keeps the musen/elastic coefficients but not the bonds' state (tangential "
-                        "overlap, torsion and bending moments): a run from this data file starts every bond "
-                        "unloaded in shear, torsion and bending; write_restart keeps it");
+                        "overlap, torsion and bending moments{}): a run from this data file starts every bond "
+                        "unloaded in shear, torsion and bending{}; write_restart keeps it",
+                 first_lengths ? ", and the initial lengths of the bonds with L0 NULL" : "",
+                 first_lengths ? ", and those with L0 NULL unstretched, at the length they have then" : "");
 }
 
 // The settings (breakage rule, store/local ID and interval) and the coefficients; the
@@ -594,6 +638,7 @@ void BondMusenElastic::read_restart(FILE *fp)
     inertia[i] = PI * diameter[i] * diameter[i] * diameter[i] * diameter[i] / 64;
     setflag[i] = 1;
   }
+  count_first_lengths();
 }
 
 // MUSEN's bond is four linear springs, each carrying its load: the normal force
@@ -627,38 +672,40 @@ double BondMusenElastic::stored_energy(int n, double r, double *parts) const
 // The bond between local atoms i and j (compute bond/local, compute bond): fforce the normal
 // force over r (LAMMPS's convention for a central force; MUSEN's tangential force and the
 // moments are not central, they come in svector), the returned energy the whole stored one.
+// A bond not in this step's list yet (before the first force evaluation of a run) is
+// unloaded but for its normal spring; with L0 NULL it is at its initial length.
 double BondMusenElastic::single(int type, double rsq, int i, int j, double &fforce)
 {
   const double r = sqrt(rsq);
-  const double strain = (r - length0[type]) / length0[type];
-  fforce = -area[type] * youngs[type] * strain / r;
   for (int k = 0; k < single_extra; k++) svector[k] = 0.0;
-  svector[0] = -fforce * r;
-  if (!state || !listcoef || listcoef_stamp != state->list_stamp) {
-    // (before the first force evaluation of a run the list columns do not exist yet)
-    return 0.5 * youngs[type] * area[type] / length0[type] * (r - length0[type]) * (r - length0[type]);
-  }
-  tagint *tag = atom->tag;
-  if (entry_stamp != state->list_stamp) {
-    entry_of->clear();
-    int **bondlist = neighbor->bondlist;
-    for (int n = 0; n < neighbor->nbondlist; n++) {
-      if (bondlist[n][2] <= 0) continue;
-      const tagint a = tag[bondlist[n][0]], b = tag[bondlist[n][1]];
-      const long long key = ((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a);
-      (*entry_of)[key] = n;
+  int n = -1;    // the bond's list entry, where the list columns exist
+  if (state && listcoef && listcoef_stamp == state->list_stamp) {
+    tagint *tag = atom->tag;
+    if (entry_stamp != state->list_stamp) {
+      entry_of->clear();
+      int **bondlist = neighbor->bondlist;
+      for (int e = 0; e < neighbor->nbondlist; e++) {
+        if (bondlist[e][2] <= 0) continue;
+        const tagint a = tag[bondlist[e][0]], b = tag[bondlist[e][1]];
+        const long long key = ((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a);
+        (*entry_of)[key] = e;
+      }
+      entry_stamp = state->list_stamp;
     }
-    entry_stamp = state->list_stamp;
+    const tagint a = tag[i], b = tag[j];
+    const auto found = entry_of->find(((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a));
+    if (found != entry_of->end() && neighbor->bondlist[found->second][2] > 0 && listcoef[3][found->second] > 0.0)
+      n = found->second;
   }
-  const tagint a = tag[i], b = tag[j];
-  const auto found = entry_of->find(((long long) (a < b ? a : b) << 32) | (long long) (a < b ? b : a));
-  if (found == entry_of->end() || neighbor->bondlist[found->second][2] <= 0)
-    return 0.5 * youngs[type] * area[type] / length0[type] * (r - length0[type]) * (r - length0[type]);
-  const int n = found->second;
+  const double L0 = n >= 0 ? listcoef[3][n] : (length0[type] > 0.0 ? length0[type] : r);
+  const double strain = (r - L0) / L0;
+  fforce = -area[type] * youngs[type] * strain / r;
+  svector[0] = -fforce * r;
+  if (n < 0) return 0.5 * youngs[type] * area[type] / L0 * (r - L0) * (r - L0);
   double parts[4];
   const double energy = stored_energy(n, r, parts);
   double **store = state->bondstore;
-  const double G = listcoef[1][n], A = listcoef[4][n], L0 = listcoef[3][n];
+  const double G = listcoef[1][n], A = listcoef[4][n];
   double mag[3] = {0.0, 0.0, 0.0};
   for (int q = 0; q < 3; q++) {
     for (int k = 0; k < 3; k++) mag[q] += store[3 * q + k][n] * store[3 * q + k][n];

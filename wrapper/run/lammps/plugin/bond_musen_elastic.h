@@ -25,14 +25,16 @@ class BondMusenElastic : public Bond {
 
  private:
   // per bond type: binder Young's and shear modulus [Pa], bond diameter [m], initial
-  // length [m], normal and tangential strength [Pa]; cross-section area [m^2] and
-  // second moment of area [m^4] derived from the diameter
+  // length [m] (0 for L0 NULL: each bond's own, from its first evaluation, kept in its
+  // state), normal and tangential strength [Pa]; cross-section area [m^2] and second
+  // moment of area [m^4] derived from the diameter
   double *youngs, *shear, *diameter, *length0, *sigma, *tau, *area, *inertia;
   static constexpr int NCOEF = 8;
   double **listcoef;    // [NCOEF][bond list entry]: E, G, D, L0, A, I, sigma, tau of its type
   int **listends;       // [2][bond list entry]: its left (lower atom id) and right atom
   int nmax_listcoef;
   long listcoef_stamp;    // the state fix's list_stamp when listcoef was filled
+  int first_lengths;    // 1 if some bond type has L0 NULL
   int breakage;    // MUSEN's CONSIDER_BREAKAGE: 0 none, 1 standard, 2 alternative
   char *id_state, *id_broken;
   int broken_every;
@@ -47,6 +49,7 @@ class BondMusenElastic : public Bond {
 
   void allocate();
   void create_fixes();
+  void count_first_lengths();
   void break_bond(int n, int left, int right, int mode, double normal_stress, double tangential_stress);
   // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
   // normal, tangential, torsion and bending parts into parts[4] if given.

@@ -173,7 +173,7 @@ void FixMusenBondState::restart(char *buf)
   memcpy(layout, buf, sizeof(layout));
   if (layout[0] != STRIDE || layout[1] != maxbond)
     error->all(FLERR, "musen/elastic: the restart file's bond state has {} numbers for {} bonds per atom, this "
-                      "run {} for {} (bond_per_atom must stay as it was written)", layout[0], layout[1], STRIDE,
+                      "run {} for {} (bond_per_atom must stay as it was written; a file of an older plugin has other numbers)", layout[0], layout[1], STRIDE,
                maxbond);
 }
 

@@ -1,7 +1,8 @@
 /* Per-bond state of the musen/elastic bond style, kept with the atoms.
 
    MUSEN's elastic bond is incremental: each bond carries its tangential overlap, its
-   torsion and bending moments and the bond vector of the previous step (12 numbers).
+   torsion and bending moments and the bond vector of the previous step (12 numbers), and
+   its own initial length where its type's L0 is NULL (13 in all).
    This internal fix (style MUSEN/BOND/STATE, created by the bond style) holds them twice:
    per atom and bond slot, so they migrate with the atoms between MPI ranks (grow, copy,
    pack/unpack exchange), and aligned with LAMMPS's bond list (`bondstore`, in columns:
@@ -22,9 +23,11 @@ namespace LAMMPS_NS {
 class FixMusenBondState : public Fix {
  public:
   // Layout of one bond's state: tangential overlap [m], torsion moment [N m],
-  // bending moment [N m], previous bond vector x_left - x_right [m].
-  static constexpr int OVERLAP = 0, NORMAL_MOMENT = 3, TANGENTIAL_MOMENT = 6, PREV_BOND = 9;
-  static constexpr int NDATA = 12;
+  // bending moment [N m], previous bond vector x_left - x_right [m], and the bond's own
+  // initial length [m] (its centre distance at its first evaluation, for a bond type with
+  // L0 NULL; 0 until then and for the other types).
+  static constexpr int OVERLAP = 0, NORMAL_MOMENT = 3, TANGENTIAL_MOMENT = 6, PREV_BOND = 9, LENGTH0 = 12;
+  static constexpr int NDATA = 13;
   // per atom and slot: the state and the partner's tag (whose bond the state is)
   static constexpr int STRIDE = NDATA + 1;
 
