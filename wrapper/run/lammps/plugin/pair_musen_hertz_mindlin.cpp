@@ -476,11 +476,19 @@ void PairMusenHertzMindlin::read_restart(FILE *fp)
     }
 }
 
-void PairMusenHertzMindlin::write_data(FILE *fp)
+namespace {
+// write_data, with `pair ii` (the default) and `pair ij` alike
+void warn_history_lost(Error *error)
 {
   error->warning(FLERR, "write_data keeps the musen/hertz-mindlin coefficients but not the contacts' tangential "
                         "overlaps (a data file has no place for them): a run from it starts every contact afresh; "
                         "write_restart keeps them");
+}
+}    // namespace
+
+void PairMusenHertzMindlin::write_data(FILE *fp)
+{
+  warn_history_lost(error);
   for (int i = 1; i <= atom->ntypes; i++)
     fprintf(fp, "%d %.17g %.17g %.17g %.17g %.17g\n", i, estar[i][i], gstar[i][i], restitution[i][i], mu_s[i][i],
             mu_r[i][i]);
@@ -488,6 +496,7 @@ void PairMusenHertzMindlin::write_data(FILE *fp)
 
 void PairMusenHertzMindlin::write_data_all(FILE *fp)
 {
+  warn_history_lost(error);
   for (int i = 1; i <= atom->ntypes; i++)
     for (int j = i; j <= atom->ntypes; j++)
       fprintf(fp, "%d %d %.17g %.17g %.17g %.17g %.17g\n", i, j, estar[i][j], gstar[i][j], restitution[i][j],
