@@ -477,3 +477,36 @@ def test_an_elastic_head_on_contact_keeps_its_energy(tmp_path):
     assert np.abs(energy / energy[0] - 1.0).max() <= (w * 1e-9) ** 2 / 4
     lmp_energy = energy[-1]
     assert lmp_energy == pytest.approx(energy[0], rel=1e-9)  # parted: all kinetic again
+
+
+@pytest.mark.parametrize("special, touches", [("lj/coul 1 1 1", True), ("lj 0.0 1.0 1.0 coul 1.0 1.0 1.0", True),
+                                              ("lj/coul 0 1 1", False)])
+def test_the_contact_of_bonded_spheres_ignores_special_weights(tmp_path, special, touches):
+    """musen/hertz-mindlin computes every pair its neighbour list holds at full strength
+    (MUSEN's contacts do not know bonds); LAMMPS leaves a bonded pair out of the list only
+    where both its lj and coul weights are 0. (LAMMPS's granular styles skip lj weight 0.)"""
+    lmp = InProcess(tmp_path)("units si\natom_style bpm/sphere\nnewton off off\ncomm_modify vel yes\n"
+                              f"special_bonds {special}\nregion box block -0.01 0.01 -0.01 0.01 -0.01 0.01\n"
+                              "create_box 1 box bond/types 1 extra/bond/per/atom 1 extra/special/per/atom 1\n"
+                              "create_atoms 1 single 0 0 0 units box\ncreate_atoms 1 single 0.00049 0 0 units box\n"
+                              "set type 1 diameter 0.0005\nset type 1 density 2500\npair_style musen/hertz-mindlin\n"
+                              "pair_coeff * * 3.1e10 6.9e9 0.9 0.45 0.05\nbond_style musen/elastic\n"
+                              f"bond_coeff 1 {E!r} {G!r} {D!r} NULL 1e12 1e12\ncreate_bonds single/bond 1 1 2\nrun 0\n")
+    # 10 um overlap of 0.5 mm glass spheres: Hertz's (4/3) E* sqrt(R*) delta^1.5 = 14.6 N
+    hertz = 4 / 3 * 3.1e10 * math.sqrt(0.000125) * 1e-5**1.5
+    assert lmp.atoms("f")[0, 0] == (pytest.approx(-hertz, rel=1e-9) if touches else 0.0)
+    lmp.close()
+
+
+def test_musen_nve_refuses_the_bond_that_reads_orientations(tmp_path):
+    lmp = InProcess(tmp_path)("units si\natom_style bpm/sphere\nnewton on off\ncomm_modify vel yes\n"
+                              "region box block -0.01 0.01 -0.01 0.01 -0.01 0.01\n"
+                              "create_box 1 box bond/types 1 extra/bond/per/atom 1 extra/special/per/atom 1\n"
+                              "create_atoms 1 single 0 0 0 units box\ncreate_atoms 1 single 0.0005 0 0 units box\n"
+                              "set type 1 diameter 0.0005\nset type 1 density 2500\npair_style zero 1e-3\n"
+                              "pair_coeff * *\nspecial_bonds lj 0.0 1.0 1.0 coul 1.0 1.0 1.0\nbond_style bpm/rotational\n"
+                              "bond_coeff 1 1e3 1e3 1e-6 1e-6 1 1 1 1 0 0 0 0\ncreate_bonds single/bond 1 1 2\n"
+                              "fix 1 all musen/nve\n")
+    with pytest.raises(Exception, match="does not integrate the orientations that bond_style bpm/rotational reads"):
+        lmp("run 1\n")
+    lmp.close()

@@ -30,6 +30,10 @@ void FixMusenNVE::init()
   int *mask = atom->mask;
   for (int i = 0; i < atom->nlocal; i++)
     if ((mask[i] & groupbit) && radius[i] == 0.0) error->one(FLERR, "Fix musen/nve requires extended particles");
+  // LAMMPS's rotational BPM bond reads the orientations, which this fix does not integrate
+  if (force->bond && force->bond_match("bpm/rotational"))
+    error->all(FLERR, "Fix musen/nve does not integrate the orientations that bond_style bpm/rotational reads: "
+                      "use fix nve/bpm/sphere with it");
 }
 
 void FixMusenNVE::reset_dt()
