@@ -305,8 +305,10 @@ def test_an_undamped_bonded_pair_keeps_its_energy_over_1e5_steps(tmp_path, mode)
     energy itself oscillates with relative amplitude (w dt)^2 / 4 and does not drift. The
     bond's four springs are such modes while the bond does not turn: the measured amplitude
     is that of the mode's frequency (to 1 %: the stiffnesses are MUSEN's), never above that
-    of the pair's highest frequency, and no drift shows in 1e5 steps (the fitted trend is
-    below 1e-8 of the energy; the bound asserted, 1e-7, is 1 % of the stretch's amplitude)."""
+    of the pair's highest frequency (measured: 1.0535e-5, 9.755e-7, 1.3006e-6 for stretch,
+    twist and bend, the formula's to 4 digits), and no drift shows in 1e5 steps (the fitted
+    trend is at most 2e-8 of the energy, what sampling an oscillation leaves; the bound
+    asserted, 1e-7, is 1 % of the stretch's amplitude)."""
     initial, own = MODES[mode]
     energy = energy_history(tmp_path, bonded_pair(**initial))
     assert len(energy) == 100_001
