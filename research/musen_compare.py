@@ -24,7 +24,14 @@ step is from another run of the machine).
 (The rows of the retired driver-side ``musen`` profile in docs/musen.json were made by the
 code of commit e4aecd0 and earlier; ``--earlier`` carries them as data.)
 
-The page of 2026-12-18 (the compiled MUSEN models, the default):
+The page of 2026-12-21 (MUSEN's contact law compiled, the default; the default before as
+the profile granular):
+
+    .venv/bin/python research/musen_compare.py --out /work/cmp31 --workers 2 --mode default=default \
+        --mode granular=granular --earlier docs/musen.json --markdown docs/musen.md \
+        --notes docs/musen_notes.md > docs/musen.json
+
+The page of 2026-12-18 (the compiled MUSEN bond and rolling, then the default):
 
     .venv/bin/python research/musen_compare.py --out /work/cmp --workers 2 --mode default=default \\
         --mode musen_contact=default,contact.twisting_model=none,contact.tangential_damping=0.94 \\
