@@ -3,7 +3,8 @@
     .venv/bin/python research/musen_pairs.py --musen STUDY_FOLDER --ours docs/results/radius.csv \
         [--resamples 2000] [--json OUT.json]
 
-``--musen``: a study run with ``engine = "musen"`` (CMUSEN; ``coreshell study run radius
+``--musen``: a study run with ``engine = "musen"`` (or ``--musen-table`` its run table, the
+CSV kept in ``docs/results/variants/radius_cmusen.csv``) (CMUSEN; ``coreshell study run radius
 --set compression.engine=musen --set compression.early_stop=false ...``); ``--ours``: the
 run table of the same study run in LAMMPS (a ``docs/results/<study>.csv``). Runs are paired
 by agglomerate seed, radius and direction index (the same agglomerate, direction, time
@@ -45,6 +46,13 @@ def musen_table(folder: Path) -> pd.DataFrame:
     return table[table.status == "ok"]
 
 
+def our_table(folder: Path) -> pd.DataFrame:
+    study = load_study(folder)
+    table = study_table(study, folder)
+    fill_peak_characteristics(table, study, folder)
+    return table
+
+
 def paired(musen: pd.DataFrame, ours: pd.DataFrame) -> pd.DataFrame:
     return musen.merge(ours[ours.status == "ok"], on=KEY, suffixes=("_musen", "_ours"))
 
@@ -73,13 +81,20 @@ def compare(pairs: pd.DataFrame, resamples: int, rng: np.random.Generator) -> tu
 
 def main() -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("--musen", type=Path, required=True)
-    p.add_argument("--ours", type=Path, required=True)
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--musen", type=Path, help="a study folder run with engine = 'musen'")
+    which.add_argument("--musen-table", type=Path,
+                       help="its run table, as kept in docs/results/variants/radius_cmusen.csv")
+    p.add_argument("--ours", type=Path, required=True, help="our run table (CSV) or study folder")
     p.add_argument("--resamples", type=int, default=2000)
     p.add_argument("--json", type=Path)
     args = p.parse_args()
-    musen = musen_table(args.musen)
-    ours = pd.read_csv(args.ours)
+    if args.musen is not None:
+        musen = musen_table(args.musen)
+    else:
+        musen = pd.read_csv(args.musen_table)
+        musen = musen[musen.status == "ok"]
+    ours = pd.read_csv(args.ours) if args.ours.suffix == ".csv" else our_table(args.ours)
     for t in (musen, ours):
         t["broken"] = t["broken"].astype(bool)
     pairs = paired(musen, ours)
