@@ -371,6 +371,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
               f"{'broken' if end['broken'] else 'not broken'}, {end['n_fragments']} fragments (largest "
               f"{end['largest_share']:.3f}, debris {end['debris_share']:.3f}), damage ratio {end['damage_ratio']:.3f}, "
               f"rebound {res['rebound_ratio']:.3f} of the impact velocity{note}")
+        if "budget_end_work" in res:
+            from wrapper.analysis.energy import describe
+
+            print(f"  energy budget at the peak load (shares of the initial kinetic energy): {describe(res, 'peak')}")
+            print(f"  energy budget at the end: {describe(res, 'end')}")
         return 0
     if record is not None:
         record_density(args.run, record)  # what fragments.json needs, before breakage.json is written
@@ -388,6 +393,13 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     else:
         print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}{note}")
         print(f"  broken bonds at the end: {_failures(result)}")
+    if result.budget is not None:
+        from wrapper.analysis.energy import describe
+
+        if result.broken:
+            print(f"  energy budget at the peak (shares of the platen work): {describe(result.budget, 'peak')}")
+        at = "breakage" if result.broken else "the end"
+        print(f"  energy budget at {at} (shares of the platen work): {describe(result.budget, 'breakage')}")
     return 0
 
 

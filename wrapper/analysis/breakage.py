@@ -170,9 +170,13 @@ class Breakage:
     n_broken_core_core_at_peak: int | None = None
     n_broken_core_shell_at_peak: int | None = None
     n_broken_shell_shell_at_peak: int | None = None
+    # The energy budget at the peak and at breakage (wrapper.analysis.energy's keys, flat in
+    # to_dict); None where the run folder has none
+    budget: dict[str, float | None] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         data = asdict(self)
+        data.update(data.pop("budget") or {})
         data["units"] = "SI: deformation -, displacement m, time s, force N, energy J"
         data["fragments_at"] = "breakage" if self.broken else "end of run"
         return data

@@ -5,7 +5,9 @@ size distribution (``wrapper.analysis.fragment_sizes``), the damage ratio, the d
 share, the paper's breakage decision, the target's peak load and contact duration, the
 mass-specific impact energy ``W_m = v^2/2`` [J/kg] and the largest fragment's rebound:
 the velocity of its centre of mass along the target's normal over the impact velocity
-(``rebound_ratio``; > 0 away from the target) and its speed over the impact velocity.
+(``rebound_ratio``; > 0 away from the target) and its speed over the impact velocity; and
+where the deck recorded it, the energy budget at the peak load and at the end
+(``wrapper.analysis.energy``: ``budget_peak_*``, ``budget_end_*``; energy.png).
 
 For a compression run: the fragments at the end and, where it broke, at breakage (the
 first sample the paper's criterion holds, as ``breakage.json``), and the mass-specific
@@ -25,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from wrapper.analysis.energy import impact_budget, run_budget
 from wrapper.analysis.fragment_sizes import FragmentReport, fragment_report, fragment_velocity
 from wrapper.analysis.run_state import RUN_JSON, check_finished, read_run_json
 from wrapper.errors import DataError, ParameterError
@@ -80,7 +83,25 @@ def analyze_fragments(run_dir: str | Path, *, plot: bool = True, partial: bool =
     write_text_atomic(run_dir / FRAGMENTS_JSON, json_text(result))
     if plot:
         plot_fragments(report, positions, data.radii, run_dir / FRAGMENTS_PNG, title=_title(result))
+        if result["test"] == "impact":
+            plot_impact_budget(run_dir)
     return result
+
+
+def plot_impact_budget(run_dir: Path) -> Path | None:
+    """energy.png of an impact run: its budget against the time, the peak target load
+    marked (None, nothing drawn, where the folder records no budget)."""
+    from wrapper.analysis.energy import plot_budget, run_budget
+    from wrapper.run.energy import ENERGY_PNG
+    from wrapper.run.lammps.impact import IMPACT_COLUMNS, IMPACT_CSV
+
+    budget = run_budget(run_dir, "impact")
+    if budget is None:
+        return None
+    load = _frame(read_table(run_dir / IMPACT_CSV, IMPACT_COLUMNS, what="sample"), IMPACT_COLUMNS)
+    peak = int(np.argmin(np.abs(budget.time - float(load.time[int(load.force_target.to_numpy().argmax())]))))
+    return plot_budget(budget, run_dir / ENERGY_PNG, marks={"peak load": peak},
+                       title="energy budget of the impact (input: the initial kinetic energy)")
 
 
 def read_impact_fragments(run_dir: str | Path) -> dict[str, Any]:
@@ -147,6 +168,9 @@ def _impact(run_dir: Path, record: dict, data, broken: pd.DataFrame, density: fl
         "end": report.to_dict(),
         "units": "SI: velocity m/s, angle degree, mass kg, energy J, mass-specific energy J/kg, force N, time s",
     }
+    budget = run_budget(run_dir, "impact")
+    if budget is not None:  # the energy budget at the peak load and at the end (wrapper.analysis.energy)
+        result.update(impact_budget(budget, load.time.to_numpy(), load.force_target.to_numpy()))
     positions = final[["x", "y", "z"]].to_numpy()
     return result, positions, report
 

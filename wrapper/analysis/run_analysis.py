@@ -1,10 +1,15 @@
-"""``coreshell analyze RUNDIR``: breakage.json and force.png of one run folder.
+"""``coreshell analyze RUNDIR``: breakage.json and force.png (energy.png) of one run folder.
 
 Works on any folder the deck wrote, including a kept deck run by plain ``lmp`` or
 ``mpiexec -n N lmp``: it needs only ``agglomerate.data``, ``force.txt`` and
 ``broken_bonds.txt`` (and writes ``force.csv`` and ``broken_bonds.csv`` if they are missing).
 A stage folder or an unfinished run (``run.json`` status other than ``ok``) is refused
 unless ``partial`` (``wrapper.analysis.run_state``).
+
+Where the deck recorded the energy budget (energy.txt, ``wrapper.run.energy``), breakage.json
+gains it at the force peak and at breakage (``wrapper.analysis.energy``: ``budget_peak_*``,
+``budget_breakage_*``) and the analysis draws energy.png; a folder without it is analysed
+as before, without a budget.
 
 The regions of the broken bonds' spheres (for the counts per region pair) come from
 ``broken_bonds.csv`` where it has them, else from the particles.csv of the agglomerate
@@ -28,11 +33,13 @@ from wrapper.analysis.breakage import (
     platen_force,
     sphere_volumes,
 )
+from wrapper.analysis.energy import compression_budget, plot_budget, run_budget
 from wrapper.analysis.run_state import check_finished, read_run_json
 from wrapper.run.lammps.deck import DATA_NAME
 from wrapper.errors import DataError, ParameterError
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.plotting import pyplot, save_png
+from wrapper.run.energy import ENERGY_PNG, EnergyBudget
 from wrapper.run.outputs import (
     BROKEN_CSV,
     FORCE_CSV,
@@ -67,6 +74,8 @@ def analyze_run(run_dir: str | Path, *, platen: str = "top", plot: bool = True, 
     write_text_atomic(run_dir / BREAKAGE_JSON, json_text(data))
     if plot:
         plot_force(run.curve, run.result, run.history, run_dir / FORCE_PNG)
+        if run.budget is not None:
+            plot_compression_budget(run, run_dir / ENERGY_PNG)
     return run.result
 
 
@@ -79,6 +88,7 @@ class RunBreakage(NamedTuple):
     broken: BrokenBonds
     data: DataFileContents
     partial: bool = False  # an unfinished run analysed as far as it got
+    budget: EnergyBudget | None = None  # the energy budget (None: the folder records none)
 
 
 def read_breakage(run_dir: str | Path, *, platen: str = "top", partial: bool = False) -> RunBreakage:
@@ -110,7 +120,15 @@ def read_breakage(run_dir: str | Path, *, platen: str = "top", partial: bool = F
             if regions is not None:
                 broken = broken.with_regions(regions)
     result, history = analyze_breakage(curve, broken, data.bonds, sphere_volumes(data.radii), platen=platen)
-    return RunBreakage(result, history, curve, broken, data, is_partial)
+    try:
+        budget = run_budget(run_dir, "compression", curve)
+    except DataError:
+        if not is_partial:
+            raise
+        budget = None  # a run cut off between its records: analysed without its budget
+    if budget is not None:
+        result = dataclasses.replace(result, budget=compression_budget(budget, curve, result))
+    return RunBreakage(result, history, curve, broken, data, is_partial, budget)
 
 
 def agglomerate_regions(record: dict | None, data: DataFileContents) -> list[str] | None:
@@ -153,3 +171,18 @@ def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, pa
     ax2.set_ylabel("intact bonds", color="tab:green")
     fig.tight_layout()
     return save_png(fig, path)
+
+
+def plot_compression_budget(run: RunBreakage, path: Path) -> Path:
+    """energy.png of a compression: its budget against the deformation, the force peak and
+    breakage marked."""
+    from wrapper.analysis.energy import sample_of
+
+    result, budget = run.result, run.budget
+    marks = {}
+    if result.broken:
+        k = int(np.flatnonzero(run.curve.time == result.time_at_breakage)[0])
+        peak = int(np.argmax(platen_force(run.curve, result.platen)[: k + 1]))
+        marks = {"peak": sample_of(budget, int(run.curve.step[peak])),
+                 "breakage": sample_of(budget, int(run.curve.step[k]))}
+    return plot_budget(budget, path, marks=marks, title="energy budget of the compression")

@@ -15,7 +15,14 @@ region pair of their spheres; at breakage, or at the end where unbroken, as
 ``n_broken_bonds``; each again with ``_at_peak``, at the largest force before breakage,
 with ``n_broken_bonds_at_peak`` all bonds broken by then;
 empty where unknown: a bond model that records no modes, ``wrapper.analysis.breakage``),
-``peak_force`` [N], ``final_deformation``, ``agglomerate_mass`` [kg]
+``peak_force`` [N], ``final_deformation``, the energy budget at breakage (at the end where
+unbroken; empty where the run folder records none, ``wrapper.analysis.energy``):
+``budget_breakage_work`` [J], the platen work, and each term's share of it [-],
+``budget_breakage_<term>_share`` for the bonds' and contacts' elastic energy, the kinetic
+energy, normal damping, tangential damping with sliding, rolling, the broken bonds'
+energy and the residual (``bond_elastic``, ``contact_elastic``, ``kinetic``,
+``damping_normal``, ``damping_tangential_sliding``, ``rolling``, ``broken_bond_energy``,
+``residual``; empty where the model does not report the term), ``agglomerate_mass`` [kg]
 (its spheres' volume from ``summary.json`` times the particle density),
 ``breakage_energy_per_mass`` [J/kg], ``steps``, ``stopped_early``, ``wall_time`` [s],
 ``error``. Written by the coordinator, as
@@ -35,8 +42,9 @@ import numpy as np
 import pandas as pd
 
 from wrapper.analysis.breakage import FAILURE_KEYS
+from wrapper.analysis.energy import budget_keys
 from wrapper.campaign.store import item_lock, read_result
-from wrapper.campaign.task import IMPACT_END_KEYS, IMPACT_KEYS
+from wrapper.campaign.task import IMPACT_BUDGET_KEYS, IMPACT_END_KEYS, IMPACT_KEYS
 from wrapper.errors import DataError
 from wrapper.fileio import replaced_atomically
 
@@ -48,15 +56,17 @@ RESULTS_PARQUET = "results.parquet"
 BREAKAGE_KEYS = ("broken", "deformation_at_breakage", "displacement_at_breakage", "time_at_breakage",
                  "breakage_force", "breakage_energy", "deformation_at_peak", "energy_at_peak", "n_fragments",
                  "largest_fragment_fraction", "n_broken_bonds", "peak_force", "final_deformation",
-                 *FAILURE_KEYS, "n_broken_bonds_at_peak", *(f"{key}_at_peak" for key in FAILURE_KEYS))
+                 *FAILURE_KEYS, "n_broken_bonds_at_peak", *(f"{key}_at_peak" for key in FAILURE_KEYS),
+                 *budget_keys("breakage"))
 #: Counts that may be unknown (None): integer columns with missing values (pandas Int64).
 COUNT_KEYS = (*FAILURE_KEYS, "n_broken_bonds_at_peak", *(f"{key}_at_peak" for key in FAILURE_KEYS))
 # Floats (None where a run did not break: NaN in the table); the others are bool or int.
 #: The columns of an impact study (besides the agglomerate's and the run's): SI units,
 #: velocity [m/s], angle [degree], mass [kg], mass_specific_energy W_m = v^2/2 [J/kg],
 #: impact_energy [J], peak_force [N], contact_duration [s], the largest fragment's
-#: rebound_ratio and rebound_speed_ratio, and the fragments at the end.
-IMPACT_COLUMNS = (*IMPACT_KEYS, *IMPACT_END_KEYS)
+#: rebound_ratio and rebound_speed_ratio, the fragments at the end, and the energy budget at
+#: the end (``budget_end_work`` [J], the initial kinetic energy; ``budget_end_<term>_share``).
+IMPACT_COLUMNS = (*IMPACT_KEYS, *IMPACT_END_KEYS, *IMPACT_BUDGET_KEYS)
 FLOAT_KEYS = (*(k for k in BREAKAGE_KEYS if k not in ("broken", "n_fragments", "n_broken_bonds", *COUNT_KEYS)),
               "core_radius", "wall_time", "agglomerate_mass", "breakage_energy_per_mass")
 

@@ -28,6 +28,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
+from wrapper.analysis.energy import budget_keys
 from wrapper.campaign.store import STUDY_JSON, RESULT_JSON, item_lock, read_result, remove_leftovers, result_stamp
 from wrapper.errors import Interrupted, RunTimeout
 from wrapper.fileio import json_text, write_text_atomic
@@ -136,12 +137,17 @@ IMPACT_END_KEYS = ("broken", "n_fragments", "largest_share", "debris_share", "da
                    "n_bonds")
 
 
+#: ... and of its energy budget at the end (``wrapper.analysis.energy``), where it has one.
+IMPACT_BUDGET_KEYS = budget_keys("end")
+
+
 def impact_summary(fragments: dict[str, Any]) -> dict[str, Any]:
     """An impact run's characteristics for the study table (SI units), with its fragments'
-    size distribution (diameters [m] and Q3)."""
+    size distribution (diameters [m] and Q3) and its energy budget at the end (None where
+    the run folder records none)."""
     end = fragments["end"]
     return {**{k: fragments[k] for k in IMPACT_KEYS}, **{k: end[k] for k in IMPACT_END_KEYS},
-            "size_distribution": end["size_distribution"]}
+            **{k: fragments.get(k) for k in IMPACT_BUDGET_KEYS}, "size_distribution": end["size_distribution"]}
 
 
 def _compress_and_analyze(job: dict[str, Any], run_dir: Path, timeout: float | None = None) -> dict[str, Any]:

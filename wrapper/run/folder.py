@@ -25,6 +25,7 @@ from wrapper.run.lammps.bond_rule import RULE_CSV
 from wrapper.run.lammps.deck import DATA_NAME, DECK_NAME
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, log_tail
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME
+from wrapper.run.energy import ENERGY_CSV, ENERGY_PNG, ENERGY_RAW
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW
 
 RUN_JSON = "run.json"
@@ -34,7 +35,7 @@ OUTCOME_JSON = "outcome.json"
 RUN_FILES = {
     DECK_NAME, DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, FORCE_RAW, BROKEN_RAW,
     FORCE_CSV, BROKEN_CSV, "spheres.dump", "bonds.dump", "breakage.json", "force.png", "result.json",
-    RULE_CSV, PLUGIN_NAME, "fragments.json", "fragments.png",
+    RULE_CSV, PLUGIN_NAME, "fragments.json", "fragments.png", ENERGY_RAW, ENERGY_CSV, ENERGY_PNG,
 }
 
 

@@ -6,9 +6,10 @@ deck's own stop rule; ``impact_lammps(AGGDIR, RUNDIR, settings, direction)`` doe
 and leaves the run folder: ``in.impact``, ``agglomerate.data``, ``impact.txt`` and
 ``impact.csv`` (time [s], force_target [N], target_contacts, kinetic_energy [J],
 rotational_energy [J], bonds_intact), ``broken_bonds.txt`` / ``broken_bonds.csv`` (as a
-compression's), ``final.dump`` / ``final_state.csv`` (every sphere's position [m],
-velocity [m/s] and angular velocity [rad/s] at the end) and ``run.json`` (with
-``stop_reason``: ``settled`` or ``max_time``).
+compression's), ``energy.txt`` / ``energy.csv`` (the energy budget, ``wrapper.run.energy``),
+``final.dump`` / ``final_state.csv`` (every sphere's position [m], velocity [m/s] and
+angular velocity [rad/s] at the end) and ``run.json`` (with ``stop_reason``: ``settled`` or
+``max_time``).
 
 The agglomerate is rotated so that the chosen direction (in its own frame) points at the
 target (-z); it starts ``target_gap`` above it, every sphere at the impact velocity, at
@@ -50,6 +51,7 @@ from wrapper.run.lammps.deck import (  # (SAMPLES_PER_CHUNK: the stop rule is ch
 )
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, _Progress, lammps_session
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME, install_plugin, plugin_library
+from wrapper.run.energy import ENERGY_CSV, ENERGY_PNG, ENERGY_RAW, write_energy_csv
 from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, read_broken_raw, region_names, write_broken_csv
 
 IMPACT_DECK = "in.impact"
@@ -62,7 +64,8 @@ IMPACT_COLUMNS = ("time", "force_target", "target_contacts", "kinetic_energy", "
 FINAL_COLUMNS = ("id", "radius", "mass", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
 #: Every file an impact run folder may hold.
 IMPACT_FILES = {IMPACT_DECK, DATA_NAME, LOG_NAME, RUN_JSON, IMPACT_RAW, IMPACT_CSV, BROKEN_RAW, BROKEN_CSV,
-                FINAL_DUMP, FINAL_CSV, PLUGIN_NAME, "spheres.dump", "fragments.json", "fragments.png", "result.json"}
+                FINAL_DUMP, FINAL_CSV, PLUGIN_NAME, "spheres.dump", "fragments.json", "fragments.png", "result.json",
+                ENERGY_RAW, ENERGY_CSV, ENERGY_PNG}
 CHECK_START, CHECK_END, FINAL_MARKER = "# --- check ---", "# --- end check ---", "# --- final ---"
 
 
@@ -253,6 +256,7 @@ def write_impact_csvs(folder: Path, timestep: float, regions=None) -> None:
                      f"{fmt(float(r[5]))},{int(round(r[6]))}")
     write_text_atomic(folder / IMPACT_CSV, "\n".join(lines) + "\n")
     write_broken_csv(folder, read_broken_raw(folder, timestep, regions))
+    write_energy_csv(folder, "impact")
     dump = (folder / FINAL_DUMP).read_text().splitlines()
     start = next(k for k, line in enumerate(dump) if line.startswith("ITEM: ATOMS")) + 1
     state = np.array([[float(v) for v in line.split()] for line in dump[start:]])

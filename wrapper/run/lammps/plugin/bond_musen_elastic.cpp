@@ -219,9 +219,11 @@ double BondMusenElastic::equilibrium_distance(int i)
 
 // The bond in list entry n between the local or ghost atoms left and right breaks, by the
 // criteria `mode` (FixMusenBroken::NORMAL | SHEAR) at the stresses of MUSEN's two criteria
-// [Pa]: it leaves this step's list and the atoms' bond arrays (type 0) and is recorded once.
+// [Pa], its ends r [m] apart: it leaves this step's list and the atoms' bond arrays (type
+// 0) and is recorded once, with the elastic energy it stored at this step (the energy it
+// would have tallied into ebond, from the state just advanced), which it carries away.
 void BondMusenElastic::break_bond(int n, int left, int right, int mode, double normal_stress,
-                                  double tangential_stress)
+                                  double tangential_stress, double r)
 {
   int nlocal = atom->nlocal;
   tagint *tag = atom->tag;
@@ -236,7 +238,8 @@ void BondMusenElastic::break_bond(int n, int left, int right, int mode, double n
   // With newton_bond off a bond between two ranks is computed (identically) on both:
   // the rank that owns the left atom records it.
   if (broken && (force->newton_bond || left < nlocal))
-    broken->add(update->ntimestep, tag[left], tag[right], mode, normal_stress, tangential_stress);
+    broken->add(update->ntimestep, tag[left], tag[right], mode, normal_stress, tangential_stress,
+                stored_energy(n, r));
 }
 
 // The arithmetic of one batch of bonds, lane by lane: MUSEN's CModelSBElastic::CalculateSB
@@ -511,7 +514,8 @@ void BondMusenElastic::compute(int eflag, int vflag)
       if (!B.live[b]) continue;
       const int n = first + b, left = listends[0][n], right = listends[1][n];
       if (B.breaks[b]) {
-        break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b]);
+        break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
+                   sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
         continue;    // a bond that breaks acts no more, already in this step
       }
       if (newton_bond || left < nlocal) {

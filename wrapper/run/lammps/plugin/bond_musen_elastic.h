@@ -47,7 +47,7 @@ class BondMusenElastic : public Bond {
 
   void allocate();
   void create_fixes();
-  void break_bond(int n, int left, int right, int mode, double normal_stress, double tangential_stress);
+  void break_bond(int n, int left, int right, int mode, double normal_stress, double tangential_stress, double r);
   // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
   // normal, tangential, torsion and bending parts into parts[4] if given.
   double stored_energy(int n, double r, double *parts = nullptr) const;

@@ -1,15 +1,18 @@
 /* See fix_musen_broken.h. */
 #include "fix_musen_broken.h"
 
+#include "comm.h"
 #include "error.h"
 #include "memory.h"
 #include "update.h"
+
+#include <cstring>
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMusenBroken::FixMusenBroken(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), nrows(0), nalloc(0), rows(nullptr)
+    Fix(lmp, narg, arg), nrows(0), nalloc(0), rows(nullptr), energy(0.0)
 {
   if (narg != 4) error->all(FLERR, "Illegal fix MUSEN/BROKEN command: fix ID group MUSEN/BROKEN N");
   every = utils::inumeric(FLERR, arg[3], false, lmp);
@@ -18,6 +21,10 @@ FixMusenBroken::FixMusenBroken(LAMMPS *lmp, int narg, char **arg) :
   local_freq = every;
   size_local_cols = NCOLS;
   size_local_rows = 0;
+  scalar_flag = 1;      // the energy of the bonds broken so far [J], summed over ranks
+  global_freq = 1;
+  extscalar = 1;
+  restart_global = 1;    // (that sum)
 }
 
 FixMusenBroken::~FixMusenBroken()
@@ -31,8 +38,9 @@ int FixMusenBroken::setmask()
 }
 
 void FixMusenBroken::add(bigint step, tagint id1, tagint id2, int mode, double normal_stress,
-                         double tangential_stress)
+                         double tangential_stress, double stored)
 {
+  energy += stored;
   if (nrows >= nalloc) {
     nalloc += 1024;
     memory->grow(rows, nalloc, NCOLS, "musen/broken:rows");
@@ -55,6 +63,32 @@ void FixMusenBroken::post_force(int /*vflag*/)
     size_local_rows = nrows;
     nrows = 0;
   }
+}
+
+double FixMusenBroken::compute_scalar()
+{
+  double all = 0.0;
+  MPI_Allreduce(&energy, &all, 1, MPI_DOUBLE, MPI_SUM, world);
+  return all;
+}
+
+// Global restart data: the energy of the bonds broken so far (all ranks'; rank 0 carries
+// it on).
+void FixMusenBroken::write_restart(FILE *fp)
+{
+  const double all = compute_scalar();
+  if (comm->me == 0) {
+    int size = sizeof(double);
+    fwrite(&size, sizeof(int), 1, fp);
+    fwrite(&all, sizeof(double), 1, fp);
+  }
+}
+
+void FixMusenBroken::restart(char *buf)
+{
+  double all;
+  memcpy(&all, buf, sizeof(double));
+  energy = comm->me == 0 ? all : 0.0;
 }
 
 double FixMusenBroken::memory_usage()

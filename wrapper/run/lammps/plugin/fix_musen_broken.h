@@ -7,7 +7,12 @@
      5 the normal stress of MUSEN's criterion s |F_n|/A + |M_t| D/(2I) [pressure units]
        (s = -1 in compression), 6 the shear one |F_t|/A + |M_n| D/(4I), at the breaking step.
    Read it with `dump ID all local N FILE f_ID[1] ... f_ID[6]`, as the stock BPM bonds'
-   store/local. Each broken bond is recorded once over all MPI ranks. */
+   store/local. Each broken bond is recorded once over all MPI ranks.
+
+   Global scalar: the elastic energy carried away by the bonds broken so far [energy
+   units], each bond's stored energy (the bond style's, as it tallies into ebond) at the
+   step it broke, summed over all ranks (f_ID in a variable; every step). Restart files
+   carry it. */
 #ifndef CORESHELL_FIX_MUSEN_BROKEN_H
 #define CORESHELL_FIX_MUSEN_BROKEN_H
 
@@ -25,15 +30,21 @@ class FixMusenBroken : public Fix {
   ~FixMusenBroken() override;
   int setmask() override;
   void post_force(int) override;
+  double compute_scalar() override;
+  void write_restart(FILE *) override;
+  void restart(char *) override;
   double memory_usage() override;
 
-  void add(bigint step, tagint id1, tagint id2, int mode, double normal_stress, double tangential_stress);
+  // a bond broke: its row, and its stored energy [J] into the running sum
+  void add(bigint step, tagint id1, tagint id2, int mode, double normal_stress, double tangential_stress,
+           double energy);
 
  private:
   int every;      // rows are published (and the count restarts) every this many steps
   int nrows;      // rows gathered since the last publication
   int nalloc;
   double **rows;
+  double energy;    // this rank's part of the energy of the bonds broken so far [J]
 };
 
 }    // namespace LAMMPS_NS
