@@ -87,10 +87,12 @@ def run_budget(run_dir: str | Path, test: str = "compression", curve=None) -> En
     read_energy_csv(run_dir)  # checked, as the other CSVs are
     deformation = None
     if test == "compression":
-        from wrapper.run.energy import _deformation_at
+        from wrapper.run.energy import _deformation_at, _within
         from wrapper.run.outputs import read_force_raw
 
-        deformation = _deformation_at(raw, curve if curve is not None else read_force_raw(run_dir))
+        curve = curve if curve is not None else read_force_raw(run_dir)
+        raw = _within(raw, int(curve.step[-1]))
+        deformation = _deformation_at(raw, curve)
     return energy_budget(raw, test, deformation)
 
 
@@ -153,11 +155,11 @@ def plot_budget(budget: EnergyBudget, path: Path, *, marks: dict[str, int | None
     return save_png(fig, path)
 
 
-def compression_budget(budget: EnergyBudget, curve, result) -> dict[str, float | None]:
-    """A compression's keys (COMPRESSION_KEYS) for its analysis ``result``
-    (:class:`~wrapper.analysis.breakage.Breakage`) of the force ``curve``: at the largest
-    force of ``result.platen`` before breakage (None where unbroken) and at breakage (the
-    last sample where unbroken)."""
+def compression_samples(budget: EnergyBudget, curve, result) -> tuple[int | None, int]:
+    """The budget's samples at a compression's force peak (the largest force of
+    ``result.platen`` before breakage; None where unbroken) and at breakage (the last
+    sample where unbroken), for its analysis ``result``
+    (:class:`~wrapper.analysis.breakage.Breakage`) of the force ``curve``."""
     from wrapper.analysis.breakage import platen_force
 
     if result.broken:
@@ -165,21 +167,34 @@ def compression_budget(budget: EnergyBudget, curve, result) -> dict[str, float |
         peak = int(np.argmax(platen_force(curve, result.platen)[: k + 1]))
     else:
         k, peak = len(curve) - 1, None
-    at = sample_of(budget, int(curve.step[k]))
-    at_peak = sample_of(budget, int(curve.step[peak])) if peak is not None else None
+    return (sample_of(budget, int(curve.step[peak])) if peak is not None else None,
+            sample_of(budget, int(curve.step[k])))
+
+
+def compression_budget(budget: EnergyBudget, curve, result) -> dict[str, float | None]:
+    """A compression's keys (COMPRESSION_KEYS): at the force peak and at breakage
+    (:func:`compression_samples`)."""
+    at_peak, at = compression_samples(budget, curve, result)
     return {**budget_at(budget, at_peak, "peak"), **budget_at(budget, at, "breakage")}
 
 
-def impact_budget(budget: EnergyBudget, time, force) -> dict[str, float | None]:
-    """An impact's keys (IMPACT_KEYS): at the largest target load (``force`` [N] at the
-    samples ``time`` [s] of impact.csv) and at the last sample."""
-    peak = int(np.argmax(force))
-    k = int(np.searchsorted(budget.time, time[peak]))
-    if k >= len(budget) or not math.isclose(budget.time[k], time[peak], rel_tol=1e-12, abs_tol=0.0):
+def impact_peak_sample(budget: EnergyBudget, time, force) -> int:
+    """The budget's sample at an impact's largest target load (``force`` [N] at the
+    samples ``time`` [s] of impact.csv), else DataError."""
+    t = float(np.asarray(time)[int(np.argmax(force))])
+    k = int(np.searchsorted(budget.time, t))
+    if k >= len(budget) or not math.isclose(budget.time[k], t, rel_tol=1e-12, abs_tol=0.0):
         raise DataError("the energy budget has no sample at the time of the peak target load (energy.txt and "
                         "impact.txt were not sampled alike)")
-    return {**budget_at(budget, k, "peak"), **budget_at(budget, len(budget) - 1, "end")}
+    return k
+
+
+def impact_budget(budget: EnergyBudget, time, force) -> dict[str, float | None]:
+    """An impact's keys (IMPACT_KEYS): at the largest target load and at the last sample."""
+    return {**budget_at(budget, impact_peak_sample(budget, time, force), "peak"),
+            **budget_at(budget, len(budget) - 1, "end")}
 
 
 __all__ = ["COMPRESSION_KEYS", "ENERGY_PNG", "IMPACT_KEYS", "LABELS", "SHARE_TERMS", "budget_at", "budget_keys",
-           "compression_budget", "describe", "impact_budget", "plot_budget", "run_budget", "sample_of"]
+           "compression_budget", "compression_samples", "describe", "impact_budget", "impact_peak_sample",
+           "plot_budget", "run_budget", "sample_of"]

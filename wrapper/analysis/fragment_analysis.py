@@ -91,7 +91,7 @@ def analyze_fragments(run_dir: str | Path, *, plot: bool = True, partial: bool =
 def plot_impact_budget(run_dir: Path) -> Path | None:
     """energy.png of an impact run: its budget against the time, the peak target load
     marked (None, nothing drawn, where the folder records no budget)."""
-    from wrapper.analysis.energy import plot_budget, run_budget
+    from wrapper.analysis.energy import impact_peak_sample, plot_budget
     from wrapper.run.energy import ENERGY_PNG
     from wrapper.run.lammps.impact import IMPACT_COLUMNS, IMPACT_CSV
 
@@ -99,7 +99,7 @@ def plot_impact_budget(run_dir: Path) -> Path | None:
     if budget is None:
         return None
     load = _frame(read_table(run_dir / IMPACT_CSV, IMPACT_COLUMNS, what="sample"), IMPACT_COLUMNS)
-    peak = int(np.argmin(np.abs(budget.time - float(load.time[int(load.force_target.to_numpy().argmax())]))))
+    peak = impact_peak_sample(budget, load.time.to_numpy(), load.force_target.to_numpy())
     return plot_budget(budget, run_dir / ENERGY_PNG, marks={"peak load": peak},
                        title="energy budget of the impact (input: the initial kinetic energy)")
 

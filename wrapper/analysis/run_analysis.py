@@ -33,7 +33,7 @@ from wrapper.analysis.breakage import (
     platen_force,
     sphere_volumes,
 )
-from wrapper.analysis.energy import compression_budget, plot_budget, run_budget
+from wrapper.analysis.energy import compression_budget, compression_samples, plot_budget, run_budget
 from wrapper.analysis.run_state import check_finished, read_run_json
 from wrapper.run.lammps.deck import DATA_NAME
 from wrapper.errors import DataError, ParameterError
@@ -176,13 +176,6 @@ def plot_force(curve: ForceCurve, result: Breakage, history: FragmentHistory, pa
 def plot_compression_budget(run: RunBreakage, path: Path) -> Path:
     """energy.png of a compression: its budget against the deformation, the force peak and
     breakage marked."""
-    from wrapper.analysis.energy import sample_of
-
-    result, budget = run.result, run.budget
-    marks = {}
-    if result.broken:
-        k = int(np.flatnonzero(run.curve.time == result.time_at_breakage)[0])
-        peak = int(np.argmax(platen_force(run.curve, result.platen)[: k + 1]))
-        marks = {"peak": sample_of(budget, int(run.curve.step[peak])),
-                 "breakage": sample_of(budget, int(run.curve.step[k]))}
-    return plot_budget(budget, path, marks=marks, title="energy budget of the compression")
+    at_peak, at = compression_samples(run.budget, run.curve, run.result)
+    marks = {"peak": at_peak, "breakage": at} if run.result.broken else {}
+    return plot_budget(run.budget, path, marks=marks, title="energy budget of the compression")

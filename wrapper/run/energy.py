@@ -53,6 +53,7 @@ import numpy as np
 
 from wrapper.errors import DataError
 from wrapper.fileio import fmt, write_text_atomic
+from wrapper.run.outputs import _row, disk_full_hint, read_force_raw
 
 ENERGY_RAW = "energy.txt"
 ENERGY_CSV = "energy.csv"
@@ -150,8 +151,6 @@ def read_energy_raw(folder: Path) -> EnergyRaw | None:
     """energy.txt of ``folder`` (None where there is none), each step once (the last
     print: a chunked run may print a boundary step twice), in step order; a malformed or
     non-finite number, or a row of another length than the title, raises DataError."""
-    from wrapper.run.outputs import _row
-
     path = Path(folder) / ENERGY_RAW
     if not path.is_file():
         return None
@@ -163,8 +162,6 @@ def read_energy_raw(folder: Path) -> EnergyRaw | None:
     rows = [_row(path, number, line.split(), names) for number, line in enumerate(text.splitlines(), start=1)
             if line.strip() and not line.startswith("#")]
     if not rows:
-        from wrapper.run.outputs import disk_full_hint
-
         raise DataError(f"{path} holds no sample{disk_full_hint(folder)}")
     data = np.array(rows, dtype=float)
     step = data[:, 0].astype(np.int64)
@@ -220,6 +217,15 @@ def _deformation_at(raw: EnergyRaw, curve) -> np.ndarray:
     return curve.deformation[k]
 
 
+def _within(raw: EnergyRaw, last_step: int) -> EnergyRaw:
+    """``raw`` up to ``last_step`` (the force curve's last: a run cut off between its two
+    prints of a step may have the energy's and not the force's)."""
+    keep = raw.step <= last_step
+    if keep.all():
+        return raw
+    return EnergyRaw(step=raw.step[keep], time=raw.time[keep], terms={k: v[keep] for k, v in raw.terms.items()})
+
+
 def write_energy_csv(folder: Path, test: str = "compression", curve=None) -> EnergyBudget | None:
     """energy.txt of ``folder`` -> energy.csv (atomically); None, and nothing written,
     where there is no energy.txt. ``curve``: the compression's force curve
@@ -232,9 +238,8 @@ def write_energy_csv(folder: Path, test: str = "compression", curve=None) -> Ene
     deformation = None
     if test == "compression":
         if curve is None:
-            from wrapper.run.outputs import read_force_raw
-
             curve = read_force_raw(folder)
+        raw = _within(raw, int(curve.step[-1]))
         deformation = _deformation_at(raw, curve)
     budget = energy_budget(raw, test, deformation)
     columns = COMPRESSION_COLUMNS if test == "compression" else BUDGET_COLUMNS

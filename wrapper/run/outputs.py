@@ -413,10 +413,7 @@ def read_broken_raw(folder: Path, timestep: float, regions=None) -> BrokenBonds:
 
 def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
     """Parse the raw files of ``folder`` and write force.csv and broken_bonds.csv there
-    (``regions``: as :func:`read_broken_raw`), and energy.csv where the deck recorded the
-    energy budget (energy.txt, :mod:`wrapper.run.energy`)."""
-    from wrapper.run.energy import write_energy_csv
-
+    (``regions``: as :func:`read_broken_raw`; energy.csv: :mod:`wrapper.run.energy`)."""
     folder = Path(folder)
     curve = read_force_raw(folder)
     broken = read_broken_raw(folder, curve.timestep, regions)
@@ -428,7 +425,6 @@ def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
         )
     write_text_atomic(folder / FORCE_CSV, "\n".join(lines) + "\n")
     write_broken_csv(folder, broken)
-    write_energy_csv(folder, "compression", curve)
     return curve, broken
 
 

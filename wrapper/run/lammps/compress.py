@@ -1,8 +1,8 @@
 """One compression in LAMMPS, from an agglomerate folder to a run folder.
 
 ``compress_lammps(AGGDIR, RUNDIR, settings, direction)`` renders the deck, runs it (in this
-process, or on N MPI ranks), converts what the deck wrote into ``force.csv`` and
-``broken_bonds.csv`` and records ``run.json``. The run is built in a temporary folder
+process, or on N MPI ranks), converts what the deck wrote into ``force.csv``,
+``broken_bonds.csv`` and ``energy.csv`` and records ``run.json``. The run is built in a temporary folder
 beside RUNDIR and renamed into place at the end, so RUNDIR never holds half a run. A run
 that LAMMPS aborts is still published, with ``run.json`` saying ``"status": "failed"``,
 the error and the log's last lines, and :class:`LammpsError` is raised.
@@ -28,6 +28,7 @@ from wrapper.run.lammps.deck import render_deck
 from wrapper.run.lammps.driver import LOG_NAME, LammpsError, RunOutcome, RunPlan, execute, log_tail
 from wrapper.run.lammps.loader import mpiexec_executable
 from wrapper.run.lammps.plugin_build import plugin_library
+from wrapper.run.energy import write_energy_csv
 from wrapper.run.outputs import region_names, write_csvs
 
 
@@ -96,7 +97,8 @@ def compress_lammps(
 
     def run(stage: Path) -> dict[str, Any]:
         outcome = execute(stage, deck.setup_text, plan, progress) if ranks == 1 else _run_mpi(stage, ranks)
-        write_csvs(stage, region_names(agg))
+        curve, _ = write_csvs(stage, region_names(agg))
+        write_energy_csv(stage, "compression", curve)  # the energy budget (wrapper.run.energy)
         return dict(steps_done=outcome.steps_done, stopped_early=outcome.stopped_early,
                     breakage_detected_at=outcome.breakage_detected_at, shear_breaks=outcome.shear_breaks,
                     shear_check_time=outcome.shear_check_time, rolling_time=outcome.rolling_time,
