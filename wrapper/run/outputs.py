@@ -413,7 +413,7 @@ def read_broken_raw(folder: Path, timestep: float, regions=None) -> BrokenBonds:
 
 def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
     """Parse the raw files of ``folder`` and write force.csv and broken_bonds.csv there
-    (``regions``: as :func:`read_broken_raw`)."""
+    (``regions``: as :func:`read_broken_raw`; energy.csv: :mod:`wrapper.run.energy`)."""
     folder = Path(folder)
     curve = read_force_raw(folder)
     broken = read_broken_raw(folder, curve.timestep, regions)
