@@ -23,7 +23,7 @@ def test_profile_sets_its_values_and_explicit_values_win():
     assert s.binder.bond_model == "bpm/rotational" and s.binder.breakage_rule == "sum"
     assert s.binder.damping_ratio == 0.1 and s.contact.rolling_model == "sds" and s.compression.profile == "lammps"
     # The rest stays at the defaults.
-    assert s.contact == SimulationSettings().contact.__class__(rolling_model="sds")
+    assert s.contact == SimulationSettings().contact.__class__(model="granular", rolling_model="sds")
     assert s.particles == SimulationSettings().particles and s.wall == SimulationSettings().wall
     s = SimulationSettings.from_mapping({"compression": {"profile": "lammps", "speed": 0.2},
                                          "binder": {"damping_ratio": 0.05}})
@@ -34,7 +34,7 @@ def test_profile_sets_its_values_and_explicit_values_win():
 
 
 @pytest.mark.parametrize("data, message", [
-    ({"profile": "mucen"}, "profile must be one of default, lammps"),
+    ({"profile": "mucen"}, "profile must be one of default, granular, lammps"),
     ({"profile": "lammps", "compression": {"profile": "default"}}, "two profiles"),
     ({"binder": {"breakage_rule": "max"}}, "breakage_rule must be one of"),
     ({"binder": {"breakage_rule": 1}}, "breakage_rule must be one of"),
@@ -43,7 +43,7 @@ def test_profile_sets_its_values_and_explicit_values_win():
     ({"contact": {"spin_drag": -0.1}}, "spin_drag must lie in"),
     ({"contact": {"rolling_model": "constant"}}, "rolling_model must be one of"),
     # What the retired profile musen was made of is gone with it.
-    ({"profile": "musen"}, "profile must be one of default, lammps, got 'musen' .the driver-side MUSEN rules"),
+    ({"profile": "musen"}, "profile must be one of default, granular, lammps, got 'musen' .the driver-side MUSEN rules"),
     ({"contact": {"rolling_model": "musen"}}, "rolling_model must be one of sds, musen/rolling"),
     ({"profile": "lammps", "binder": {"breakage_rule": "musen"}}, "bpm/rotational\" breaks by LAMMPS's sum"),
     ({"compression": {"check_every": 10}}, "unknown .compression. key.s.: check_every"),
@@ -133,12 +133,12 @@ def test_cli_profile_and_engine(small, tmp_path, capsys, monkeypatch):
                 main([command, str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--profile", name])
             err = capsys.readouterr().err
             assert exit_info.value.code == 2 and err.count("\n") == 1 and "invalid choice" in err
-            assert "'default', 'lammps'" in err
+            assert "'default', 'granular', 'lammps'" in err
     config = tmp_path / "c.toml"
     config.write_text('profile = "musen"\n[compression]\nmax_deformation = 0.002\n')
     assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--config", str(config)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "profile must be one of default, lammps, got 'musen'" in err
+    assert err.count("\n") == 1 and "profile must be one of default, granular, lammps, got 'musen'" in err
     assert not (tmp_path / "r").exists()
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
     assert main(["compress", str(tmp_path / "agg"), "--out", str(tmp_path / "r"), "--engine", "musen"]) == 2
