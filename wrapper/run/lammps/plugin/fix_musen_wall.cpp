@@ -12,29 +12,15 @@
 #include "memory.h"
 #include "update.h"
 
+#include "musen_vector.h"
+
 #include <cmath>
 #include <cstring>
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
 
-namespace {
-constexpr double SQRT_5_6_2 = 1.825741858350553711523232609336;    // MUSEN's _2_SQRT_5_6
-constexpr double MIN_SIGNIFICANT = 1e-100;
-constexpr double PI = 3.14159265358979323846;
-
-inline bool significant(const double *v)
-{
-  return fabs(v[0]) > MIN_SIGNIFICANT || fabs(v[1]) > MIN_SIGNIFICANT || fabs(v[2]) > MIN_SIGNIFICANT;
-}
-inline double dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-inline void cross(const double *a, const double *b, double *c)
-{
-  c[0] = a[1] * b[2] - a[2] * b[1];
-  c[1] = a[2] * b[0] - a[0] * b[2];
-  c[2] = a[0] * b[1] - a[1] * b[0];
-}
-}    // namespace
+using namespace musen;
 
 FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), width(0), local_elastic(0.0), total_valid(0),
@@ -53,7 +39,7 @@ FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
     error->all(FLERR, "Illegal fix musen/wall command: the restitution coefficient e must be in (0, 1], got {}", arg[5]);
   if (!(mu_s >= 0.0)) error->all(FLERR, "Illegal fix musen/wall command: mu_s must be >= 0, got {}", arg[6]);
   if (!(mu_r >= 0.0)) error->all(FLERR, "Illegal fix musen/wall command: mu_r must be >= 0, got {}", arg[7]);
-  alpha = log(restitution) / sqrt(PI * PI + pow(log(restitution), 2));
+  alpha = alpha_of(restitution);
 
   int iarg = 8;
   while (iarg < narg) {

@@ -18,30 +18,17 @@
 #include "neighbor.h"
 #include "update.h"
 
+#include "musen_vector.h"
+
 #include <cmath>
 #include <cstring>
 
 using namespace LAMMPS_NS;
 
 namespace {
-constexpr double SQRT_5_6_2 = 1.825741858350553711523232609336;    // MUSEN's _2_SQRT_5_6
-constexpr double MIN_SIGNIFICANT = 1e-100;    // MUSEN's CVector3::IsSignificant for doubles
-constexpr double PI = 3.14159265358979323846;
 const char *STATE_ID = "MUSEN_CONTACT_STATE";
-
-inline bool significant(const double *v)
-{
-  return fabs(v[0]) > MIN_SIGNIFICANT || fabs(v[1]) > MIN_SIGNIFICANT || fabs(v[2]) > MIN_SIGNIFICANT;
-}
-inline double dot(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-// MUSEN's a * b of two vectors
-inline void cross(const double *a, const double *b, double *c)
-{
-  c[0] = a[1] * b[2] - a[2] * b[1];
-  c[1] = a[2] * b[0] - a[0] * b[2];
-  c[2] = a[0] * b[1] - a[1] * b[0];
-}
 }    // namespace
+using namespace musen;
 
 PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
     Pair(lmp), estar(nullptr), gstar(nullptr), restitution(nullptr), alpha(nullptr), mu_s(nullptr), mu_r(nullptr),
@@ -126,8 +113,7 @@ void PairMusenHertzMindlin::coeff(int narg, char **arg)
       estar[i][j] = e_star;
       gstar[i][j] = g_star;
       restitution[i][j] = e;
-      // SimplifiedScene::CalculateInteractionProperty: alpha = ln e / sqrt(pi^2 + ln^2 e)
-      alpha[i][j] = log(e) / sqrt(PI * PI + pow(log(e), 2));
+      alpha[i][j] = alpha_of(e);
       mu_s[i][j] = mus;
       mu_r[i][j] = mur;
       setflag[i][j] = 1;
@@ -469,7 +455,7 @@ void PairMusenHertzMindlin::read_restart(FILE *fp)
         estar[i][j] = c[0];
         gstar[i][j] = c[1];
         restitution[i][j] = c[2];
-        alpha[i][j] = log(c[2]) / sqrt(PI * PI + pow(log(c[2]), 2));
+        alpha[i][j] = alpha_of(c[2]);
         mu_s[i][j] = c[3];
         mu_r[i][j] = c[4];
       }
