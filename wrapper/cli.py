@@ -371,6 +371,11 @@ def cmd_analyze(args: argparse.Namespace) -> int:
               f"{'broken' if end['broken'] else 'not broken'}, {end['n_fragments']} fragments (largest "
               f"{end['largest_share']:.3f}, debris {end['debris_share']:.3f}), damage ratio {end['damage_ratio']:.3f}, "
               f"rebound {res['rebound_ratio']:.3f} of the impact velocity{note}")
+        if "budget_end_work" in res:
+            from wrapper.analysis.energy import describe
+
+            print(f"  energy budget at the peak load (shares of the initial kinetic energy): {describe(res, 'peak')}")
+            print(f"  energy budget at the end: {describe(res, 'end')}")
         return 0
     if record is not None:
         record_density(args.run, record)  # what fragments.json needs, before breakage.json is written
@@ -383,9 +388,33 @@ def cmd_analyze(args: argparse.Namespace) -> int:
             f"force {result.breakage_force:.4g} N, energy {result.breakage_energy:.4g} J, "
             f"{result.n_fragments} fragments (largest {result.largest_fragment_fraction:.3f}){note}"
         )
+        print(f"  broken bonds at the peak: {_failures(result, '_at_peak')}")
+        print(f"  broken bonds at breakage: {_failures(result)}")
     else:
         print(f"{args.run}: not broken up to deformation {result.final_deformation:.4f}{note}")
+        print(f"  broken bonds at the end: {_failures(result)}")
+    if result.budget is not None:
+        from wrapper.analysis.energy import describe
+
+        if result.broken:
+            print(f"  energy budget at the peak (shares of the platen work): {describe(result.budget, 'peak')}")
+        at = "breakage" if result.broken else "the end"
+        print(f"  energy budget at {at} (shares of the platen work): {describe(result.budget, 'breakage')}")
     return 0
+
+
+def _failures(result: Any, suffix: str = "") -> str:
+    """``N (normal a, shear b, both c; core-core x, core-shell y, shell-shell z)`` of a
+    breakage result's counts (``suffix`` "_at_peak": at the force peak); "?" unknown."""
+    from wrapper.analysis.breakage import FAILURE_MODES, REGION_PAIRS
+
+    def count(key: str) -> str:
+        value = getattr(result, f"n_broken_{key}{suffix}")
+        return "?" if value is None else str(value)
+
+    modes = ", ".join(f"{mode} {count(mode)}" for mode in FAILURE_MODES)
+    pairs = ", ".join(f"{pair.replace('_', '-')} {count(pair)}" for pair in REGION_PAIRS)
+    return f"{count('bonds')} ({modes}; {pairs})"
 
 
 def _parse_value(text: str) -> Any:
@@ -665,7 +694,7 @@ def build_parser() -> argparse.ArgumentParser:
     srep.set_defaults(func=cmd_study_report)
 
     val = sub.add_parser("validate", help="compare the LAMMPS decks with the reference integrator")
-    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact")
+    val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact,contact")
     val.add_argument("--report", help="write a Markdown report with plots (e.g. docs/validation.md)")
     val.set_defaults(func=cmd_validate)
     return parser

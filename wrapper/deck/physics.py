@@ -123,6 +123,13 @@ def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:
     return 1.0 / ((1.0 - nu1**2) / e1 + (1.0 - nu2**2) / e2)
 
 
+def mindlin_gstar(e1: float, nu1: float, e2: float, nu2: float) -> float:
+    """MUSEN's effective shear modulus G* = ((2 - nu1)/G1 + (2 - nu2)/G2)^-1 [Pa],
+    G = E/(2 (1 + nu)) (``CSimplifiedScene::CalculateInteractionProperty``)."""
+    g1, g2 = e1 / (2.0 * (1.0 + nu1)), e2 / (2.0 * (1.0 + nu2))
+    return 1.0 / ((2.0 - nu1) / g1 + (2.0 - nu2) / g2)
+
+
 def hertz_contact_time(mass: float, radius: float, estar: float, velocity: float) -> float:
     """Duration [s] of an elastic Hertz impact of a sphere on a rigid-mass plane:
     2.87 (m^2 / (R E*^2 v))^(1/5) (Johnson, Contact Mechanics, 11.4)."""

@@ -24,10 +24,12 @@ from typing import Any, Callable
 
 from wrapper.errors import CoreShellError, DataError, ParameterError
 from wrapper.fileio import json_text, new_stage, publish, write_text_atomic
+from wrapper.run.energy import ENERGY_PNG
 
 RUN_JSON = "run.json"
 #: What the analysis adds to a run folder (``wrapper.analysis``).
-ANALYSIS_FILES = frozenset({"breakage.json", "force.png", "result.json", "fragments.json", "fragments.png"})
+ANALYSIS_FILES = frozenset({"breakage.json", "force.png", "result.json", "fragments.json", "fragments.png",
+                            ENERGY_PNG})
 
 
 class EngineError(CoreShellError, RuntimeError):

@@ -32,7 +32,7 @@ from wrapper.deck.geometry import (
     compression_geometry,
     impact_geometry,
 )
-from wrapper.deck.physics import hertz_estar, sphere_mass
+from wrapper.deck.physics import hertz_estar, mindlin_gstar, sphere_mass
 from wrapper.deck.settings import SimulationSettings, effective_wall_modulus
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.run.datafile import DATA_NAME, agglomerate_data, large_radius
@@ -142,9 +142,10 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
         ]).reshape(-1, 6)
     else:
         rows = agglomerate_bonds(agg, settings).rows()  # bpm/rotational: Kr Ks Kt Kb Fcr Fcs Tct Tcb gn gs gr gt
-    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio,
-                             settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    wall = (settings.wall.youngs_modulus, settings.wall.poisson_ratio)
+    wall_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, *wall)
     pair_estar = hertz_estar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio)
+    musen_contact = contact.model == "musen/hertz-mindlin"
 
     return dict(
         particle_E=part.youngs_modulus,
@@ -164,8 +165,11 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
         rolling_cap=contact.rolling_cap,
         pair_estar=pair_estar,
         wall_estar=wall_estar,
+        musen_contact=musen_contact,
+        pair_gstar=mindlin_gstar(part.youngs_modulus, part.poisson_ratio, part.youngs_modulus, part.poisson_ratio),
+        wall_gstar=mindlin_gstar(part.youngs_modulus, part.poisson_ratio, *wall),
         musen_bond=musen_bond,
-        plugin=musen_bond or plugin_rolling,
+        plugin=musen_bond or plugin_rolling or musen_contact,
         wall_E=effective_wall_modulus(part, settings.wall),
         spin_gamma=spin_gamma,
         spin_scale_large=inertia[0] / inertia[1],

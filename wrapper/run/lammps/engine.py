@@ -8,13 +8,15 @@ and reads what the deck recorded into the run folder's CSVs (``wrapper.run.outpu
 
 A compression's run folder: ``in.compress``, ``agglomerate.data``, ``force.txt`` ->
 ``force.csv`` (time [s], displacement [m], deformation, force_top [N], force_bottom [N],
-bonds_intact), ``broken_bonds.txt`` -> ``broken_bonds.csv`` (time [s], i, j), and
+bonds_intact), ``broken_bonds.txt`` -> ``broken_bonds.csv`` (time [s], i, j, the failure
+mode, the two stresses and the regions of the two spheres: ``wrapper.run.outputs``), and
 ``run.json``. An impact's: ``in.impact``, ``agglomerate.data``, ``impact.txt`` ->
 ``impact.csv`` (time [s], force_target [N], target_contacts, kinetic_energy [J],
 rotational_energy [J], bonds_intact), ``broken_bonds.txt`` -> ``broken_bonds.csv``,
 ``final.dump`` -> ``final_state.csv`` (every sphere's position [m], velocity [m/s] and
 angular velocity [rad/s] at the end) and ``run.json`` (with ``stop_reason``: ``settled``
-or ``max_time``).
+or ``max_time``). Both tests' decks record the energy budget too: ``energy.txt`` ->
+``energy.csv`` (``wrapper.run.energy``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from wrapper.deck.settings import CompressionSettings, SimulationSettings
 from wrapper.fileio import json_text, write_text_atomic
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.run.datafile import DATA_NAME
+from wrapper.run.energy import ENERGY_CSV, ENERGY_RAW, write_energy_csv
 from wrapper.run.engine import Job
 from wrapper.run.folder import ANALYSIS_FILES, RUN_JSON, log_tail
 from wrapper.run.lammps.deck import DECK_NAME, IMPACT_DECK, Deck, render_deck, render_impact
@@ -45,6 +48,7 @@ from wrapper.run.outputs import (
     FORCE_RAW,
     IMPACT_CSV,
     IMPACT_RAW,
+    region_names,
     write_csvs,
     write_impact_csvs,
 )
@@ -53,8 +57,8 @@ TESTS = ("compression", "impact")
 PLAN_JSON = "plan.json"
 OUTCOME_JSON = "outcome.json"
 #: What every LAMMPS run folder may hold; each test adds its own files.
-_COMMON = {DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, BROKEN_RAW, BROKEN_CSV, PLUGIN_NAME,
-           "spheres.dump", *ANALYSIS_FILES}
+_COMMON = {DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, BROKEN_RAW, BROKEN_CSV, ENERGY_RAW, ENERGY_CSV,
+           PLUGIN_NAME, "spheres.dump", *ANALYSIS_FILES}
 RUN_FILES = {
     "compression": frozenset({DECK_NAME, FORCE_RAW, FORCE_CSV, "bonds.dump", *_COMMON}),
     "impact": frozenset({IMPACT_DECK, IMPACT_RAW, IMPACT_CSV, FINAL_DUMP, FINAL_CSV, *_COMMON}),
@@ -115,8 +119,10 @@ class LammpsJob(Job):
     log_name = LOG_NAME
 
     def __init__(self, test: str, deck: Deck, plan: RunPlan, *, ranks: int = 1,
-                 progress: bool | str | None = None) -> None:
+                 progress: bool | str | None = None, regions: list[str] | None = None) -> None:
         self.test, self.deck, self.plan, self.ranks, self.progress = test, deck, plan, ranks, progress
+        #: The region of every sphere (particles.csv's names), for broken_bonds.csv.
+        self.regions = regions
         self.error = ImpactError if test == "impact" else LammpsError
         self.record = {"deck": deck.meta, "units": "SI (m, s, N)"}
         if test == "impact":
@@ -142,9 +148,11 @@ class LammpsJob(Job):
 
     def read(self, stage: Path) -> dict[str, Any]:
         if self.test == "impact":
-            write_impact_csvs(stage, self.deck.meta["timestep"])
+            write_impact_csvs(stage, self.deck.meta["timestep"], self.regions)
+            write_energy_csv(stage, "impact")  # the energy budget (wrapper.run.energy)
         else:
-            write_csvs(stage)
+            curve, _ = write_csvs(stage, self.regions)
+            write_energy_csv(stage, "compression", curve)
         return {}
 
 
@@ -163,4 +171,4 @@ def prepare(test: str, agg: Agglomerate, settings: SimulationSettings, direction
         mpiexec_executable()  # fail before writing anything if it is missing
     if deck.plugin:
         plugin_library()  # build (or find) the compiled MUSEN models before writing anything
-    return LammpsJob(test, deck, plan, ranks=ranks, progress=progress)
+    return LammpsJob(test, deck, plan, ranks=ranks, progress=progress, regions=region_names(agg))

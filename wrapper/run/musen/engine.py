@@ -21,6 +21,7 @@ from wrapper.run.engine import Job
 from wrapper.run.musen.cmusen import execute_cmusen, find_cmusen
 from wrapper.run.musen.outputs import RUN_FILES, musen_raw_files, run_fields, write_run_data, write_run_records
 from wrapper.run.musen.scene import DEFAULT_SAVING_STEP, MUSEN_FILES, MusenInput, render_musen
+from wrapper.run.outputs import region_names
 
 TESTS = ("compression",)
 
@@ -53,7 +54,7 @@ class MusenJob(Job):
     def read(self, stage: Path) -> dict[str, Any]:
         meta = self.musen.meta["deck"]
         raw = musen_raw_files(self.musen_dir, self.agg, meta, self.settings.compression)
-        write_run_records(stage, raw)
+        write_run_records(stage, raw, region_names(self.agg))
         return run_fields(self.musen_dir, raw, meta, self.settings.compression, self.run_info)
 
 

@@ -64,7 +64,7 @@ from wrapper.run.musen.scene import (
     musen_steps,
     musen_timing,
 )
-from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW, write_csvs
+from wrapper.run.outputs import BROKEN_CSV, BROKEN_RAW, FORCE_CSV, FORCE_RAW, region_names, write_csvs
 
 #: Every file a MUSEN run folder may hold: what a LAMMPS run leaves that the analysis reads.
 RUN_FILES = frozenset({DATA_NAME, RUN_JSON, FORCE_RAW, BROKEN_RAW, FORCE_CSV, BROKEN_CSV, *ANALYSIS_FILES})
@@ -337,11 +337,12 @@ def write_run_data(stage: Path, agg: Agglomerate, g: CompressionGeometry, settin
                                                                 g.z_bottom, g.z_top))
 
 
-def write_run_records(stage: Path, raw: dict[str, Any]) -> None:
-    """The raw files of :func:`musen_raw_files` and the CSVs made from them, in ``stage``."""
+def write_run_records(stage: Path, raw: dict[str, Any], regions=None) -> None:
+    """The raw files of :func:`musen_raw_files` and the CSVs made from them, in ``stage``
+    (``regions``: the region of every sphere, for broken_bonds.csv's region columns)."""
     write_text_atomic(Path(stage) / FORCE_RAW, raw["force"])
     write_text_atomic(Path(stage) / BROKEN_RAW, raw["broken"])
-    write_csvs(stage)
+    write_csvs(stage, regions)
 
 
 def run_fields(musen_dir: Path, raw: dict[str, Any], meta: dict[str, Any], compression: CompressionSettings,
@@ -406,7 +407,7 @@ def import_musen(
     }
 
     def read(stage: Path) -> dict[str, Any]:
-        write_run_records(stage, raw)
+        write_run_records(stage, raw, region_names(agg))
         return run_fields(musen_dir, raw, meta, settings.compression, extra)
 
     return build_run_folder(out_dir, record, lambda stage: write_run_data(stage, agg, g, settings), read)
