@@ -201,22 +201,9 @@ void FixMusenWall::apply(bool advance)
       const double fd = SQRT_5_6_2 * alpha * vn * sqrt(kn * m);
       const double fn = fc + fd;
 
-      // rotate old tangential overlap
+      // rotate old tangential overlap, calculate new tangential overlap
       double ut[3];
-      {
-        const double nu = dot(nvec, u);
-        double rot[3] = {u[0] - nvec[0] * nu, u[1] - nvec[1] * nu, u[2] - nvec[2] * nu};
-        if (significant(rot)) {
-          const double scale = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) /
-              sqrt(rot[0] * rot[0] + rot[1] * rot[1] + rot[2] * rot[2]);
-          rot[0] *= scale;
-          rot[1] *= scale;
-          rot[2] *= scale;
-        }
-        ut[0] = rot[0] + tv[0] * dt;
-        ut[1] = rot[1] + tv[1] * dt;
-        ut[2] = rot[2] + tv[2] * dt;
-      }
+      advance_overlap(u, nvec, tv, dt, ut);
 
       // tangential force with damping
       const double kt = 8 * gstar * area_r;
@@ -245,12 +232,7 @@ void FixMusenWall::apply(bool advance)
 
       // rolling torque
       double roll[3] = {0.0, 0.0, 0.0};
-      double w_len = 0.0;
-      if (mu_r != 0.0 && significant(w)) {
-        w_len = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
-        const double scale = -mu_r * fabs(fc) * r / w_len;
-        for (int k = 0; k < 3; k++) roll[k] = w[k] * scale;
-      }
+      const double w_len = mu_r != 0.0 ? rolling_torque(w, mu_r, fc, r, roll) : 0.0;
 
       // final forces and moments
       double nft[3];

@@ -302,23 +302,9 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       const double fd = -SQRT_5_6_2 * a * vn * sqrt(kn * meq);
       const double fn = fc + fd;
 
-      // rotate old tangential overlap
+      // rotate old tangential overlap, calculate new tangential overlap
       double ut[3];
-      {
-        const double nu = dot(n, u);
-        double rot[3] = {u[0] - n[0] * nu, u[1] - n[1] * nu, u[2] - n[2] * nu};
-        if (significant(rot)) {
-          const double scale = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) /
-              sqrt(rot[0] * rot[0] + rot[1] * rot[1] + rot[2] * rot[2]);
-          rot[0] *= scale;
-          rot[1] *= scale;
-          rot[2] *= scale;
-        }
-        // calculate new tangential overlap
-        ut[0] = rot[0] + tv[0] * dt;
-        ut[1] = rot[1] + tv[1] * dt;
-        ut[2] = rot[2] + tv[2] * dt;
-      }
+      advance_overlap(u, n, tv, dt, ut);
 
       // tangential force with damping
       const double kt = 8 * gstar[itype][jtype] * area_r;
@@ -350,16 +336,8 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       double roll1[3] = {0.0, 0.0, 0.0}, roll2[3] = {0.0, 0.0, 0.0};
       double w1_len = 0.0, w2_len = 0.0;
       if (mur != 0.0) {
-        if (significant(w1)) {
-          w1_len = sqrt(w1[0] * w1[0] + w1[1] * w1[1] + w1[2] * w1[2]);
-          const double scale = -mur * fabs(fc) * r1 / w1_len;
-          for (int k = 0; k < 3; k++) roll1[k] = w1[k] * scale;
-        }
-        if (significant(w2)) {
-          w2_len = sqrt(w2[0] * w2[0] + w2[1] * w2[1] + w2[2] * w2[2]);
-          const double scale = -mur * fabs(fc) * r2 / w2_len;
-          for (int k = 0; k < 3; k++) roll2[k] = w2[k] * scale;
-        }
+        w1_len = rolling_torque(w1, mur, fc, r1, roll1);
+        w2_len = rolling_torque(w2, mur, fc, r2, roll2);
       }
 
       // final forces and moments
