@@ -195,9 +195,17 @@ def test_energy_csv_holds_the_budget_of_every_sample(runs):
     np.testing.assert_allclose(table.damping_tangential_sliding, t["damping_tangential"] + t["sliding"], rtol=1e-15)
     sinks = table[list(SINKS)].sum(axis=1)
     np.testing.assert_allclose(table.residual, table.platen_work - sinks, rtol=1e-12, atol=1e-12 * table.platen_work.max())
-    # The platens do work only by pushing; what is dissipated and carried away only grows.
-    for name in ("platen_work", "damping_normal", "damping_tangential_sliding", "rolling", "broken_bond_energy"):
+    # The platens do work only by pushing; the broken bonds' energy only grows.
+    for name in ("platen_work", "broken_bond_energy"):
         assert (np.diff(table[name]) >= 0).all(), name
+    # What is dissipated grows too, but the kicks' work of a force whose sign follows the
+    # half-step velocity can give a little back within a sample (a rolling torque whose
+    # sign lags the spin), and the tangential spring's account holds the spring's energy
+    # as velocity Verlet tracks it (musen_ledger.h): decreases of at most 1e-5 of the work
+    # (measured 5.8e-6).
+    for name in ("damping_normal", "damping_tangential_sliding", "rolling"):
+        assert np.diff(table[name]).min() >= -1e-5 * table.platen_work.max(), name
+        assert table[name].iloc[-1] > table[name].iloc[len(table) // 2] > 0, name
     assert (table[["bond_elastic", "contact_elastic", "kinetic"]] >= 0).all().all()
     # The broken bonds' energy grows exactly where bonds break (the force curve's intact count drops).
     grows = np.diff(table.broken_bond_energy) > 0
@@ -210,36 +218,33 @@ def test_energy_csv_holds_the_budget_of_every_sample(runs):
     assert table.platen_work.iloc[-1] == pytest.approx(integral, rel=2e-3)
 
 
-def test_budget_closes_where_the_model_accounts_its_dissipation_exactly(runs, impacts):
-    # Without MUSEN's rolling resistance (mu_r = 0) the default model's budget closes within
-    # 1 % of the platen work at every sample past 1 % deformation (measured 0.65 %), and of
-    # the impact's kinetic energy past the first contact (0.76 %).
-    worst, _ = _past_one_percent(runs["no_rolling"])
-    assert worst <= 0.01
-    assert _past_first_contact(impacts["no_rolling"]) <= 0.01
+def test_default_model_budget_closes_within_one_percent(runs, impacts):
+    # The issue's test: |residual| <= 1 % of the platen work at every sample past 1 %
+    # deformation (measured 0.55 %; 0.48 % without rolling resistance), and of the impact's
+    # kinetic energy past the first contact (0.10 %, 0.10 %). The dissipation counted at the
+    # kicks (musen_ledger.h); at the half-step velocities the rolling and tangential
+    # damping sums came to ~2.3 times the platen work here.
+    for name in ("default", "no_rolling"):
+        worst, _ = _past_one_percent(runs[name])
+        assert worst <= 0.01, name
+    for name in ("default", "no_rolling"):
+        assert _past_first_contact(impacts[name]) <= 0.01, name
 
 
-@pytest.mark.xfail(strict=True, reason="MUSEN's rolling and tangential damping sums count a torque or force that "
-                   "chatters (reverses the motion within a step) at the half-step velocity: the default model's "
-                   "compression accounts ~2.3 times the platen work (docs/compression.md, 'Energy budget')")
-def test_default_model_budget_closes_within_one_percent(runs):
-    worst, _ = _past_one_percent(runs["default"])
-    assert worst <= 0.01
-
-
-def test_the_default_models_excess_is_its_dissipation_sums_time_step(runs):
-    # The excess is the rolling and tangential damping sums: all but a per cent of the
-    # residual, and a first-order time-step error that vanishes with the step (dt / 8: 28
-    # times less at the end).
-    _, table = _past_one_percent(runs["default"])
-    end = table.iloc[-1]
-    assert end.residual < -0.5 * end.platen_work
-    raw = read_energy_raw(runs["default"]).terms
-    no_rolling = pd.read_csv(runs["no_rolling"] / ENERGY_CSV).iloc[-1]
-    assert raw["rolling"][-1] + raw["damping_tangential"][-1] > -end.residual
-    assert abs(no_rolling.residual) < 0.02 * no_rolling.platen_work
-    _, small = _past_one_percent(runs["small_dt"])
-    assert abs(small.residual.iloc[-1]) < 0.1 * abs(end.residual)
+def test_what_is_left_is_the_bonds_and_the_time_step(runs):
+    # The residual left is small and of either sign: MUSEN's incremental bond springs
+    # (not conservative, +0.1 to +0.6 % of the work: docs/compression.md) and velocity
+    # Verlet's energy error; it does not grow with the run, and a time step / 8 keeps it
+    # as small (measured 0.46 % and 0.41 % of the work at the end).
+    for name in ("default", "small_dt"):
+        _, table = _past_one_percent(runs[name])
+        end = table.iloc[-1]
+        assert abs(end.residual) < 0.01 * end.platen_work, name
+    # the rolling torque chatters (its account here: 15 % of the work), yet it is counted
+    # as the kicks do it: the same share at dt / 8 within a few per cent of the work
+    default = pd.read_csv(runs["default"] / ENERGY_CSV).iloc[-1]
+    small = pd.read_csv(runs["small_dt"] / ENERGY_CSV).iloc[-1]
+    assert default["rolling"] / default.platen_work == pytest.approx(small["rolling"] / small.platen_work, abs=0.06)
 
 
 def test_profiles_without_an_account_leave_the_terms_empty(runs):

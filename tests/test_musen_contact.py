@@ -101,11 +101,20 @@ def test_the_energy_lost_is_the_energy_the_pair_says_it_dissipated(tmp_path):
     _lmp(folder, _pair_deck(e=0.5, mu=0.05, mur=0.1, steps=20000, every=50))
     t = _table(folder / "out.txt")
     pe, ke, rot, sinks = t[:, 3], t[:, 4], t[:, 5], t[:, 6:10]
-    assert np.all(sinks[-1] > 0) and np.all(np.diff(sinks, axis=0) >= 0)
     budget = pe + ke + rot + sinks.sum(axis=1)
-    # What the time integration itself does not conserve (velocity Verlet over a contact
-    # of ~8000 steps) is far below the dissipated energy (a third of the initial).
-    assert np.abs(budget / budget[0] - 1).max() < 2e-3
+    assert np.all(sinks[-1] > 0)
+    # The damping and rolling sums only grow; the tangential spring's loss (sliding, and its
+    # incremental spring's non-conservation: its work in the kicks less its stored
+    # energy's change) carries velocity Verlet's small swing of that energy (2.3e-5 of
+    # the initial energy, measured).
+    grows = np.diff(sinks, axis=0)
+    assert np.all(grows[:, [0, 1, 3]] >= 0)
+    assert grows[:, 2].min() > -1e-4 * budget[0]
+    # With every sink counted as the kicks do it, the energy is kept to what velocity
+    # Verlet keeps over a contact of ~8000 steps (measured 1.0e-4; 2e-3 when the sums
+    # used the half-step velocities and the geometric sliding loss), far below the
+    # dissipated energy (a third of the initial).
+    assert np.abs(budget / budget[0] - 1).max() < 3e-4
     assert sinks[-1].sum() > 0.3 * budget[0]
 
 

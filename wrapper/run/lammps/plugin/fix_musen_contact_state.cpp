@@ -4,9 +4,14 @@
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
+#include "force.h"
+#include "pair.h"
 #include "memory.h"
 #include "neigh_list.h"
 #include "neighbor.h"
+#include "update.h"
+
+#include "musen_ledger.h"
 
 #include <cstring>
 
@@ -15,8 +20,8 @@ using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
-    last_natoms(-1), maxpartner(8), nlocal_neigh(0),
-    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), atomstate(nullptr)
+    last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
+    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/CONTACT/STATE command (internal fix)");
   if (!atom->tag_enable) error->all(FLERR, "pair musen/hertz-mindlin needs atom IDs");
@@ -36,13 +41,33 @@ FixMusenContactState::~FixMusenContactState()
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(atomstate);
   memory->destroy(lastft);
+  memory->destroy(ledger);
   memory->destroy(first);
   memory->sfree(pairstore);
 }
 
 int FixMusenContactState::setmask()
 {
-  return PRE_EXCHANGE | MIN_PRE_EXCHANGE | POST_NEIGHBOR | MIN_POST_NEIGHBOR | POST_RUN;
+  return PRE_EXCHANGE | MIN_PRE_EXCHANGE | POST_NEIGHBOR | MIN_POST_NEIGHBOR | POST_RUN | FINAL_INTEGRATE;
+}
+
+void FixMusenContactState::init()
+{
+  pending = musen::ledger::later_integrators(modify, this);
+}
+
+// The step's damping and rolling work, with the full-step velocities (musen_ledger.h).
+void FixMusenContactState::final_integrate()
+{
+  if (ledger_step != update->ntimestep) return;
+  musen::ledger::settle(ledger, atom->nlocal, atom->v, atom->omega, atom->f, atom->torque, atom->rmass, atom->radius,
+                        atom->mask, pending, 0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored,
+                        sums);
+  ledger_step = -1;
+  // the pair style's extra vector (compute pair) holds the sums to the end of this step
+  Pair *pair = force->pair_match("musen/hertz-mindlin", 1);
+  if (pair && pair->pvector)
+    for (int k = 0; k < NSUM; k++) pair->pvector[k] = sums[k];
 }
 
 // Rows of ENTRY * n numbers: every row keeps its entries when they widen.
@@ -175,6 +200,7 @@ void FixMusenContactState::grow_arrays(int nmax)
   const int width = 1 + ENTRY * maxpartner;
   memory->grow(atomstate, nmax, width, "musen/contact/state:atomstate");
   memory->grow(lastft, nmax, LAST, "musen/contact/state:lastft");
+  memory->grow(ledger, nmax, musen::ledger::WIDTH, "musen/contact/state:ledger");
   for (int i = nmax_atom; i < nmax; i++) {
     for (int k = 0; k < width; k++) atomstate[i][k] = 0.0;
     for (int k = 0; k < LAST; k++) lastft[i][k] = 0.0;
@@ -215,29 +241,33 @@ void FixMusenContactState::write_restart(FILE *fp)
     store_to_atoms();
     list_valid = 1;
   }
-  double total[NSUM];
-  MPI_Allreduce(sums, total, NSUM, MPI_DOUBLE, MPI_SUM, world);
+  double mine[NSUM + 1], total[NSUM + 1];
+  for (int k = 0; k < NSUM; k++) mine[k] = sums[k];
+  mine[NSUM] = spring_stored;
+  MPI_Allreduce(mine, total, NSUM + 1, MPI_DOUBLE, MPI_SUM, world);
   if (comm->me == 0) {
-    int size = (NSUM + 3) * sizeof(double);
-    double data[NSUM + 3];
+    int size = (NSUM + 4) * sizeof(double);
+    double data[NSUM + 4];
     data[0] = NVALUE;
     for (int k = 0; k < NSUM; k++) data[k + 1] = total[k];
     data[NSUM + 1] = (double) last_step;
     data[NSUM + 2] = (double) last_natoms;
+    data[NSUM + 3] = total[NSUM];
     fwrite(&size, sizeof(int), 1, fp);
-    fwrite(data, sizeof(double), NSUM + 3, fp);
+    fwrite(data, sizeof(double), NSUM + 4, fp);
   }
 }
 
 void FixMusenContactState::restart(char *buf)
 {
-  double data[NSUM + 3];
+  double data[NSUM + 4];
   memcpy(data, buf, sizeof(data));
   if (static_cast<int>(data[0]) != NVALUE)
     error->all(FLERR, "musen/hertz-mindlin: the restart file's contact history has {} numbers per contact, this "
                       "version {}", static_cast<int>(data[0]), NVALUE);
   for (int k = 0; k < NSUM; k++) sums[k] = comm->me == 0 ? data[k + 1] : 0.0;
   last_step = (bigint) data[NSUM + 1];
+  spring_stored = comm->me == 0 ? data[NSUM + 3] : 0.0;
   last_natoms = (bigint) data[NSUM + 2];
 }
 
@@ -273,6 +303,6 @@ int FixMusenContactState::maxsize_restart()
 
 double FixMusenContactState::memory_usage()
 {
-  return (double) nmax_atom * (LAST + 1 + ENTRY * maxpartner) * sizeof(double) + (double) nmax_pair * NVALUE * sizeof(double) +
+  return (double) nmax_atom * (LAST + musen::ledger::WIDTH + 1 + ENTRY * maxpartner) * sizeof(double) + (double) nmax_pair * NVALUE * sizeof(double) +
       (double) nmax_first * sizeof(int);
 }

@@ -16,7 +16,8 @@
    u_t is stored the way MUSEN's source (src) sphere sees the contact, src being the lower
    atom id, so both atoms keep the same numbers and every rank computes a pair the same
    way round. The fix also holds the pair style's running sums of dissipated energy, so a
-   restart carries them on. */
+   restart carries them on, and settles the step's dissipated work into them once the
+   step's velocities are known (final_integrate; musen_ledger.h says why). */
 #ifndef CORESHELL_FIX_MUSEN_CONTACT_STATE_H
 #define CORESHELL_FIX_MUSEN_CONTACT_STATE_H
 
@@ -34,6 +35,8 @@ class FixMusenContactState : public Fix {
   FixMusenContactState(class LAMMPS *, int, char **);
   ~FixMusenContactState() override;
   int setmask() override;
+  void init() override;
+  void final_integrate() override;
   void setup_pre_exchange() override;
   void pre_exchange() override;
   void min_pre_exchange() override;
@@ -66,6 +69,14 @@ class FixMusenContactState : public Fix {
   double **lastft;
   bigint last_step;
   bigint last_natoms;
+  // The pair style's dissipative forces and torques of this step, per owned atom
+  // (musen_ledger.h), settled into `sums` by final_integrate with the full-step velocities;
+  // `ledger_step` is the step they belong to. Within one step only: not exchanged.
+  double **ledger;
+  bigint ledger_step;
+  // this rank's share of the tangential springs' stored energy, (1/2) Kt |u_t|^2 [J]:
+  // this step's (the pair style sums it) and when the ledger was last settled
+  double spring_now, spring_stored;
 
  private:
   int maxpartner;        // entries per atom row
@@ -74,6 +85,7 @@ class FixMusenContactState : public Fix {
   int nmax_first;
   long nmax_pair;
   int list_valid;        // 1 if pairstore holds the current state
+  int pending;           // group bits of the integrators whose final kick comes after ours
   double **atomstate;    // [nmax][1 + ENTRY * maxpartner]: count, then (tag, u_t) entries
 
   void widen(int);

@@ -12,6 +12,7 @@
 #include "memory.h"
 #include "update.h"
 
+#include "musen_ledger.h"
 #include "musen_vector.h"
 
 #include <cmath>
@@ -24,7 +25,7 @@ using namespace musen;
 
 FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), width(0), local_elastic(0.0), total_valid(0),
-    last_step(-1), last_natoms(-1)
+    last_step(-1), last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), pending(0)
 {
   const char *usage = "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ...";
   if (narg < 8) error->all(FLERR, "Illegal fix musen/wall command: {}", usage);
@@ -95,11 +96,12 @@ FixMusenWall::~FixMusenWall()
   atom->delete_callback(id, Atom::GROW);
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(history);
+  memory->destroy(ledger);
 }
 
 int FixMusenWall::setmask()
 {
-  return POST_FORCE;
+  return POST_FORCE | FINAL_INTEGRATE;
 }
 
 void FixMusenWall::init()
@@ -108,6 +110,17 @@ void FixMusenWall::init()
     error->all(FLERR, "Fix musen/wall needs atoms with radius, mass, omega and torque (atom_style sphere or bpm/sphere)");
   if (update->whichflag == 2)
     error->all(FLERR, "Fix musen/wall cannot be minimized: its tangential force depends on the path; use run");
+  pending = ledger::later_integrators(modify, this);
+}
+
+// The step's damping and rolling work, with the full-step velocities (musen_ledger.h).
+void FixMusenWall::final_integrate()
+{
+  if (ledger_step != update->ntimestep) return;
+  ledger::settle(ledger, atom->nlocal, atom->v, atom->omega, atom->f, atom->torque, atom->rmass, atom->radius,
+                 atom->mask, pending, 0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored, sums);
+  ledger_step = -1;
+  total_valid = 0;
 }
 
 double FixMusenWall::time_now() const
@@ -151,12 +164,17 @@ void FixMusenWall::apply(bool advance)
   const double t = time_now();
   const int last = 3 * nplanes;
 
-  if (advance)
-    for (int i = 0; i < nlocal; i++)
+  if (advance) {
+    for (int i = 0; i < nlocal; i++) {
       for (int k = 0; k < 6; k++) history[i][last + k] = 0.0;
+      for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
+    }
+    ledger_step = update->ntimestep;
+  }
   for (int p = 0; p < nplanes; p++)
     for (int k = 0; k < 4; k++) local[PER_PLANE * p + k] = 0.0;    // the work runs on
   local_elastic = 0.0;
+  double spring_total = 0.0;
 
   for (int p = 0; p < nplanes; p++) {
     const Plane &pl = planes[p];
@@ -216,23 +234,18 @@ void FixMusenWall::apply(bool advance)
       const double fs_len = sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]);
       const double friction = mu_s * fabs(fn);
       const bool slides = fs_len > friction;
-      double slide_loss = 0.0;
       if (slides) {
-        const double trial[3] = {ut[0], ut[1], ut[2]};
         for (int k = 0; k < 3; k++) {
           ft[k] = fs[k] * friction / fs_len;
           ut[k] = ft[k] / -kt;
         }
-        // the work of the capped force against the slip (independent of dt)
-        const double slip[3] = {trial[0] - ut[0], trial[1] - ut[1], trial[2] - ut[2]};
-        slide_loss = sqrt(dot(ft, ft)) * sqrt(dot(slip, slip));
       } else {
         for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
       }
 
       // rolling torque
       double roll[3] = {0.0, 0.0, 0.0};
-      const double w_len = mu_r != 0.0 ? rolling_torque(w, mu_r, fc, r, roll) : 0.0;
+      if (mu_r != 0.0) rolling_torque(w, mu_r, fc, r, roll);
 
       // final forces and moments
       double nft[3];
@@ -248,7 +261,9 @@ void FixMusenWall::apply(bool advance)
       out[2] += tot[2];
       out[3] += 1.0;
       const double *us = advance ? ut : u;
-      local_elastic += (2.0 / 5.0) * fabs(fc) * overlap + 0.5 * kt * dot(us, us);
+      const double spring = 0.5 * kt * dot(us, us);
+      local_elastic += (2.0 / 5.0) * fabs(fc) * overlap + spring;
+      spring_total += spring;
       if (advance) {
         for (int k = 0; k < 3; k++) {
           u[k] = ut[k];
@@ -256,13 +271,33 @@ void FixMusenWall::apply(bool advance)
           history[i][last + 3 + k] += mom[k];
         }
         out[4] += dot(tot, vwall) * dt;    // work of the plane on the sphere
-        sums[0] += -fd * vn * dt;
-        if (slides) sums[2] += slide_loss;
-        else sums[1] += -dot(ftd, tv) * dt;
-        if (mu_r != 0.0) sums[3] += mu_r * fabs(fc) * r * w_len * dt;
+        // the dissipative forces and torques, for their work in the step's kicks; the
+        // part F . V dt of it is the moving plane's (musen_ledger.h)
+        double *row = ledger[i];
+        const double fdn[3] = {nvec[0] * fd, nvec[1] * fd, nvec[2] * fd};
+        ledger::add3(row, ledger::NORMAL, fdn);
+        row[ledger::NORMAL_WALL] += dot(fdn, vwall);
+        if (!slides) {
+          double tdm[3];
+          cross(nvec, ftd, tdm);
+          ledger::add3(row, ledger::TANGENTIAL, ftd);
+          ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, -r);
+          row[ledger::TANGENTIAL_WALL] += dot(ftd, vwall);
+        }
+        ledger::add3(row, ledger::ROLLING, roll);
+        const double *fspring = slides ? ft : fs;    // the spring's force: capped, or -Kt u_t
+        double tsm[3];
+        cross(nvec, fspring, tsm);
+        ledger::add3(row, ledger::SPRING, fspring);
+        ledger::add3(row, ledger::SPRING_TORQUE, tsm, -r);
+        row[ledger::SPRING_WALL] += dot(fspring, vwall);
       }
     }
   }
+  // the springs' energy: this step's, settled in final_integrate; a setup that does not
+  // continue the last step starts the account from the energy they store now
+  if (advance) spring_now = spring_total;
+  else spring_stored = spring_total;
   if (advance) {
     last_step = update->ntimestep;
     last_natoms = atom->natoms;
@@ -292,6 +327,7 @@ double FixMusenWall::compute_scalar()
 void FixMusenWall::grow_arrays(int nmax)
 {
   memory->grow(history, nmax, width, "musen/wall:history");
+  memory->grow(ledger, nmax, ledger::WIDTH, "musen/wall:ledger");
   for (int i = nmax_hist; i < nmax; i++)
     for (int k = 0; k < width; k++) history[i][k] = 0.0;
   if (nmax > nmax_hist) nmax_hist = nmax;
@@ -317,18 +353,21 @@ int FixMusenWall::unpack_exchange(int nlocal, double *buf)
 // Global part: the number of planes, each plane's work so far, the dissipated energies.
 void FixMusenWall::write_restart(FILE *fp)
 {
-  std::vector<double> mine(nplanes + NSUM), all(nplanes + NSUM + 2);
+  std::vector<double> mine(nplanes + NSUM + 1), all(nplanes + NSUM + 3);
   for (int p = 0; p < nplanes; p++) mine[p] = local[PER_PLANE * p + 4];
   for (int k = 0; k < NSUM; k++) mine[nplanes + k] = sums[k];
-  MPI_Allreduce(mine.data(), all.data(), nplanes + NSUM, MPI_DOUBLE, MPI_SUM, world);
+  mine[nplanes + NSUM] = spring_stored;
+  MPI_Allreduce(mine.data(), all.data(), nplanes + NSUM + 1, MPI_DOUBLE, MPI_SUM, world);
+  const double stored = all[nplanes + NSUM];
   all[nplanes + NSUM] = (double) last_step;
   all[nplanes + NSUM + 1] = (double) last_natoms;
+  all[nplanes + NSUM + 2] = stored;
   if (comm->me == 0) {
-    int size = (3 + nplanes + NSUM) * sizeof(double);
+    int size = (4 + nplanes + NSUM) * sizeof(double);
     double n = nplanes;
     fwrite(&size, sizeof(int), 1, fp);
     fwrite(&n, sizeof(double), 1, fp);
-    fwrite(all.data(), sizeof(double), nplanes + NSUM + 2, fp);
+    fwrite(all.data(), sizeof(double), nplanes + NSUM + 3, fp);
   }
 }
 
@@ -343,6 +382,7 @@ void FixMusenWall::restart(char *buf)
   for (int k = 0; k < NSUM; k++) sums[k] = me == 0 ? data[1 + nplanes + k] : 0.0;
   last_step = (bigint) data[1 + nplanes + NSUM];
   last_natoms = (bigint) data[2 + nplanes + NSUM];
+  spring_stored = me == 0 ? data[3 + nplanes + NSUM] : 0.0;
 }
 
 int FixMusenWall::pack_restart(int i, double *buf)
@@ -366,5 +406,5 @@ int FixMusenWall::maxsize_restart() { return width + 1; }
 
 double FixMusenWall::memory_usage()
 {
-  return (double) nmax_hist * width * sizeof(double);
+  return (double) nmax_hist * (width + ledger::WIDTH) * sizeof(double);
 }

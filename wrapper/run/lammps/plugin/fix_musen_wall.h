@@ -30,6 +30,7 @@ class FixMusenWall : public Fix {
   void init() override;
   void setup(int) override;
   void post_force(int) override;
+  void final_integrate() override;
   double compute_scalar() override;
   double compute_vector(int) override;
   double memory_usage() override;
@@ -75,6 +76,13 @@ class FixMusenWall : public Fix {
 
   bigint last_step;
   bigint last_natoms;
+
+  // this step's dissipative forces and torques of the walls on each owned sphere, settled
+  // into `sums` with the full-step velocities by final_integrate (musen_ledger.h)
+  double **ledger;
+  bigint ledger_step;
+  double spring_now, spring_stored;    // this rank's share of the springs' (1/2) Kt |u_t|^2 [J]
+  int pending;    // group bits of the integrators whose final kick comes after ours
 
   void apply(bool advance);
   bool can_replay() const;

@@ -18,6 +18,7 @@
 #include "neighbor.h"
 #include "update.h"
 
+#include "musen_ledger.h"
 #include "musen_vector.h"
 
 #include <cmath>
@@ -240,6 +241,15 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       }
   }
 
+  // this step's dissipative forces and torques of the owned atoms (musen_ledger.h)
+  double **ledger = state->ledger;
+  double spring = 0.0;    // this rank's share of the tangential springs' energy [J]
+  if (advance) {
+    for (int i = 0; i < nlocal; i++)
+      for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
+    state->ledger_step = update->ntimestep;
+  }
+
   double *u_all = state->pairstore;
   int *first = state->first;
   double *sums = state->sums;
@@ -317,16 +327,11 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       const double fs_len = sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]);
       const double friction = mu_s[itype][jtype] * fabs(fn);
       const bool slides = fs_len > friction;
-      double slide_loss = 0.0;
       if (slides) {
-        const double trial[3] = {ut[0], ut[1], ut[2]};
         for (int k = 0; k < 3; k++) {
           ft[k] = fs[k] * friction / fs_len;
           ut[k] = ft[k] / kt;
         }
-        // the work of the capped force against the slip (independent of dt)
-        const double slip[3] = {trial[0] - ut[0], trial[1] - ut[1], trial[2] - ut[2]};
-        slide_loss = sqrt(dot(ft, ft)) * sqrt(dot(slip, slip));
       } else {
         for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
       }
@@ -334,10 +339,9 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       // rolling torque
       const double mur = mu_r[itype][jtype];
       double roll1[3] = {0.0, 0.0, 0.0}, roll2[3] = {0.0, 0.0, 0.0};
-      double w1_len = 0.0, w2_len = 0.0;
       if (mur != 0.0) {
-        w1_len = rolling_torque(w1, mur, fc, r1, roll1);
-        w2_len = rolling_torque(w2, mur, fc, r2, roll2);
+        rolling_torque(w1, mur, fc, r1, roll1);
+        rolling_torque(w2, mur, fc, r2, roll2);
       }
 
       // final forces and moments
@@ -364,17 +368,47 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         torque[d][2] += nft[2] * r2 + roll2[2];
       }
 
-      // a pair with a ghost is computed by both ranks (newton_pair off): half each
-      const double share = (newton_pair || j < nlocal) ? 1.0 : 0.5;
       if (advance) {
         u[0] = ut[0];
         u[1] = ut[1];
         u[2] = ut[2];
-        // energy dissipated in this step [J]
-        sums[0] += share * (fd * vn * dt);
-        if (slides) sums[2] += share * slide_loss;
-        else sums[1] += share * (dot(ftd, tv) * dt);
-        if (mur != 0.0) sums[3] += share * (mur * fabs(fc) * (r1 * w1_len + r2 * w2_len) * dt);
+        // the dissipative forces and torques on the owned spheres, for their work in the
+        // step's kicks (musen_ledger.h; owned spheres only: where there are ghosts,
+        // newton_pair is off and each rank has its own spheres' pairs)
+        double tdm[3] = {0.0, 0.0, 0.0};
+        if (!slides) cross(n, ftd, tdm);
+        const double fdn[3] = {n[0] * fd, n[1] * fd, n[2] * fd};
+        const double *fspring = slides ? ft : fs;    // the spring's force: capped, or Kt u_t
+        double tsm[3];
+        cross(n, fspring, tsm);
+        if (s < nlocal) {
+          double *row = ledger[s];
+          ledger::add3(row, ledger::NORMAL, fdn);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r1);
+          }
+          ledger::add3(row, ledger::ROLLING, roll1);
+          ledger::add3(row, ledger::SPRING, fspring);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r1);
+        }
+        if (d < nlocal) {
+          double *row = ledger[d];
+          ledger::add3(row, ledger::NORMAL, fdn, -1.0);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd, -1.0);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r2);
+          }
+          ledger::add3(row, ledger::ROLLING, roll2);
+          ledger::add3(row, ledger::SPRING, fspring, -1.0);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r2);
+        }
+      }
+      // the spring's stored energy (a pair with a ghost is computed by both ranks with
+      // newton_pair off: half each)
+      {
+        const double *us = advance ? ut : u;
+        spring += ((newton_pair || j < nlocal) ? 0.5 : 0.25) * kt * dot(us, us);
       }
       if (evflag) {
         // the elastic energy of the contact as it is stored: Hertz's (2/5) F delta and
@@ -387,6 +421,11 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       }
     }
   }
+
+  // the springs' energy: this step's, settled by the state fix; a setup that does not
+  // continue the last step starts the account from the energy they store now
+  if (advance) state->spring_now = spring;
+  else if (!can_replay()) state->spring_stored = spring;
 
   if (setup && can_replay()) {
     // the setup's own forces give way to those of the last step (owned atoms: a ghost's
