@@ -54,6 +54,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from wrapper.analysis.compare import compare_runs, read_run_curves  # noqa: E402
 from wrapper.analysis.run_analysis import analyze_run  # noqa: E402
 from wrapper.cli import _parse_value  # noqa: E402
+from wrapper.deck.records import settings_from_record  # noqa: E402
 from wrapper.deck.settings import SimulationSettings  # noqa: E402
 from wrapper.errors import ParameterError  # noqa: E402
 
@@ -108,7 +109,7 @@ def run_case(case_dir: str, mode: str, tables: dict[str, Any], out: str, ranks: 
     # A finished run counts if its settings read back as these (keys added since take their
     # values from before; a run of a retired profile does not count).
     try:
-        same = record is not None and SimulationSettings.from_record(record["settings"]) == settings
+        same = record is not None and settings_from_record(record["settings"]) == settings
     except ParameterError:
         same = False
     same = same and record.get("ranks", 1) == ranks

@@ -12,7 +12,7 @@ import pandas as pd
 
 from damage_location import MIXING_X as SLOPE_X
 from results_tables import CHARS, SEED, interval, load_variants, value_text
-from wrapper.deck.settings import LATER_SETTINGS, RETIRED_SETTINGS
+from wrapper.deck.records import LATER_SETTINGS, RETIRED_SETTINGS
 from wrapper.microstructure import NetworkSettings
 from wrapper.statistics import paired_ratio
 from wrapper.statistics.summary import table_markdown

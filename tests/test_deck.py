@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 from lammps_cases import four_spheres
-from wrapper.deck.physics import bond_coefficients, rayleigh_timestep, rotation_to_z
+from wrapper.deck.physics import bond_coefficients, effective_wall_modulus, rayleigh_timestep, rotation_to_z
 from wrapper.run.lammps.deck import TEMPLATE, render_deck
 from wrapper.run.templating import _template_dir, environment
+from wrapper.deck.records import settings_identity
 from wrapper.deck.settings import (
     BinderMaterial,
     ParticleMaterial,
     SimulationSettings,
-    effective_wall_modulus,
     unit_direction,
 )
 from wrapper.errors import ParameterError
@@ -166,8 +166,8 @@ def test_twisting_and_tangential_damping_reach_every_contact_model(tmp_path):
     assert "twisting" not in text.replace("# Contacts: Hertz-Mindlin with restitution, sliding and twisting", "")
     assert text.count("tangential mindlin NULL 0.94 ") == 3
     # the defaults leave a run's identity as it was before these settings existed
-    assert "twisting_model" not in SimulationSettings().identity()["contact"]
-    assert free.identity()["contact"]["twisting_model"] == "none"
+    assert "twisting_model" not in settings_identity(SimulationSettings())["contact"]
+    assert settings_identity(free)["contact"]["twisting_model"] == "none"
     with pytest.raises(ParameterError, match="twisting_model must be one of"):
         SimulationSettings.from_mapping({"contact": {"twisting_model": "sds"}})
     with pytest.raises(ParameterError, match="tangential_damping must be >= 0"):

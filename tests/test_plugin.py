@@ -16,6 +16,7 @@ from lammps_cases import SMALL
 from wrapper import generate_agglomerate
 from wrapper.cli import main
 from wrapper.run.lammps.deck import render_deck
+from wrapper.deck.records import settings_from_record, settings_identity
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.microstructure.io import read_agglomerate, write_agglomerate
@@ -49,8 +50,8 @@ def test_default_is_the_compiled_models_and_lammps_the_native_profile():
     assert native.binder.bond_model == "bpm/rotational" and native.binder.breakage_rule == "sum"
     assert native.binder.damping_ratio == 0.1 and native.contact.rolling_model == "sds"
     # The LAMMPS-native profile keeps its runs' ids (no bond_model in them).
-    assert "bond_model" not in SimulationSettings.from_mapping({"profile": "lammps"}).identity()["binder"]
-    assert PLUGIN.identity()["binder"]["bond_model"] == "musen/elastic"
+    assert "bond_model" not in settings_identity(SimulationSettings.from_mapping({"profile": "lammps"}))["binder"]
+    assert settings_identity(PLUGIN)["binder"]["bond_model"] == "musen/elastic"
 
 
 def test_records_from_before_the_compiled_model_read_as_they_ran():
@@ -58,7 +59,7 @@ def test_records_from_before_the_compiled_model_read_as_they_ran():
     for section, key in (("binder", "bond_model"), ("binder", "breakage_rule"), ("contact", "rolling_model")):
         del old[section][key]
     old["compression"]["profile"] = "default"  # the native model's name then
-    settings = SimulationSettings.from_record(old)
+    settings = settings_from_record(old)
     assert settings.binder.bond_model == "bpm/rotational" and settings.binder.breakage_rule == "sum"
     assert settings.contact.rolling_model == "sds"
 

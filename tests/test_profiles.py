@@ -12,7 +12,8 @@ from lammps_cases import SMALL
 from wrapper import generate_agglomerate
 from wrapper.campaign.study import Study
 from wrapper.cli import main
-from wrapper.deck.settings import LATER_SETTINGS, SimulationSettings
+from wrapper.deck.records import LATER_SETTINGS, settings_from_record, settings_identity
+from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
 from wrapper.microstructure.io import write_agglomerate
 from wrapper.run.lammps.deck import render_deck
@@ -30,7 +31,7 @@ def test_profile_sets_its_values_and_explicit_values_win():
     assert s.binder.damping_ratio == 0.05 and s.binder.bond_model == "bpm/rotational" and s.compression.speed == 0.2
     # A resolved profile reads back as itself (run folders and study jobs store to_dict()).
     assert SimulationSettings.from_mapping(s.to_dict()) == s
-    assert SimulationSettings.from_record(s.to_dict()) == s
+    assert settings_from_record(s.to_dict()) == s
 
 
 @pytest.mark.parametrize("data, message", [
@@ -58,10 +59,10 @@ def test_records_drop_the_retired_settings():
     # did nothing outside the retired profile, so such a record reads as it ran.
     record = SimulationSettings().to_dict()
     record["compression"]["check_every"] = 10
-    assert SimulationSettings.from_record(record) == SimulationSettings()
+    assert settings_from_record(record) == SimulationSettings()
     record["compression"]["profile"] = "musen"
     with pytest.raises(ParameterError, match="got 'musen'"):
-        SimulationSettings.from_record(record)
+        settings_from_record(record)
 
 
 def test_profile_is_not_changed_after_reading():
@@ -76,10 +77,10 @@ def test_run_ids_of_existing_studies_are_unchanged():
     plan = Study.from_toml("table2").scaled(overrides={"compression.profile": "lammps"}).run_plan()
     assert (plan[0].run_id, plan[-1].run_id, len(plan)) == ("b10bd3a1d909ead4", "7899ab9bbe12b312", 2200)
     assert Study.from_toml("table2").run_plan()[0].run_id != plan[0].run_id  # shipped: the compiled model
-    identity = SimulationSettings.from_mapping({"profile": "lammps"}).identity()
+    identity = settings_identity(SimulationSettings.from_mapping({"profile": "lammps"}))
     for section, keys in LATER_SETTINGS.items():
         assert not set(keys) & set(identity.get(section, {}))
-    assert SimulationSettings().identity()["binder"]["bond_model"] == "musen/elastic"
+    assert settings_identity(SimulationSettings())["binder"]["bond_model"] == "musen/elastic"
 
 
 def test_with_profile_moves_only_the_profiles_values():

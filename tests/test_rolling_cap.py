@@ -48,6 +48,7 @@ def test_musens_rolling_torque_chatters_and_the_cap_stops_it(tmp_path):
 
 
 def test_the_cap_is_a_setting_of_the_compiled_rolling():
+    from wrapper.deck.records import settings_identity
     from wrapper.deck.settings import SimulationSettings
 
     s = SimulationSettings.from_mapping({"profile": "granular"}).replace("contact", rolling_cap=True)
@@ -60,4 +61,4 @@ def test_the_cap_is_a_setting_of_the_compiled_rolling():
     with pytest.raises(ParameterError, match="true or false"):
         SimulationSettings().replace("contact", rolling_cap="yes")
     # the default's run ids stay: a setting at its old value is no part of the identity
-    assert "rolling_cap" not in SimulationSettings().identity()["contact"]
+    assert "rolling_cap" not in settings_identity(SimulationSettings())["contact"]

@@ -165,6 +165,8 @@ def generation_inputs(
     return parameters, packing, network, seed
 
 
+AGGLOMERATE_HELP = "agglomerate folder written by `coreshell generate`"
+CONFIG_HELP = "TOML file: [particles] [binder] [contact] [wall] [compression], direction"
 QUIET_HELP = ("no progress (default: a bar on a terminal, otherwise a line per finished run or "
               "every 30 s of a compression)")
 
@@ -218,26 +220,30 @@ def _config(args: argparse.Namespace, direction: tuple[float, float, float]) -> 
     return config, direction
 
 
-def compression_inputs(args: argparse.Namespace):
-    """Settings and direction from the config file (if any) and the command line."""
+def _test_inputs(args: argparse.Namespace, direction: tuple[float, float, float],
+                 options: dict[str, dict[str, Any]]):
+    """Settings and direction from the config file (if any) and the command line:
+    ``options`` are the command line's values by section (None: not given), each section
+    changed at once (validated together)."""
     from wrapper.deck.settings import SimulationSettings, unit_direction
 
-    config, direction = _config(args, (0.0, 0.0, 1.0))
+    config, direction = _config(args, direction)
     settings = SimulationSettings.from_mapping(config)
-    changes = {
-        name: getattr(args, name)
-        for name in ("speed", "max_deformation", "timestep", "dump_every")
-        if getattr(args, name) is not None
-    }
-    if args.early_stop:
-        changes["early_stop"] = True
-    if getattr(args, "engine", None) is not None:
-        changes["engine"] = args.engine
-    if changes:
-        settings = settings.replace("compression", **changes)
+    for section, values in options.items():
+        changes = {name: value for name, value in values.items() if value is not None}
+        if changes:
+            settings = settings.replace(section, **changes)
     if args.direction is not None:
         direction = args.direction
     return settings, unit_direction(direction)
+
+
+def compression_inputs(args: argparse.Namespace):
+    """Settings and direction of a compression from the config file (if any) and the command line."""
+    given = {name: getattr(args, name) for name in ("speed", "max_deformation", "timestep", "dump_every")}
+    # (--early-stop only switches it on: without it, the config's value stays.)
+    return _test_inputs(args, (0.0, 0.0, 1.0), {"compression": {
+        **given, "early_stop": True if args.early_stop else None, "engine": getattr(args, "engine", None)}})
 
 
 def cmd_compress(args: argparse.Namespace) -> int:
@@ -279,19 +285,9 @@ def _kept_run(exc: Interrupted, out: str) -> Interrupted:
 
 def impact_inputs(args: argparse.Namespace):
     """Settings and direction of an impact from the config file (if any) and the command line."""
-    from wrapper.deck.settings import SimulationSettings, unit_direction
-
-    config, direction = _config(args, (0.0, 0.0, -1.0))
-    settings = SimulationSettings.from_mapping(config)
-    changes = {name: getattr(args, name) for name in ("velocity", "angle", "gravity", "max_time", "settle_time",
-                                                      "timestep") if getattr(args, name) is not None}
-    if changes:
-        settings = settings.replace("impact", **changes)
-    if args.dump_every is not None:
-        settings = settings.replace("compression", dump_every=args.dump_every)
-    if args.direction is not None:
-        direction = args.direction
-    return settings, unit_direction(direction)
+    names = ("velocity", "angle", "gravity", "max_time", "settle_time", "timestep")
+    return _test_inputs(args, (0.0, 0.0, -1.0), {"impact": {name: getattr(args, name) for name in names},
+                                                  "compression": {"dump_every": args.dump_every}})
 
 
 def cmd_impact(args: argparse.Namespace) -> int:
@@ -313,21 +309,31 @@ def cmd_impact(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
-    """The settings options of `compress`, for the MUSEN commands (same names, so that
-    `compression_inputs` reads them alike)."""
+def add_compression_options(parser: argparse.ArgumentParser, *, musen: bool = False) -> None:
+    """The settings options of `compress`; the MUSEN commands take the same (``musen``: the
+    same names, so that `compression_inputs` reads them alike; some only accepted)."""
     parser.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
                         help="compression direction in the agglomerate's frame (default 0 0 1)")
     parser.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.5)")
     parser.add_argument("--max-deformation", type=float, help="final deformation (default 0.35)")
-    parser.add_argument("--timestep", type=float, help="time step [s] (default: automatic, as for compress)")
+    parser.add_argument("--timestep", type=float,
+                        help="time step [s] (default: automatic, as for compress)" if musen
+                        else "time step [s] (default: automatic)")
     parser.add_argument("--early-stop", action="store_true",
-                        help="accepted as for compress; MUSEN always runs to --max-deformation")
-    parser.add_argument("--dump-every", type=int, help="accepted as for compress; MUSEN writes no dumps")
+                        help="accepted as for compress; MUSEN always runs to --max-deformation" if musen
+                        else "stop soon after breakage")
+    parser.add_argument("--dump-every", type=int,
+                        help="accepted as for compress; MUSEN writes no dumps" if musen
+                        else "sphere and bond dumps every N steps")
+
+
+def add_musen_settings_options(parser: argparse.ArgumentParser) -> None:
+    """The settings options of `compress`, for the MUSEN commands."""
+    add_compression_options(parser, musen=True)
     parser.add_argument("--profile", default=None, choices=tuple(PROFILES),
                         help="named settings to start from, as for compress (MUSEN uses the "
                              "material and contact values only)")
-    parser.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
+    parser.add_argument("--config", help=CONFIG_HELP)
 
 
 def cmd_export_musen(args: argparse.Namespace) -> int:
@@ -561,10 +567,8 @@ def os_error_line(exc: OSError) -> str:
     return " ".join(text.split())
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="coreshell", description="Core-shell agglomerates: microstructure, LAMMPS compression, breakage statistics (SI units).")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
+def _generate_parser(sub) -> None:
+    """`generate` and `plot`: the microstructure."""
     gen = sub.add_parser("generate", help="generate a core-shell agglomerate")
     gen.add_argument("--out", required=True, help="output folder")
     gen.add_argument("--seed", type=int, help="random seed (default: fresh, recorded)")
@@ -583,34 +587,31 @@ def build_parser() -> argparse.ArgumentParser:
     gen.set_defaults(func=cmd_generate)
 
     plot = sub.add_parser("plot", help="planar cut through an agglomerate as PNG")
-    plot.add_argument("folder", help="agglomerate folder written by `coreshell generate`")
+    plot.add_argument("folder", help=AGGLOMERATE_HELP)
     plot.add_argument("--out", help="PNG path (default FOLDER/cut.png)")
     plot.add_argument("--normal", choices=("x", "y", "z"), default="z", help="normal of the cut")
     plot.add_argument("--offset", type=float, default=0.0, help="position of the cut [m]")
     plot.set_defaults(func=cmd_plot)
 
+
+def _test_parsers(sub) -> None:
+    """The two tests (`compress`, `impact`) and MUSEN's way in and out."""
     comp = sub.add_parser("compress", help="compress an agglomerate between two platens in LAMMPS")
-    comp.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    comp.add_argument("agglomerate", help=AGGLOMERATE_HELP)
     comp.add_argument("--out", required=True, help="run folder")
-    comp.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
-                      help="compression direction in the agglomerate's frame (default 0 0 1)")
-    comp.add_argument("--speed", type=float, help="platen speed [m/s] (default 0.5)")
-    comp.add_argument("--max-deformation", type=float, help="final deformation (default 0.35)")
-    comp.add_argument("--timestep", type=float, help="time step [s] (default: automatic)")
-    comp.add_argument("--early-stop", action="store_true", help="stop soon after breakage")
-    comp.add_argument("--dump-every", type=int, help="sphere and bond dumps every N steps")
+    add_compression_options(comp)
     comp.add_argument("--ranks", type=int, default=1, help="MPI ranks (mpiexec of the wheel)")
     comp.add_argument("--engine", choices=ENGINES,
                       help="DEM engine: lammps (default) or musen (MUSEN's CMUSEN, if on PATH)")
     comp.add_argument("--profile", choices=tuple(PROFILES),
                       help="named settings to start from: default (MUSEN's bond and rolling, compiled into "
                            "LAMMPS) or lammps (LAMMPS's stock bond, no compiler needed); explicit settings win")
-    comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
+    comp.add_argument("--config", help=CONFIG_HELP)
     comp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
     comp.set_defaults(func=cmd_compress)
 
     imp = sub.add_parser("impact", help="throw an agglomerate at a fixed plane target in LAMMPS")
-    imp.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    imp.add_argument("agglomerate", help=AGGLOMERATE_HELP)
     imp.add_argument("--out", required=True, help="run folder")
     imp.add_argument("--velocity", type=float, help="impact velocity [m/s] (default 20)")
     imp.add_argument("--direction", type=float, nargs=3, metavar=("X", "Y", "Z"),
@@ -629,7 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
     imp.set_defaults(func=cmd_impact)
 
     exm = sub.add_parser("export-musen", help="write MUSEN's text scene and CMUSEN job script for a compression")
-    exm.add_argument("agglomerate", help="agglomerate folder written by `coreshell generate`")
+    exm.add_argument("agglomerate", help=AGGLOMERATE_HELP)
     exm.add_argument("--out", required=True, help="MUSEN folder (scene.txt, script.txt, bondmap.csv)")
     add_musen_settings_options(exm)
     exm.add_argument("--saving-step", type=float, help="MUSEN's saving interval [s] (default 4e-6)")
@@ -651,11 +652,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="analyse an unfinished, failed or interrupted run as far as it got")
     ana.set_defaults(func=cmd_analyze)
 
+
+def _study_parsers(sub) -> None:
+    """`study run | status | reanalyze | report`."""
+    from wrapper.campaign.shipped import shipped_studies
+
     study = sub.add_parser("study", help="run, inspect and report studies (campaigns of runs)")
     ssub = study.add_subparsers(dest="study_command", required=True, parser_class=_Parser)
     srun = ssub.add_parser("run", help="run (or resume) a study")
-    from wrapper.campaign.shipped import shipped_studies
-
     srun.add_argument("study", help="study TOML file, or a shipped study: " + ", ".join(shipped_studies()))
     srun.add_argument("--out", required=True, help="study folder")
     srun.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
@@ -693,10 +697,19 @@ def build_parser() -> argparse.ArgumentParser:
     srep.add_argument("--compare", help="a core-shell study folder to draw over a homogeneous one")
     srep.set_defaults(func=cmd_study_report)
 
+
+def _validate_parser(sub) -> None:
     val = sub.add_parser("validate", help="compare the LAMMPS decks with the reference integrator")
     val.add_argument("--cases", help="comma-separated: collision,tension,modes,platen,cluster,energy,plugin,impact,contact")
     val.add_argument("--report", help="write a Markdown report with plots (e.g. docs/validation.md)")
     val.set_defaults(func=cmd_validate)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="coreshell", description="Core-shell agglomerates: microstructure, LAMMPS compression, breakage statistics (SI units).")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_generate_parser, _test_parsers, _study_parsers, _validate_parser):
+        add(sub)
     return parser
 
 

@@ -40,21 +40,7 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
     counts = study_counts(study, out)
     folder = out / "report"
     folder.mkdir(exist_ok=True)
-    lines = [
-        f"# Study `{study.name}`",
-        "",
-        f"{study.agglomerates} agglomerate(s) per parameter set, {len(study.direction_indices)} direction(s) "
-        f"each{'' if study.direction_subset is None else f' (of the study{chr(39)}s {study.directions})'}; "
-        f"master seed {study.seed}.",
-        f"Runs: {counts['planned']} planned, {counts['finished']} finished, {counts['failed']} failed, "
-        f"{counts['missing']} missing.",
-        "",
-        "Swept: " + (", ".join(f"`{k}` = {v}" for k, v in (*study.sweep.items(), *study.settings_sweep.items())
-                              if len(v) > 1) or "nothing"),
-        "",
-        f"Compression: {_settings_line(study.simulation.compression.to_dict())}.",
-        "",
-    ]
+    lines = _header(study, counts)
     ok = table[table["status"] == "ok"] if len(table) else table
     if len(ok) == 0 and study.sensitivity is None:
         lines.append("No finished run yet.")
@@ -72,15 +58,43 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
     if study.test == "impact":
         from wrapper.campaign.impact_report import impact_sections
 
-        lines[lines.index(f"Compression: {_settings_line(study.simulation.compression.to_dict())}.")] = (
-            f"Impact: {_settings_line(study.simulation.impact.to_dict())}; swept: "
-            + (", ".join(f"`{k}` = {v}" for k, v in study.settings_sweep.items()) or "nothing") + ".")
         lines += impact_sections(study, ok, out, folder)
         shown = ok[["agglomerate", *[k for k in ("radius", "core_mixing", "mixing") if k in ok], "velocity",
                     "broken", "damage_ratio", "largest_share", "debris_share", "rebound_ratio"]]
         return _finish(shown, counts, lines, out, title="Runs (SI units: m/s, shares)")
     if study.model is not None:
         return _model_report(study, ok, counts, folder, lines, out)
+    return _paper_report(study, ok, counts, folder, lines, out, compare)
+
+
+def _header(study, counts: dict[str, Any]) -> list[str]:
+    """The report's first lines: the study's size, its runs, what it sweeps, its test's settings."""
+    if study.test == "impact":
+        test = (f"Impact: {_settings_line(study.simulation.impact.to_dict())}; swept: "
+                + (", ".join(f"`{k}` = {v}" for k, v in study.settings_sweep.items()) or "nothing") + ".")
+    else:
+        test = f"Compression: {_settings_line(study.simulation.compression.to_dict())}."
+    return [
+        f"# Study `{study.name}`",
+        "",
+        f"{study.agglomerates} agglomerate(s) per parameter set, {len(study.direction_indices)} direction(s) "
+        f"each{'' if study.direction_subset is None else f' (of the study{chr(39)}s {study.directions})'}; "
+        f"master seed {study.seed}.",
+        f"Runs: {counts['planned']} planned, {counts['finished']} finished, {counts['failed']} failed, "
+        f"{counts['missing']} missing.",
+        "",
+        "Swept: " + (", ".join(f"`{k}` = {v}" for k, v in (*study.sweep.items(), *study.settings_sweep.items())
+                              if len(v) > 1) or "nothing"),
+        "",
+        test,
+        "",
+    ]
+
+
+def _paper_report(study, ok: pd.DataFrame, counts: dict[str, Any], folder: Path, lines: list[str], out: Path,
+                  compare: str | Path | None) -> Path:
+    """A study of the paper's model: its figures 5-8 and Table 3, where the study has what
+    they need, and the agglomerate means."""
     means = agglomerate_means(ok, keep=KEEP).sort_values(["radius", "mixing", "core_mixing", "agglomerate_seed"])
     means.to_csv(folder / "agglomerate_means.csv", index=False)
     n_broken = int(ok["broken"].sum())
@@ -98,27 +112,8 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
             core_shell = agglomerate_means(other_table[other_table["status"] == "ok"], keep=KEEP)
         figures.figure6(means, folder / "figure6.png", core_shell=core_shell)
         lines += ["## Homogeneous agglomerates (Figure 6)", "", "![Figure 6](report/figure6.png)", ""]
-
     if len(study.direction_indices) >= 10:
-        lines += ["## Anisotropy (Figures 7 and 8)", ""]
-        r = np.linspace(0.0, math.pi / 2, 200)
-        for n, (agg, group) in enumerate(ok.groupby("agglomerate", sort=False)):
-            if n >= 3:
-                break
-            d = group[["direction_x", "direction_y", "direction_z"]].to_numpy()
-            e = group["breakage_energy"].to_numpy(dtype=float)
-            figures.figure7(d, e, folder / f"figure7_{agg}.png")
-            lines += [f"Agglomerate `{agg}` ({len(group)} directions, {int(group['broken'].sum())} broken):", "",
-                      f"![Figure 7](report/figure7_{agg}.png)"]
-            broken = np.isfinite(e)
-            if broken.sum() >= 10:
-                h = default_bandwidth(2 * int(broken.sum()))
-                theta = mark_correlation(d[broken], e[broken], r, h)
-                figures.figure8(r, theta, folder / f"figure8_{agg}.png", h)
-                pd.DataFrame({"r_rad": r, "theta": theta}).to_csv(folder / f"mark_correlation_{agg}.csv", index=False)
-                lines.append(f"![Figure 8](report/figure8_{agg}.png)")
-            lines.append("")
-
+        lines += _anisotropy_sections(ok, folder)
     if n_broken:
         stats = relative_energy_statistics(ok, group="radius")
         figures.write_table3(stats, folder)
@@ -129,6 +124,30 @@ def study_report(out_dir: str | Path, compare: str | Path | None = None) -> Path
     shown = means[["agglomerate", *[k for k in ("radius", "mixing", "core_mixing") if k in means],
                    "n_directions", "n_broken", "breakage_energy", "breakage_force", "deformation_at_breakage"]]
     return _finish(shown, counts, lines, out)
+
+
+def _anisotropy_sections(ok: pd.DataFrame, folder: Path) -> list[str]:
+    """Figures 7 (the energy over the directions) and 8 (its mark correlation) of the first
+    three agglomerates."""
+    lines = ["## Anisotropy (Figures 7 and 8)", ""]
+    r = np.linspace(0.0, math.pi / 2, 200)
+    for n, (agg, group) in enumerate(ok.groupby("agglomerate", sort=False)):
+        if n >= 3:
+            break
+        d = group[["direction_x", "direction_y", "direction_z"]].to_numpy()
+        e = group["breakage_energy"].to_numpy(dtype=float)
+        figures.figure7(d, e, folder / f"figure7_{agg}.png")
+        lines += [f"Agglomerate `{agg}` ({len(group)} directions, {int(group['broken'].sum())} broken):", "",
+                  f"![Figure 7](report/figure7_{agg}.png)"]
+        broken = np.isfinite(e)
+        if broken.sum() >= 10:
+            h = default_bandwidth(2 * int(broken.sum()))
+            theta = mark_correlation(d[broken], e[broken], r, h)
+            figures.figure8(r, theta, folder / f"figure8_{agg}.png", h)
+            pd.DataFrame({"r_rad": r, "theta": theta}).to_csv(folder / f"mark_correlation_{agg}.csv", index=False)
+            lines.append(f"![Figure 8](report/figure8_{agg}.png)")
+        lines.append("")
+    return lines
 
 
 def _model_report(study, ok: pd.DataFrame, counts: dict[str, Any], folder: Path, lines: list[str],

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import contextlib
+import dataclasses
 import json
 import math
 import os
@@ -483,6 +484,133 @@ def _needs_plugin(study: Study, runs: list[PlannedRun]) -> bool:
                                                       or s.contact.rolling_model == "musen/rolling") for s in sims)
 
 
+def _check_run_options(workers: int | None, rerun_stale: bool, accept_stale: bool,
+                       run_timeout: float | None) -> tuple[int, float | None]:
+    """The worker count (default: the CPU count) and the run time limit [s], checked."""
+    workers = workers or os.cpu_count() or 1
+    if workers < 1:
+        raise ParameterError("workers must be >= 1")
+    if rerun_stale and accept_stale:
+        raise ParameterError("--rerun-stale and --accept-stale exclude each other")
+    if run_timeout is not None:
+        if isinstance(run_timeout, bool) or not isinstance(run_timeout, (int, float)) or not run_timeout > 0 \
+                or not math.isfinite(run_timeout):
+            raise ParameterError(f"the run time limit must be a positive number of seconds, got {run_timeout!r}")
+        run_timeout = float(run_timeout)
+    return workers, run_timeout
+
+
+@dataclasses.dataclass
+class _Work:
+    """What a start of a study has to do: the runs (``todo``, with the stamp of each one's
+    result when planned, ``seen``), those whose result of other code is to be replaced
+    (``rerun_ids``), the agglomerates to generate (``agglomerates``) and to regenerate
+    (``regenerate``: made by another generator)."""
+
+    todo: list[PlannedRun]
+    seen: dict[str, str | None]
+    rerun_ids: set[str]
+    regenerate: set[str]
+    agglomerates: list[PlannedAgglomerate]
+
+
+def _plan_work(out: Path, runs: list[PlannedRun], stale: dict[str, Any], retry_failed: bool,
+               rerun_stale: bool) -> _Work:
+    regenerate = set(stale["agglomerates"]) if rerun_stale else set()
+    # Runs whose result of other code is to be replaced (the task would otherwise keep it).
+    rerun_ids = {run.run_id for run in runs if run.run_id in stale["runs"] or run.agglomerate.key in regenerate} \
+        if rerun_stale else set()
+    todo = []
+    seen: dict[str, str | None] = {}  # run id -> stamp of its result when planned
+    for run in runs:
+        stamp = result_stamp(out / run.folder)
+        result = None if stamp is None else read_result(out / run.folder)
+        if result is None or (retry_failed and result.get("status") != "ok") or run.run_id in rerun_ids:
+            todo.append(run)
+            seen[run.run_id] = stamp
+    needed = {run.agglomerate.key: run.agglomerate for run in todo}
+    agglomerates = [a for a in needed.values()
+                    if a.key in regenerate or not (out / a.folder / "summary.json").exists()]
+    return _Work(todo, seen, rerun_ids, regenerate, agglomerates)
+
+
+@dataclasses.dataclass
+class _Tally:
+    """The runs of a start: done by this coordinator (finished, failed, interrupted by a
+    stop), done meanwhile by another process, and their process time [s]."""
+
+    done: dict[str, int] = dataclasses.field(default_factory=lambda: {"finished": 0, "failed": 0, "interrupted": 0})
+    elsewhere: int = 0
+    process_time: float = 0.0
+
+
+def _generate_agglomerates(executor: "_Executor", out: Path, study: Study, work: _Work,
+                           shown: "_StudyProgress") -> tuple[dict[str, str], set[str]]:
+    """Generate the agglomerates of ``work``; return those that failed (key -> error) and
+    those whose task was stopped (their runs wait for the next start)."""
+    failed: dict[str, str] = {}
+    unbuilt: set[str] = set()
+    futures = {executor.submit(_agglomerate_job(out, a, study, regenerate=a.key in work.regenerate)): a
+               for a in work.agglomerates}
+    for k, fut in enumerate(executor.as_completed(list(futures)), 1):
+        result = _lost_task(fut)
+        if result.get("status") == "interrupted":
+            unbuilt.add(futures[fut].key)
+            continue
+        if result.get("status") != "ok":
+            failed[futures[fut].key] = result.get("error", "agglomerate generation failed")
+        shown.agglomerate(k, len(futures))
+    return failed, unbuilt
+
+
+def _run_runs(executor: "_Executor", out: Path, study: Study, work: _Work, failed_aggs: dict[str, str],
+              unbuilt: set[str], shown: "_StudyProgress", tally: _Tally) -> None:
+    """Run the runs of ``work`` (a run of a failed agglomerate is recorded failed, one of a
+    stopped agglomerate waits), counting them in ``tally``; the table is written every
+    ``TABLE_INTERVAL`` seconds meanwhile."""
+    done = tally.done
+    run_futures = {}
+    for run in work.todo:
+        if run.agglomerate.key in unbuilt:
+            done["interrupted"] += 1
+            continue
+        if run.agglomerate.key in failed_aggs:
+            result = {"status": "failed", "run_id": run.run_id, "direction": list(run.direction),
+                      "error": f"agglomerate not generated: {failed_aggs[run.agglomerate.key]}",
+                      "model": run_identity(out / run.agglomerate.folder)}
+            if record_result(out / run.folder, result, work.seen[run.run_id]):
+                done["failed"] += 1
+            else:
+                tally.elsewhere += 1
+            shown.run(done, tally.elsewhere)
+            continue
+        job = _run_job(out, run, study, work.seen[run.run_id], run.run_id in work.rerun_ids)
+        run_futures[executor.submit(job)] = run
+    last_table = time.monotonic()
+    for fut in executor.as_completed(list(run_futures)):
+        result = _lost_task(fut)
+        run = run_futures[fut]
+        if result.pop("unrecorded", False) or result.pop("lost", False):
+            # The worker could not write it (it does not see the study folder, or it
+            # died under the task): the coordinator records the failure, so the
+            # table shows it and --retry-failed runs it again.
+            record_result(out / run.folder, {**result, "run_id": run.run_id, "direction": list(run.direction),
+                                             "model": run_identity(out / run.agglomerate.folder)},
+                          work.seen[run.run_id])
+        if result.get("status") == "interrupted":
+            done["interrupted"] += 1
+            continue
+        if result.get("found"):
+            tally.elsewhere += 1
+        else:
+            done["finished" if result.get("status") == "ok" else "failed"] += 1
+        tally.process_time += result.get("process_time", 0.0)
+        shown.run(done, tally.elsewhere)
+        if time.monotonic() - last_table > TABLE_INTERVAL:
+            write_table(study, out)
+            last_table = time.monotonic()
+
+
 def run_study(
     study: Study,
     out_dir: str | Path,
@@ -515,16 +643,7 @@ def run_study(
     result recorded), the table written; then :class:`~wrapper.errors.Interrupted` is
     raised (its message says what was kept). The next start runs what is missing.
     """
-    workers = workers or os.cpu_count() or 1
-    if workers < 1:
-        raise ParameterError("workers must be >= 1")
-    if rerun_stale and accept_stale:
-        raise ParameterError("--rerun-stale and --accept-stale exclude each other")
-    if run_timeout is not None:
-        if isinstance(run_timeout, bool) or not isinstance(run_timeout, (int, float)) or not run_timeout > 0 \
-                or not math.isfinite(run_timeout):
-            raise ParameterError(f"the run time limit must be a positive number of seconds, got {run_timeout!r}")
-        run_timeout = float(run_timeout)
+    workers, run_timeout = _check_run_options(workers, rerun_stale, accept_stale, run_timeout)
     study.check_size(max_runs)
     # Absolute: every path in a job means the same on every worker, wherever it started.
     out = check_study_folder(out_dir, study)
@@ -545,81 +664,15 @@ def run_study(
     write_text_atomic(out / STUDY_JSON, json_text(study.to_dict()))
     clean_stale(out)
 
-    regenerate = set(stale["agglomerates"]) if rerun_stale else set()
-    # Runs whose result of other code is to be replaced (the task would otherwise keep it).
-    rerun_ids = {run.run_id for run in runs if run.run_id in stale["runs"] or run.agglomerate.key in regenerate} \
-        if rerun_stale else set()
-    todo = []
-    seen: dict[str, str | None] = {}  # run id -> stamp of its result when planned
-    for run in runs:
-        stamp = result_stamp(out / run.folder)
-        result = None if stamp is None else read_result(out / run.folder)
-        if result is None or (retry_failed and result.get("status") != "ok") or run.run_id in rerun_ids:
-            todo.append(run)
-            seen[run.run_id] = stamp
-    needed = {run.agglomerate.key: run.agglomerate for run in todo}
-    agg_todo = [a for a in needed.values()
-                if a.key in regenerate or not (out / a.folder / "summary.json").exists()]
-
-    done = {"finished": 0, "failed": 0, "interrupted": 0}
-    elsewhere = 0  # runs of ``todo`` that another process did meanwhile
-    process_time = 0.0
-    shown = _StudyProgress(len(todo), progress)
-    last_table = time.monotonic()
+    work = _plan_work(out, runs, stale, retry_failed, rerun_stale)
+    tally = _Tally()
+    shown = _StudyProgress(len(work.todo), progress)
     stopped_by: int | None = None
     with stop_signals_raise():
         executor = _Executor(workers, scheduler, run_timeout)
         try:
-            failed_aggs: dict[str, str] = {}
-            unbuilt: set[str] = set()  # agglomerates whose task was stopped: their runs wait
-            futures = {executor.submit(_agglomerate_job(out, a, study, regenerate=a.key in regenerate)): a
-                       for a in agg_todo}
-            for k, fut in enumerate(executor.as_completed(list(futures)), 1):
-                result = _lost_task(fut)
-                if result.get("status") == "interrupted":
-                    unbuilt.add(futures[fut].key)
-                    continue
-                if result.get("status") != "ok":
-                    failed_aggs[futures[fut].key] = result.get("error", "agglomerate generation failed")
-                shown.agglomerate(k, len(futures))
-            run_futures = {}
-            for run in todo:
-                if run.agglomerate.key in unbuilt:
-                    done["interrupted"] += 1
-                    continue
-                if run.agglomerate.key in failed_aggs:
-                    result = {"status": "failed", "run_id": run.run_id, "direction": list(run.direction),
-                              "error": f"agglomerate not generated: {failed_aggs[run.agglomerate.key]}",
-                              "model": run_identity(out / run.agglomerate.folder)}
-                    if record_result(out / run.folder, result, seen[run.run_id]):
-                        done["failed"] += 1
-                    else:
-                        elsewhere += 1
-                    shown.run(done, elsewhere)
-                    continue
-                run_futures[executor.submit(_run_job(out, run, study, seen[run.run_id], run.run_id in rerun_ids))] = run
-            for fut in executor.as_completed(list(run_futures)):
-                result = _lost_task(fut)
-                run = run_futures[fut]
-                if result.pop("unrecorded", False) or result.pop("lost", False):
-                    # The worker could not write it (it does not see the study folder, or it
-                    # died under the task): the coordinator records the failure, so the
-                    # table shows it and --retry-failed runs it again.
-                    record_result(out / run.folder, {**result, "run_id": run.run_id, "direction": list(run.direction),
-                                                     "model": run_identity(out / run.agglomerate.folder)},
-                                  seen[run.run_id])
-                if result.get("status") == "interrupted":
-                    done["interrupted"] += 1
-                    continue
-                if result.get("found"):
-                    elsewhere += 1
-                else:
-                    done["finished" if result.get("status") == "ok" else "failed"] += 1
-                process_time += result.get("process_time", 0.0)
-                shown.run(done, elsewhere)
-                if time.monotonic() - last_table > TABLE_INTERVAL:
-                    write_table(study, out)
-                    last_table = time.monotonic()
+            failed_aggs, unbuilt = _generate_agglomerates(executor, out, study, work, shown)
+            _run_runs(executor, out, study, work, failed_aggs, unbuilt, shown, tally)
         except KeyboardInterrupt as exc:  # (Interrupted: SIGINT, SIGTERM, SIGHUP)
             stopped_by = getattr(exc, "signum", signal.SIGINT)
             executor.stop()
@@ -628,10 +681,10 @@ def run_study(
             shown.close()
         write_table(study, out)
     counts = study_counts(study, out)
-    counts["ran_now"] = {k: v for k, v in done.items() if k != "interrupted"}  # run by this coordinator
-    counts["interrupted"] = done["interrupted"]  # stopped by a signal: left for the next start
-    counts["done_elsewhere"] = elsewhere  # planned here, but run meanwhile by another process
-    counts["process_time"] = process_time  # sum over the runs done now [s]
+    counts["ran_now"] = {k: v for k, v in tally.done.items() if k != "interrupted"}  # run by this coordinator
+    counts["interrupted"] = tally.done["interrupted"]  # stopped by a signal: left for the next start
+    counts["done_elsewhere"] = tally.elsewhere  # planned here, but run meanwhile by another process
+    counts["process_time"] = tally.process_time  # sum over the runs done now [s]
     counts["stale_kept"] = 0 if rerun_stale else len(stale["runs"])
     if stopped_by is not None:
         name = signal.Signals(stopped_by).name

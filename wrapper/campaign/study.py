@@ -69,6 +69,7 @@ from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
+from wrapper.deck.records import settings_from_record, settings_identity
 from wrapper.deck.settings import SimulationSettings
 from wrapper.campaign.shipped import shipped_studies, shipped_study  # noqa: F401 (re-exported)
 from wrapper.errors import ParameterError
@@ -494,7 +495,7 @@ class Study:
             return list(union.values())
         dirs = spread_directions(self.directions)
         runs = []
-        sets = [(values, settings, settings.identity()) for values, settings in self.settings_sets()]
+        sets = [(values, settings, settings_identity(settings)) for values, settings in self.settings_sets()]
         for agg in self.agglomerate_plan():
             for values, settings, sim in sets:
                 for k in self.direction_indices:
@@ -533,7 +534,7 @@ class Study:
             directions=data["directions"], sweep={k: list(v) for k, v in data["sweep"].items()},
             homogeneous=data["homogeneous"], packing=PackingSettings.from_mapping(data["packing"]),
             network=NetworkSettings.from_mapping(data.get("network", {})),
-            simulation=SimulationSettings.from_record(data["simulation"]),
+            simulation=settings_from_record(data["simulation"]),
             selected={k: list(v) for k, v in data.get("selected", {}).items()},
             direction_subset=None if data.get("direction_subset") is None else tuple(data["direction_subset"]),
             model=data.get("model"),

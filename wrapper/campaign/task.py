@@ -152,12 +152,12 @@ def impact_summary(fragments: dict[str, Any]) -> dict[str, Any]:
 
 def _compress_and_analyze(job: dict[str, Any], run_dir: Path, timeout: float | None = None) -> dict[str, Any]:
     from wrapper.analysis.run_analysis import analyze_run
-    from wrapper.deck.settings import SimulationSettings
+    from wrapper.deck.records import settings_from_record
     from wrapper.run.compress import compress
     from wrapper.run.folder import EngineError, log_tail
     from wrapper.run.lammps.driver import LOG_NAME
 
-    settings = SimulationSettings.from_record(job["simulation"])
+    settings = settings_from_record(job["simulation"])
     t0 = time.time()
     result: dict[str, Any] = {"run_id": job["run_id"], "direction": job["direction"],
                               "model": run_identity(Path(job["agglomerate_folder"]))}

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from wrapper.deck.settings import BinderMaterial, ParticleMaterial
+from wrapper.deck.settings import BinderMaterial, ParticleMaterial, WallMaterial
 
 
 @dataclass(frozen=True)
@@ -116,6 +116,21 @@ def bond_timestep(coeffs: BondCoefficients) -> float:
             np.min(np.sqrt(i / coeffs.kt)),
         )
     )
+
+
+def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:
+    """Young's modulus [Pa] to give LAMMPS's wall fix so the glass-wall contact is right.
+
+    A ``fix wall/gran`` with ``hertz/material`` uses its own E and nu for both bodies:
+    E* = E / (2 (1 - nu^2)). The true E* of particle against wall is
+    ((1 - nu_p^2)/E_p + (1 - nu_w^2)/E_w)^-1; with the particle's nu in the fix, the
+    fix's E that reproduces it is 2 (1 - nu_p^2) E*.
+    """
+    e_star = 1.0 / (
+        (1.0 - particles.poisson_ratio**2) / particles.youngs_modulus
+        + (1.0 - wall.poisson_ratio**2) / wall.youngs_modulus
+    )
+    return 2.0 * (1.0 - particles.poisson_ratio**2) * e_star
 
 
 def hertz_estar(e1: float, nu1: float, e2: float, nu2: float) -> float:

@@ -1,4 +1,4 @@
-"""Named sets of compression settings (profiles).
+"""Named sets of compression settings (profiles), and settings tables merged on top of one.
 
 A profile replaces some defaults of :class:`~wrapper.deck.settings.SimulationSettings`;
 explicit settings (a config file, a study's tables, command-line options) replace the
@@ -31,6 +31,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from wrapper.errors import ParameterError
+from wrapper.microstructure.parameters import reject_unknown_keys
 
 PROFILES: dict[str, dict[str, dict[str, Any]]] = {
     "default": {},
@@ -43,8 +44,8 @@ PROFILES: dict[str, dict[str, dict[str, Any]]] = {
 
 #: Profiles that no longer exist: name -> why, for the error that names them.
 RETIRED = {
-    "musen": "the driver-side MUSEN rules were retired (commit 00818fe was the last to run them); "
-             "the default is MUSEN's model, compiled into LAMMPS",
+    "musen": "the driver-side MUSEN rules, retired after commit 00818fe; the default is MUSEN's model, "
+             "compiled into LAMMPS",
 }
 
 
@@ -57,3 +58,42 @@ def resolve_profile(name: Any, data: Mapping[str, Mapping[str, Any]]) -> dict[st
     merged = {s: {**PROFILES[name].get(s, {}), **dict(data.get(s, {}))} for s in sections}
     merged["compression"]["profile"] = name
     return merged
+
+
+def profile_tables(data: Mapping[str, Any], sections: set[str]) -> dict[str, dict[str, Any]]:
+    """The settings tables ``data`` (TOML-like, of the sections ``sections``) on top of the
+    profile they name: ``profile`` in the ``compression`` table, or at the top level (as in
+    a ``coreshell compress --config`` file), ``default`` if neither does; its values replace
+    the defaults, and every value given explicitly replaces the profile's."""
+    data = dict(data)
+    top = data.pop("profile", None)
+    reject_unknown_keys("settings section", data, sections)
+    for name, table in data.items():
+        if not isinstance(table, Mapping):
+            raise ParameterError(f"[{name}] must be a table")
+    named = data.get("compression", {}).get("profile")
+    if top is not None and named is not None and top != named:
+        raise ParameterError(f"two profiles given: {top!r} and [compression] profile = {named!r}")
+    profile = named if named is not None else top
+    return resolve_profile("default" if profile is None else profile, data)
+
+
+def move_to_profile(tables: dict[str, dict[str, Any]], defaults: dict[str, dict[str, Any]],
+                    name: str) -> dict[str, dict[str, Any]]:
+    """Settings tables (``to_dict()``, on the profile their ``compression.profile`` names)
+    moved to the profile ``name``: every value that is the current profile's (or the
+    default, ``defaults``, where the profile does not set it) becomes the new profile's;
+    values set explicitly stay."""
+    old = resolve_profile(tables["compression"]["profile"], {})
+    new = resolve_profile(name, {})
+    data = {section: dict(table) for section, table in tables.items()}
+    for section, table in data.items():
+        for key, value in table.items():
+            if key == "profile" and section == "compression":
+                continue
+            before = old.get(section, {}).get(key, defaults[section][key])
+            after = new.get(section, {}).get(key, defaults[section][key])
+            if value == before:
+                table[key] = after
+    data["compression"]["profile"] = name
+    return data

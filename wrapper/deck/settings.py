@@ -7,6 +7,10 @@ Everything is SI (m, kg, s, N, Pa). The paper gives the glass particles and the 
 
 Only numbers (and booleans for switches) are accepted: these values end up in a LAMMPS
 deck, and LAMMPS has a ``shell`` command, so no text may pass.
+
+This module holds the settings and their validation; the profiles they are read on top of
+are ``wrapper.deck.profiles``; how records of earlier code read, and what of the settings
+a run's id is made of, ``wrapper.deck.records``.
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from wrapper.deck.profiles import PROFILES, resolve_profile
+from wrapper.deck.profiles import PROFILES, move_to_profile, profile_tables
 from wrapper.errors import ParameterError
 from wrapper.microstructure.parameters import check_integer, check_number, reject_unknown_keys
 
@@ -423,47 +427,15 @@ class SimulationSettings:
     }
 
     @classmethod
-    def from_record(cls, data: Mapping[str, Any]) -> "SimulationSettings":
-        """Settings as a run or study recorded them (:meth:`to_dict` of their time).
-
-        A record holds every setting that existed when it was written; one that lacks a
-        setting added since (:data:`LATER_SETTINGS`) ran with that setting's value from
-        before it existed, not with today's default (records from before the compiled
-        MUSEN bond became the default ran ``bpm/rotational``); a setting retired since
-        (:data:`RETIRED_SETTINGS`) is dropped."""
-        data = {k: dict(v) if isinstance(v, Mapping) else v for k, v in data.items()}
-        for section, keys in RETIRED_SETTINGS.items():
-            table = data.get(section)
-            if isinstance(table, dict):
-                for key in keys:
-                    table.pop(key, None)
-        for section, values in LATER_SETTINGS.items():
-            table = data.setdefault(section, {})
-            if isinstance(table, dict):
-                for key, value in values.items():
-                    table.setdefault(key, value)
-        return cls.from_mapping(data)
+    def from_mapping(cls, data: Mapping[str, Any]) -> "SimulationSettings":
+        """Settings from TOML-like tables, on top of the profile they name
+        (:func:`wrapper.deck.profiles.profile_tables`); every value given explicitly
+        replaces the profile's."""
+        return cls._from_tables(profile_tables(data, set(cls._SECTIONS)))
 
     @classmethod
-    def from_mapping(cls, data: Mapping[str, Any]) -> "SimulationSettings":
-        """Settings from TOML-like tables, on top of a profile.
-
-        The profile is named by ``profile`` in the ``compression`` table (or at the top
-        level, as in a ``coreshell compress --config`` file); its values replace the
-        defaults, and every value given explicitly replaces the profile's.
-        """
-        data = dict(data)
-        top = data.pop("profile", None)
-        reject_unknown_keys("settings section", data, set(cls._SECTIONS))
-        for name, table in data.items():
-            if not isinstance(table, Mapping):
-                raise ParameterError(f"[{name}] must be a table")
-        named = data.get("compression", {}).get("profile")
-        if top is not None and named is not None and top != named:
-            raise ParameterError(f"two profiles given: {top!r} and [compression] profile = {named!r}")
-        profile = named if named is not None else top
-        merged = resolve_profile("default" if profile is None else profile, data)
-        return cls(**{k: cls._SECTIONS[k].from_mapping(v) for k, v in merged.items()})
+    def _from_tables(cls, tables: Mapping[str, Mapping[str, Any]]) -> "SimulationSettings":
+        return cls(**{k: cls._SECTIONS[k].from_mapping(v) for k, v in tables.items()})
 
     def replace(self, section: str, **changes: Any) -> "SimulationSettings":
         """A copy with some values of one section changed (validated again)."""
@@ -480,77 +452,12 @@ class SimulationSettings:
         profile's (or the default, where the profile does not set it) becomes the new
         profile's; values set explicitly stay. What ``--set compression.profile=lammps``
         does to a shipped study."""
-        current = self.compression.profile
-        if name == current:
+        if name == self.compression.profile:
             return self
-        old = resolve_profile(current, {})
-        new = resolve_profile(name, {})
-        defaults = type(self)().to_dict()
-        data = self.to_dict()
-        for section, table in data.items():
-            for key, value in table.items():
-                if key == "profile" and section == "compression":
-                    continue
-                before = old.get(section, {}).get(key, defaults[section][key])
-                after = new.get(section, {}).get(key, defaults[section][key])
-                if value == before:
-                    table[key] = after
-        data["compression"]["profile"] = name
-        return type(self)(**{k: self._SECTIONS[k].from_mapping(v) for k, v in data.items()})
+        return self._from_tables(move_to_profile(self.to_dict(), type(self)().to_dict(), name))
 
     def to_dict(self) -> dict[str, Any]:
         return {k: getattr(self, k).to_dict() for k in self._SECTIONS}
-
-    def identity(self) -> dict[str, Any]:
-        """:meth:`to_dict` without the settings added after the first study schema while
-        they hold their default: what a run's id is made from, so the runs of existing
-        study folders keep their ids."""
-        data = self.to_dict()
-        for section, defaults in LATER_SETTINGS.items():
-            for key, default in defaults.items():
-                if data[section][key] == default:
-                    del data[section][key]
-        # The LAMMPS-native model was the profile "default" when its study folders were
-        # written (the label is left out there): under its new name its runs are the same runs.
-        if data["compression"].get("profile") == "lammps":
-            del data["compression"]["profile"]
-        # A section added later that holds only its defaults is no part of the identity.
-        for section in LATER_SECTIONS:
-            if not data[section]:
-                del data[section]
-        return data
-
-
-#: Settings added after study schema 1, with the value runs had before they existed (what
-#: identity() leaves out at that value, and from_record() assumes where a record lacks them).
-LATER_SETTINGS = {
-    "binder": {"breakage_rule": "sum", "bond_model": "bpm/rotational"},
-    "contact": {"spin_drag": 0.0, "rolling_model": "sds", "twisting_model": "marshall", "tangential_damping": 1.0,
-                "rolling_cap": False, "model": "granular"},
-    "compression": {"engine": "lammps", "profile": "default"},
-    "impact": {f.name: f.default for f in dataclasses.fields(ImpactSettings)},
-}
-#: Whole sections added after study schema 1.
-LATER_SECTIONS = ("impact",)
-#: Settings that no longer exist, with the value they had in the records that hold them
-#: (dropped when such a record is read): ``compression.check_every``, the steps between the
-#: driver's checks of the retired profile musen (it did nothing in any other).
-RETIRED_SETTINGS = {"compression": {"check_every": 10}}
-
-
-def effective_wall_modulus(particles: ParticleMaterial, wall: WallMaterial) -> float:
-    """Young's modulus [Pa] to give LAMMPS's wall fix so the glass-wall contact is right.
-
-    A ``fix wall/gran`` with ``hertz/material`` uses its own E and nu for both bodies:
-    E* = E / (2 (1 - nu^2)). The true E* of particle against wall is
-    ((1 - nu_p^2)/E_p + (1 - nu_w^2)/E_w)^-1; with the particle's nu in the fix, the
-    fix's E that reproduces it is 2 (1 - nu_p^2) E*.
-    """
-    e_star = 1.0 / (
-        (1.0 - particles.poisson_ratio**2) / particles.youngs_modulus
-        + (1.0 - wall.poisson_ratio**2) / wall.youngs_modulus
-    )
-    return 2.0 * (1.0 - particles.poisson_ratio**2) * e_star
 
 
 def unit_direction(direction: Any) -> tuple[float, float, float]:

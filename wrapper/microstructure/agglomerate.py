@@ -204,6 +204,25 @@ def measure_model(
     return out
 
 
+def _packed(model: MicrostructureModel | GradientModel, rng: np.random.Generator,
+            packing: PackingSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]:
+    """(radii [m], region of each sphere, packed centres [m], packing iterations of each
+    stage): the spheres drawn region by region, then packed stage by stage from the centre
+    outwards, each stage with all inner ones (see :func:`generate_agglomerate`)."""
+    radii, start, region = model.initial_configuration(rng)
+    positions = np.empty((0, 3))
+    iterations = []
+    bounds = model.bounds()
+    for k, (_, outer) in enumerate(bounds):
+        n = int(np.searchsorted(region, k, side="right"))  # the spheres of stages <= k
+        containment = "sphere" if k == len(bounds) - 1 else packing.core_containment
+        packed = force_biased_packing(np.vstack([positions, start[len(positions):n]]), radii[:n], outer,
+                                      packing, containment=containment)
+        positions = packed.positions
+        iterations.append(packed.iterations)
+    return radii, region, positions, iterations
+
+
 def generate_agglomerate(
     parameters: AgglomerateParameters | MicrostructureModel | GradientModel = AgglomerateParameters(),
     seed: SeedLike = 0,
@@ -256,20 +275,9 @@ def generate_agglomerate(
     else:
         raise ParameterError(f"expected AgglomerateParameters or MicrostructureModel, got {type(parameters).__name__}")
 
-    radii, start, region = model.initial_configuration(rng)
-    positions = np.empty((0, 3))
-    iterations = []
-    bounds = model.bounds()
-    for k, (_, outer) in enumerate(bounds):
-        n = int(np.searchsorted(region, k, side="right"))  # the spheres of stages <= k
-        containment = "sphere" if k == len(bounds) - 1 else packing.core_containment
-        packed = force_biased_packing(np.vstack([positions, start[len(positions):n]]), radii[:n], outer,
-                                      packing, containment=containment)
-        positions = packed.positions
-        iterations.append(packed.iterations)
-
+    radii, region, positions, iterations = _packed(model, rng, packing)
     bonds = bond_network(positions, radii, model.binder, model.bond_radius_ratio, network)
-    rc = bounds[0][1]
+    rc = model.bounds()[0][1]
     if paper is not None:
         properties = measure(positions, radii, region, bonds, paper, rc)
         properties["packing_iterations_core"] = iterations[0]

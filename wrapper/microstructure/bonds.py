@@ -110,6 +110,55 @@ def _candidate_pairs(positions: np.ndarray, radii: np.ndarray, max_gap: float, b
     return i, j, length, length - radii[i] - radii[j]
 
 
+def _candidates(positions: np.ndarray, radii: np.ndarray, target: float, bond_radius_ratio: float,
+                settings: NetworkSettings) -> tuple[np.ndarray, ...]:
+    """The candidate pairs (i, j, centre distance, surface gap, bond radius, bond volume,
+    ``known``: within the range in which every pair is known), in a stable order by gap.
+
+    Candidates reach up to a surface gap large enough that the candidate graph is
+    connected (then its MST is the MST of the complete graph: every MST edge is no longer
+    than the bottleneck) and its total volume reaches the target (then the optimal
+    threshold lies inside the candidates). For a tree on centre distance the candidates are
+    all pairs up to a centre distance, for the same reason; the threshold steps still use
+    only the pairs up to max_gap, the range in which every pair is known."""
+    n = len(radii)
+    by_centre = settings.connectivity == "centre"
+    max_gap = float(radii.min())
+    while True:
+        i, j, length, gap = _candidate_pairs(positions, radii, max_gap, by_centre)
+        known = gap <= max_gap
+        if not by_centre:
+            i, j, length, gap, known = i[known], j[known], length[known], gap[known], known[known]
+        if settings.bond_radius == "mean":
+            rb = bond_radius_ratio * 0.5 * (radii[i] + radii[j])
+        else:
+            rb = bond_radius_ratio * np.minimum(radii[i], radii[j])
+        volume = bond_volume(length, radii[i], radii[j], rb, settings.binder_volume)
+        graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+        n_components, _ = connected_components(graph, directed=False)
+        if n_components == 1 and volume[known].sum() >= target:
+            break
+        max_gap *= 2.0
+
+    # Stable order by gap, so equal gaps are handled identically on every run.
+    order = np.lexsort((j, i, gap))
+    return tuple(a[order] for a in (i, j, length, gap, rb, volume, known))
+
+
+def _in_spanning_tree(i: np.ndarray, j: np.ndarray, metric: np.ndarray, n: int, shift: float) -> np.ndarray:
+    """Which pairs (i, j) of n spheres form the minimum spanning tree on ``metric`` (the
+    surface or the centre distance). A constant shift keeps weights positive (scipy treats
+    zero as "no edge") and does not change which spanning tree is minimal."""
+    weight = metric - metric.min() + shift
+    tree = minimum_spanning_tree(coo_matrix((weight, (i, j)), shape=(n, n)).tocsr()).tocoo()
+    key = i.astype(np.int64) * n + j
+    key_order = np.argsort(key)
+    tree_key = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
+    in_tree = np.zeros(len(i), dtype=bool)
+    in_tree[key_order[np.searchsorted(key, tree_key, sorter=key_order)]] = True
+    return in_tree
+
+
 def bond_network(
     positions: np.ndarray,
     radii: np.ndarray,
@@ -136,44 +185,8 @@ def bond_network(
     if n < 2:
         return BondNetwork(np.empty((0, 2), dtype=np.int64), empty, empty, empty, None, target, 0)
     by_centre = settings.connectivity == "centre"
-
-    # Candidate pairs up to a surface gap large enough that the candidate graph is
-    # connected (then its MST is the MST of the complete graph: every MST edge is no
-    # longer than the bottleneck) and its total volume reaches the target (then the
-    # optimal threshold lies inside the candidates). For a tree on centre distance the
-    # candidates are all pairs up to a centre distance, for the same reason; the threshold
-    # steps still use only the pairs up to max_gap, the range in which every pair is known.
-    max_gap = float(radii.min())
-    while True:
-        i, j, length, gap = _candidate_pairs(positions, radii, max_gap, by_centre)
-        known = gap <= max_gap
-        if not by_centre:
-            i, j, length, gap, known = i[known], j[known], length[known], gap[known], known[known]
-        if settings.bond_radius == "mean":
-            rb = bond_radius_ratio * 0.5 * (radii[i] + radii[j])
-        else:
-            rb = bond_radius_ratio * np.minimum(radii[i], radii[j])
-        volume = bond_volume(length, radii[i], radii[j], rb, settings.binder_volume)
-        graph = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-        n_components, _ = connected_components(graph, directed=False)
-        if n_components == 1 and volume[known].sum() >= target:
-            break
-        max_gap *= 2.0
-
-    # Stable order by gap, so equal gaps are handled identically on every run.
-    order = np.lexsort((j, i, gap))
-    i, j, length, gap, rb, volume, known = (a[order] for a in (i, j, length, gap, rb, volume, known))
-
-    # MST on the surface (or centre) distance. A constant shift keeps weights positive
-    # (scipy treats zero as "no edge") and does not change which spanning tree is minimal.
-    metric = length if by_centre else gap
-    weight = metric - metric.min() + float(radii.min())
-    tree = minimum_spanning_tree(coo_matrix((weight, (i, j)), shape=(n, n)).tocsr()).tocoo()
-    key = i.astype(np.int64) * n + j
-    key_order = np.argsort(key)
-    tree_key = np.minimum(tree.row, tree.col).astype(np.int64) * n + np.maximum(tree.row, tree.col)
-    in_tree = np.zeros(len(i), dtype=bool)
-    in_tree[key_order[np.searchsorted(key, tree_key, sorter=key_order)]] = True
+    i, j, length, gap, rb, volume, known = _candidates(positions, radii, target, bond_radius_ratio, settings)
+    in_tree = _in_spanning_tree(i, j, length if by_centre else gap, n, float(radii.min()))
 
     # V(l): tree volume plus the non-tree pairs with gap <= l, in gap order. A step is
     # only a valid threshold at the last of a run of equal gaps.

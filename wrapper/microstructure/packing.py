@@ -99,6 +99,40 @@ def inner_ratio(positions: np.ndarray, radii: np.ndarray, container_radius: floa
     return min(wall, float(ratio.min()))
 
 
+def _pair_moves(x: np.ndarray, d: np.ndarray, i: np.ndarray, j: np.ndarray, dx: np.ndarray, dist2: np.ndarray,
+                reach: np.ndarray, strength: float) -> np.ndarray:
+    """The moves (n, 3) [m] of the pair pushes at the outer scale: every pair (i, j) closer
+    than ``reach`` (the outer diameters' sum) pushes both apart along their centre line
+    with ``d_i d_j (1 - |dx|^2 / reach^2)``, scaled by ``strength / 2`` and shared in the
+    inverse ratio of their diameters ``d``."""
+    D2 = reach**2
+    hit = dist2 < D2
+    ih, jh = i[hit], j[hit]
+    dist = np.sqrt(dist2[hit])
+    # Coincident centres get an arbitrary but deterministic direction.
+    safe = np.where(dist > 0.0, dist, 1.0)
+    u = dx[hit] / safe[:, None]
+    u[dist == 0.0] = (1.0, 0.0, 0.0)
+    force = d[ih] * d[jh] * (1.0 - dist2[hit] / D2[hit])
+    push = (0.5 * strength) * force[:, None] * u
+    move = np.empty_like(x)
+    idx = np.concatenate([ih, jh])
+    inv_d = np.concatenate([1.0 / d[ih], -1.0 / d[jh]])
+    for k in range(3):
+        w = np.concatenate([push[:, k], push[:, k]]) * inv_d
+        move[:, k] = np.bincount(idx, weights=w, minlength=len(x))
+    return move
+
+
+def _add_wall_moves(move: np.ndarray, x: np.ndarray, norm: np.ndarray, over: np.ndarray, eps: float) -> None:
+    """The container wall's push, added to ``move``: a neighbour of infinite size takes
+    none of the overlap, so a sphere reaching ``over`` [m] beyond it moves back by 2 eps over."""
+    out = over > 0.0
+    if np.any(out):
+        safe_norm = np.where(norm[out] > 0.0, norm[out], 1.0)
+        move[out] -= (2.0 * eps * over[out] / safe_norm)[:, None] * x[out]
+
+
 def force_biased_packing(
     positions: np.ndarray,
     radii: np.ndarray,
@@ -169,30 +203,8 @@ def force_biased_packing(
         if iteration == settings.max_iterations:
             break
 
-        # Pair pushes at the outer scale.
-        D2 = (s_out * sum_r) ** 2
-        hit = dist2 < D2
-        ih, jh = i[hit], j[hit]
-        dist = np.sqrt(dist2[hit])
-        # Coincident centres get an arbitrary but deterministic direction.
-        safe = np.where(dist > 0.0, dist, 1.0)
-        u = dx[hit] / safe[:, None]
-        u[dist == 0.0] = (1.0, 0.0, 0.0)
-        force = d[ih] * d[jh] * (1.0 - dist2[hit] / D2[hit])
-        push = (0.5 * eps * s_out**2) * force[:, None] * u
-        move = np.empty_like(x)
-        idx = np.concatenate([ih, jh])
-        inv_d = np.concatenate([1.0 / d[ih], -1.0 / d[jh]])
-        for k in range(3):
-            w = np.concatenate([push[:, k], push[:, k]]) * inv_d
-            move[:, k] = np.bincount(idx, weights=w, minlength=n)
-
-        # The wall: a neighbour of infinite size takes none of the overlap.
-        over = norm + (s_out - centre_only) * r - R
-        out = over > 0.0
-        if np.any(out):
-            safe_norm = np.where(norm[out] > 0.0, norm[out], 1.0)
-            move[out] -= (2.0 * eps * over[out] / safe_norm)[:, None] * x[out]
+        move = _pair_moves(x, d, i, j, dx, dist2, s_out * sum_r, eps * s_out**2)
+        _add_wall_moves(move, x, norm, norm + (s_out - centre_only) * r - R, eps)
         x += move
 
         # Contract the outer ratio (never below the floor just above the true radii).

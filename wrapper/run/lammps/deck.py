@@ -32,8 +32,8 @@ from wrapper.deck.geometry import (
     compression_geometry,
     impact_geometry,
 )
-from wrapper.deck.physics import hertz_estar, mindlin_gstar, sphere_mass
-from wrapper.deck.settings import SimulationSettings, effective_wall_modulus
+from wrapper.deck.physics import effective_wall_modulus, hertz_estar, mindlin_gstar, sphere_mass
+from wrapper.deck.settings import SimulationSettings
 from wrapper.microstructure.agglomerate import Agglomerate
 from wrapper.run.datafile import DATA_NAME, agglomerate_data, large_radius
 from wrapper.run.templating import environment
