@@ -220,11 +220,12 @@ class ContactSettings(_FromMapping):
     granular`` and ``wall/gran`` fixes (hertz/material, mindlin, twisting marshall), the
     default before (profile ``granular``).
 
-    ``rolling_cap`` (``"musen/rolling"`` with ``model = "granular"`` only): MUSEN's torque has a constant size and the
-    sign of the spin, so on a sphere whose spin it can stop within one step it overshoots
-    and chatters (the spin frozen at an arbitrary value, the torque flipping every step);
-    MUSEN does the same. ``true`` caps it so that it at most stops the spin in a step.
-    Default ``false``: MUSEN's model as MUSEN computes it.
+    ``rolling_cap`` (``rolling_model = "musen/rolling"``, either contact model): MUSEN's torque has a constant size
+    and the sign of the spin, so on a sphere whose spin it can stop within one step it
+    overshoots and chatters (the spin frozen at an arbitrary value, the torque flipping every
+    step); MUSEN does the same (it has no cap). ``true`` caps a sphere's rolling torques of a
+    step, from its contacts and the platens together, so that they at most stop its spin
+    (|T| dt <= I |w|, I = 2/5 m r^2). Default ``false``: MUSEN's model as MUSEN computes it.
     """
 
     section = "contact"
@@ -251,9 +252,6 @@ class ContactSettings(_FromMapping):
             raise ParameterError(f"contact.model = \"musen/hertz-mindlin\" computes MUSEN's rolling resistance in the "
                                  f"contact itself (rolling_model = \"musen/rolling\"); rolling_model = "
                                  f"{self.rolling_model!r} needs contact.model = \"granular\" (profile granular or lammps)")
-        if self.model == "musen/hertz-mindlin" and self.rolling_cap:
-            raise ParameterError("rolling_cap is a setting of the separate rolling fix (contact.model = \"granular\", "
-                                 "profile granular); MUSEN's contact law has no cap")
         if not isinstance(self.rolling_cap, bool):
             raise ParameterError(f"rolling_cap must be true or false, got {self.rolling_cap!r}")
         if self.rolling_cap and self.rolling_model != "musen/rolling":

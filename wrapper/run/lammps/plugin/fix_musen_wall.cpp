@@ -12,6 +12,8 @@
 #include "memory.h"
 #include "update.h"
 
+#include "fix_musen_contact_state.h"
+#include "modify.h"
 #include "musen_ledger.h"
 #include "musen_vector.h"
 
@@ -25,9 +27,10 @@ using namespace musen;
 
 FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), width(0), local_elastic(0.0), total_valid(0),
-    last_step(-1), last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), pending(0)
+    last_step(-1), last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), pending(0), cap(0)
 {
-  const char *usage = "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ...";
+  const char *usage =
+      "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ... [rolling_cap yes|no]";
   if (narg < 8) error->all(FLERR, "Illegal fix musen/wall command: {}", usage);
   estar = utils::numeric(FLERR, arg[3], false, lmp);
   gstar = utils::numeric(FLERR, arg[4], false, lmp);
@@ -64,6 +67,10 @@ FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
         iarg += 2;
       }
       planes.push_back(p);
+    } else if (strcmp(arg[iarg], "rolling_cap") == 0) {
+      if (iarg + 2 > narg) error->all(FLERR, "Illegal fix musen/wall command: rolling_cap needs yes or no");
+      cap = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
     } else {
       error->all(FLERR, "Illegal fix musen/wall keyword: {} ({})", arg[iarg], usage);
     }
@@ -164,12 +171,18 @@ void FixMusenWall::apply(bool advance)
   const double t = time_now();
   const int last = 3 * nplanes;
 
-  if (advance) {
-    for (int i = 0; i < nlocal; i++) {
+  // (a setup fills the ledger too, for the rolling cap, but leaves it unsettled)
+  for (int i = 0; i < nlocal; i++) {
+    if (advance)
       for (int k = 0; k < 6; k++) history[i][last + k] = 0.0;
-      for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
-    }
-    ledger_step = update->ntimestep;
+    for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
+  }
+  if (advance) ledger_step = update->ntimestep;
+  // with the cap, the pair style's rolling torques of this step count against it too
+  double **pair_rows = nullptr;
+  if (cap) {
+    auto *contact = dynamic_cast<FixMusenContactState *>(modify->get_fix_by_id("MUSEN_CONTACT_STATE"));
+    if (contact && force->pair_match("musen/hertz-mindlin", 1)) pair_rows = contact->ledger;
   }
   for (int p = 0; p < nplanes; p++)
     for (int k = 0; k < 4; k++) local[PER_PLANE * p + k] = 0.0;    // the work runs on
@@ -246,6 +259,14 @@ void FixMusenWall::apply(bool advance)
       // rolling torque
       double roll[3] = {0.0, 0.0, 0.0};
       if (mu_r != 0.0) rolling_torque(w, mu_r, fc, r, roll);
+      if (cap && mu_r != 0.0) {
+        // what the pair style and the planes before this one gave the sphere this step
+        double already[3];
+        for (int k = 0; k < 3; k++)
+          already[k] = ledger[i][ledger::ROLLING + k] + (pair_rows ? pair_rows[i][ledger::ROLLING + k] : 0.0);
+        const double scale = ledger::rolling_cap(roll, already, w, m, r, dt);
+        for (int k = 0; k < 3; k++) roll[k] *= scale;
+      }
 
       // final forces and moments
       double nft[3];
@@ -271,6 +292,8 @@ void FixMusenWall::apply(bool advance)
           history[i][last + 3 + k] += mom[k];
         }
         out[4] += dot(tot, vwall) * dt;    // work of the plane on the sphere
+      }
+      {
         // the dissipative forces and torques, for their work in the step's kicks; the
         // part F . V dt of it is the moving plane's (musen_ledger.h)
         double *row = ledger[i];

@@ -1,4 +1,4 @@
-/* fix ID group musen/wall E* G* e mu_s mu_r plane DIM SIDE POS [velocity V] [plane ...]
+/* fix ID group musen/wall E* G* e mu_s mu_r plane DIM SIDE POS [velocity V] [plane ...] [rolling_cap yes|no]
 
    MUSEN's particle-wall Hertz-Mindlin contact (CModelPWHertzMindlin::CalculatePW) with its
    rolling resistance, for planes: plane DIM (x, y or z) at POS [m], the spheres on its
@@ -83,6 +83,7 @@ class FixMusenWall : public Fix {
   bigint ledger_step;
   double spring_now, spring_stored;    // this rank's share of the springs' (1/2) Kt |u_t|^2 [J]
   int pending;    // group bits of the integrators whose final kick comes after ours
+  int cap;        // rolling_cap yes: the rolling torques stop a sphere's spin at most
 
   void apply(bool advance);
   bool can_replay() const;

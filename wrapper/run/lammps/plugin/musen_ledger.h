@@ -36,6 +36,8 @@
 #include "fix.h"
 #include "modify.h"
 
+#include <cmath>
+
 namespace musen {
 
 namespace ledger {
@@ -88,6 +90,23 @@ inline void settle(double **rows, int n, double **v, double **omega, double **f,
   sums[3] -= rolling * dt;
   sums[2] -= spring * dt + (now - stored);
   stored = now;
+}
+
+// The rolling cap: MUSEN's rolling torques on a sphere all point against its spin, with a
+// constant size each; where their sum could stop the spin within a step, I |w| / dt
+// (I = 2/5 m r^2; the step applies the torque for dt), they overshoot and chatter. Capped,
+// the torque `add` (a kernel's rolling torque on the sphere this step, not yet applied)
+// is scaled so that it and `already` (what other kernels gave it this step, the same
+// direction) together stop the spin at most. Returns the scale (1: under the cap).
+inline double rolling_cap(const double *add, const double *already, const double *w, double mass, double r, double dt)
+{
+  const double need = std::sqrt(add[0] * add[0] + add[1] * add[1] + add[2] * add[2]);
+  if (need == 0.0) return 1.0;
+  const double limit = 0.4 * mass * r * r * std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) / dt;
+  const double have = std::sqrt(already[0] * already[0] + already[1] * already[1] + already[2] * already[2]);
+  const double room = limit - have;
+  if (room >= need) return 1.0;
+  return room > 0.0 ? room / need : 0.0;
 }
 
 // The group bits of the time integrators after `self` in the fix list: their final kick

@@ -33,7 +33,7 @@ using namespace musen;
 
 PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
     Pair(lmp), estar(nullptr), gstar(nullptr), restitution(nullptr), alpha(nullptr), mu_s(nullptr), mu_r(nullptr),
-    maxrad(nullptr), id_state(nullptr), state(nullptr)
+    maxrad(nullptr), cap(0), id_state(nullptr), state(nullptr)
 {
   single_enable = 0;          // a contact's force depends on its history
   restartinfo = 1;
@@ -85,7 +85,18 @@ void PairMusenHertzMindlin::allocate()
 
 void PairMusenHertzMindlin::settings(int narg, char **arg)
 {
-  if (narg != 0) error->all(FLERR, "Illegal pair_style musen/hertz-mindlin command: no arguments, got {}", arg[0]);
+  cap = 0;
+  int iarg = 0;
+  while (iarg < narg) {
+    if (strcmp(arg[iarg], "rolling_cap") == 0) {
+      if (iarg + 2 > narg) error->all(FLERR, "Illegal pair_style musen/hertz-mindlin command: rolling_cap needs yes or no");
+      cap = utils::logical(FLERR, arg[iarg + 1], false, lmp);
+      iarg += 2;
+    } else {
+      error->all(FLERR, "Illegal pair_style musen/hertz-mindlin keyword: {} (pair_style musen/hertz-mindlin "
+                        "[rolling_cap yes|no])", arg[iarg]);
+    }
+  }
 }
 
 void PairMusenHertzMindlin::coeff(int narg, char **arg)
@@ -244,11 +255,10 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   // this step's dissipative forces and torques of the owned atoms (musen_ledger.h)
   double **ledger = state->ledger;
   double spring = 0.0;    // this rank's share of the tangential springs' energy [J]
-  if (advance) {
-    for (int i = 0; i < nlocal; i++)
-      for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
-    state->ledger_step = update->ntimestep;
-  }
+  // (a setup fills it too, for the rolling cap, but leaves it unsettled)
+  for (int i = 0; i < nlocal; i++)
+    for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
+  if (advance) state->ledger_step = update->ntimestep;
 
   double *u_all = state->pairstore;
   int *first = state->first;
@@ -355,23 +365,25 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         f[s][0] += total[0];
         f[s][1] += total[1];
         f[s][2] += total[2];
-        torque[s][0] += nft[0] * r1 + roll1[0];
-        torque[s][1] += nft[1] * r1 + roll1[1];
-        torque[s][2] += nft[2] * r1 + roll1[2];
+        torque[s][0] += nft[0] * r1 + (cap ? 0.0 : roll1[0]);
+        torque[s][1] += nft[1] * r1 + (cap ? 0.0 : roll1[1]);
+        torque[s][2] += nft[2] * r1 + (cap ? 0.0 : roll1[2]);
       }
       if (newton_pair || d < nlocal) {
         f[d][0] -= total[0];
         f[d][1] -= total[1];
         f[d][2] -= total[2];
-        torque[d][0] += nft[0] * r2 + roll2[0];
-        torque[d][1] += nft[1] * r2 + roll2[1];
-        torque[d][2] += nft[2] * r2 + roll2[2];
+        torque[d][0] += nft[0] * r2 + (cap ? 0.0 : roll2[0]);
+        torque[d][1] += nft[1] * r2 + (cap ? 0.0 : roll2[1]);
+        torque[d][2] += nft[2] * r2 + (cap ? 0.0 : roll2[2]);
       }
 
       if (advance) {
         u[0] = ut[0];
         u[1] = ut[1];
         u[2] = ut[2];
+      }
+      {
         // the dissipative forces and torques on the owned spheres, for their work in the
         // step's kicks (musen_ledger.h; owned spheres only: where there are ghosts,
         // newton_pair is off and each rank has its own spheres' pairs)
@@ -418,6 +430,19 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         const double sign = s == i ? 1.0 : -1.0;    // force on i
         ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, sign * total[0], sign * total[1], sign * total[2],
                      -d0, -d1, -d2);
+      }
+    }
+  }
+
+  // rolling_cap: each sphere's rolling torque of this step, scaled to stop its spin at most
+  if (cap) {
+    const double none[3] = {0.0, 0.0, 0.0};
+    for (int i = 0; i < nlocal; i++) {
+      double *roll = ledger[i] + ledger::ROLLING;
+      const double scale = ledger::rolling_cap(roll, none, omega[i], rmass[i], radius[i], dt);
+      for (int k = 0; k < 3; k++) {
+        roll[k] *= scale;
+        torque[i][k] += roll[k];
       }
     }
   }
@@ -477,6 +502,18 @@ void PairMusenHertzMindlin::read_restart(FILE *fp)
         mu_r[i][j] = c[4];
       }
     }
+}
+
+// Restart: the style's settings (rolling_cap)
+void PairMusenHertzMindlin::write_restart_settings(FILE *fp)
+{
+  fwrite(&cap, sizeof(int), 1, fp);
+}
+
+void PairMusenHertzMindlin::read_restart_settings(FILE *fp)
+{
+  if (comm->me == 0) utils::sfread(FLERR, &cap, sizeof(int), 1, fp, nullptr, error);
+  MPI_Bcast(&cap, 1, MPI_INT, 0, world);
 }
 
 namespace {

@@ -34,15 +34,16 @@ class PairMusenHertzMindlin : public Pair {
   double init_one(int, int) override;
   void write_restart(FILE *) override;
   void read_restart(FILE *) override;
-  void write_restart_settings(FILE *) override {}
-  void read_restart_settings(FILE *) override {}
   void write_data(FILE *) override;
   void write_data_all(FILE *) override;
+  void write_restart_settings(FILE *) override;
+  void read_restart_settings(FILE *) override;
   double memory_usage() override;
 
  protected:
   double **estar, **gstar, **restitution, **alpha, **mu_s, **mu_r;
   double *maxrad;    // [ntypes + 1] largest radius of each type [m]
+  int cap;           // rolling_cap yes: the rolling torque stops a sphere's spin at most (musen_ledger.h)
   char *id_state;
   class FixMusenContactState *state;
 
