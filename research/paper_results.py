@@ -50,6 +50,7 @@ from results_core_shell import mixing_sections
 from results_gradient import gradient_section
 from results_impact import collect_impact, impact_section
 from results_damage import damage_section, moment_section
+from results_failure import failure_section
 from results_sensitivity import collect_sensitivity, sensitivity_section
 from results_radius import radius_section, table3_beside_paper, table3_verdict  # noqa: F401 (API)
 from results_tables import ALPHA, CHARS, VARIANTS, collect, collect_variant, load, load_variants, profile_label, profile_of, set_variant_base  # noqa: F401 (API)
@@ -102,6 +103,7 @@ def build(tables: Path, out: Path, notes: Path | None, *, permutations: int = 99
         detail += part[1]
     detail += moment_section(data)
     detail += damage_section(tables)
+    detail += failure_section(data, tables)
     detail += variants_section(tables, data, infos, resamples)
     detail += gradient_section(data, images)
     detail += impact_section(tables, images)

@@ -63,7 +63,10 @@ def write_table(folder: Path, out: Path, name: str | None) -> None:
     table = study_table(study, folder)
     table = table[table.status.isin(["ok", "failed"])].copy()
     fill_peak_characteristics(table, study, folder)
-    table = table[[c for c in [*KEEP, *(study.sweep if study.model is not None else ())] if c in table]]
+    # and, where the runs have them, the failure modes and the energy budget at breakage
+    # (issue 32: counts of the broken bonds per mode and region pair; budget shares)
+    extra = [c for c in table.columns if c.startswith(("n_broken", "budget_breakage_"))]
+    table = table[[c for c in [*KEEP, *extra, *(study.sweep if study.model is not None else ())] if c in table]]
     out.mkdir(parents=True, exist_ok=True)
     tmp = out / f".{name}.csv.tmp"
     table.to_csv(tmp, index=False)
@@ -108,6 +111,10 @@ def profile_of(info: dict) -> str:
     profile = simulation["compression"].get("profile", "default")
     if profile == "default" and "bond_model" not in simulation.get("binder", {}):
         return "lammps"
+    # the compiled bond with LAMMPS's granular contacts was the default until MUSEN's
+    # contact law was compiled (2026-12-21, issue 31): profile granular now
+    if profile == "default" and simulation.get("contact", {}).get("model", "granular") == "granular":
+        return "granular"
     return profile
 
 
