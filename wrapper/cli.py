@@ -245,10 +245,13 @@ def cmd_compress(args: argparse.Namespace) -> int:
     from wrapper.run.folder import EngineError
     from wrapper.run.lammps.driver import LammpsError
 
+    if args.resume is not None:
+        return cmd_resume(args)
+    required_run_arguments(args)
     settings, direction = compression_inputs(args)
     try:
         record = compress(args.agglomerate, args.out, settings, direction, ranks=args.ranks,
-                          progress=False if args.quiet else None)
+                          progress=False if args.quiet else None, checkpoint_every=checkpoint_every(args))
     except EngineError as exc:
         message = " ".join(str(exc).split())
         log = "log.lammps" if isinstance(exc, LammpsError) else "run.json"
@@ -298,9 +301,13 @@ def cmd_impact(args: argparse.Namespace) -> int:
     from wrapper.run.impact import impact
     from wrapper.run.lammps.driver import LammpsError
 
+    if args.resume is not None:
+        return cmd_resume(args)
+    required_run_arguments(args)
     settings, direction = impact_inputs(args)
     try:
-        record = impact(args.agglomerate, args.out, settings, direction, progress=False if args.quiet else None)
+        record = impact(args.agglomerate, args.out, settings, direction, progress=False if args.quiet else None,
+                        checkpoint_every=checkpoint_every(args))
     except LammpsError as exc:
         sys.stderr.write(f"coreshell: error: {' '.join(str(exc).split())} (log: {args.out}/log.lammps)\n")
         return 1
@@ -309,6 +316,92 @@ def cmd_impact(args: argparse.Namespace) -> int:
     deck = record["deck"]
     print(f"{args.out}: {deck['velocity']:g} m/s at {deck['angle']:g} degree, {record['steps_done']} steps "
           f"({1e6 * record['simulated_time']:.1f} us, {record['stop_reason']}), dt {deck['timestep']:.3e} s, "
+          f"{record['wall_time']:.1f} s wall")
+    return 0
+
+
+# ------------------------------------------------------------------ checkpoints, --resume
+#: The settings options of each command, by the section they set (as compression_inputs
+#: and impact_inputs apply them): given with --resume, each must be the run's own.
+_RUN_OPTIONS = {
+    "compression": {"compression": ("speed", "max_deformation", "timestep", "dump_every", "early_stop", "engine")},
+    "impact": {"impact": ("velocity", "angle", "gravity", "max_time", "settle_time", "timestep"),
+               "compression": ("dump_every",)},
+}
+
+
+def add_checkpoint_options(parser: argparse.ArgumentParser, test: str) -> None:
+    """``--checkpoint-every N`` and ``--resume RUN_FOLDER`` of ``compress`` and ``impact``
+    (``test``). With --resume the agglomerate and --out come from the run folder, so both
+    become optional here; :func:`required_run_arguments` asks for them without it."""
+    parser.add_argument("--checkpoint-every", type=int, metavar="N",
+                        help="write a checkpoint (a LAMMPS restart file) into the run folder every N steps, so that "
+                             "a killed run can be resumed; the finished run removes them (default model, one rank)")
+    parser.add_argument("--resume", metavar="RUN_FOLDER",
+                        help="continue the killed or stopped run RUN_FOLDER from its last checkpoint, with its own "
+                             "settings (settings given too must be the same); the result is the run that never stopped")
+    for action in parser._actions:
+        if action.dest == "agglomerate":
+            action.nargs, action.required = "?", False
+        elif action.dest == "out":
+            action.required = False
+    parser.set_defaults(run_test=test)
+
+
+def required_run_arguments(args: argparse.Namespace) -> None:
+    """Without --resume a run needs its agglomerate folder and --out."""
+    missing = [name for name, value in (("AGGLOMERATE", args.agglomerate), ("--out", args.out)) if value is None]
+    if missing:
+        raise ParameterError(f"the following arguments are required: {', '.join(missing)} (or --resume RUN_FOLDER)")
+
+
+def checkpoint_every(args: argparse.Namespace) -> int | None:
+    every = args.checkpoint_every
+    if every is not None and every < 1:
+        raise ParameterError(f"--checkpoint-every must be a positive number of steps, got {every}")
+    return every
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    """``compress --resume RUN_FOLDER`` (and ``impact``): the run continued from its last
+    checkpoint (wrapper.run.resume)."""
+    from wrapper.run.folder import EngineError
+    from wrapper.run.lammps.driver import LammpsError
+    from wrapper.run.resume import resume
+
+    test = args.run_test
+    every = checkpoint_every(args)
+    if args.out is not None and Path(args.out).resolve() != Path(args.resume).resolve():
+        raise ParameterError(f"--out {args.out} is not --resume {args.resume}: a resumed run stays in its own folder")
+    if getattr(args, "ranks", 1) != 1:
+        raise ParameterError("a resumed run runs on one rank (its checkpoints are of one)")
+    settings = direction = None
+    if args.config is not None or args.profile is not None:
+        # a config file or profile makes the settings as for a new run: they must be the run's own
+        settings, direction = (compression_inputs if test == "compression" else impact_inputs)(args)
+    else:
+        from wrapper.deck.settings import SimulationSettings
+        from wrapper.run.resume import find_resumable
+
+        changes = {section: {name: getattr(args, name) for name in names if getattr(args, name) not in (None, False)}
+                   for section, names in _RUN_OPTIONS[test].items()}
+        if any(changes.values()):  # the options given, on the run's own settings
+            settings = SimulationSettings.from_record(find_resumable(args.resume).record["settings"])
+            for section, values in changes.items():
+                settings = settings.replace(section, **values) if values else settings
+        direction = args.direction
+    try:
+        record = resume(args.resume, test=test, agglomerate_dir=args.agglomerate, settings=settings,
+                        direction=direction, checkpoint_every=every, progress=False if args.quiet else None)
+    except EngineError as exc:
+        log = "log.lammps" if isinstance(exc, LammpsError) else "run.json"
+        sys.stderr.write(f"coreshell: error: {' '.join(str(exc).split())} (log: {args.resume}/{log})\n")
+        return 1
+    except Interrupted as exc:
+        raise _kept_run(exc, args.resume) from None
+    last = record["resumed_from"][-1]
+    how = "to the bit" if last.get("exact") else "to round-off (see run.json)"
+    print(f"{args.resume}: resumed at step {last['step']} ({how}), finished at step {record['steps_done']}, "
           f"{record['wall_time']:.1f} s wall")
     return 0
 
@@ -607,6 +700,7 @@ def build_parser() -> argparse.ArgumentParser:
                            "LAMMPS) or lammps (LAMMPS's stock bond, no compiler needed); explicit settings win")
     comp.add_argument("--config", help="TOML file: [particles] [binder] [contact] [wall] [compression], direction")
     comp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+    add_checkpoint_options(comp, "compression")
     comp.set_defaults(func=cmd_compress)
 
     imp = sub.add_parser("impact", help="throw an agglomerate at a fixed plane target in LAMMPS")
@@ -626,6 +720,7 @@ def build_parser() -> argparse.ArgumentParser:
     imp.add_argument("--profile", choices=tuple(PROFILES),
                      help="named model settings (default: MUSEN's models compiled into LAMMPS)")
     imp.add_argument("--quiet", action="store_true", help=QUIET_HELP)
+    add_checkpoint_options(imp, "impact")
     imp.set_defaults(func=cmd_impact)
 
     exm = sub.add_parser("export-musen", help="write MUSEN's text scene and CMUSEN job script for a compression")

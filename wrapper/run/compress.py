@@ -28,6 +28,7 @@ def compress(
     *,
     ranks: int = 1,
     progress: bool | None = None,
+    checkpoint_every: int | None = None,
 ) -> dict[str, Any]:
     """Compress the agglomerate of ``agglomerate_dir`` along ``direction``; write ``out_dir``.
 
@@ -40,5 +41,22 @@ def compress(
     ``ranks``: MPI ranks of LAMMPS, or CMUSEN's thread count. With
     ``settings.compression.engine = "musen"`` MUSEN's own folder (scene, job script,
     CMUSEN's outputs) is kept beside the run folder as ``OUT_DIR.musen``.
+
+    ``checkpoint_every`` N: LAMMPS writes a checkpoint every N steps (the run's results are
+    the same), from which ``wrapper.run.resume.resume`` continues the run if it is killed
+    (``wrapper.run.lammps.checkpoint``); a finished run removes them.
     """
-    return run_test("compression", agglomerate_dir, out_dir, settings, direction, ranks=ranks, progress=progress)
+    return run_test("compression", agglomerate_dir, out_dir, settings, direction, ranks=ranks, progress=progress,
+                    **checkpoint_option(settings, checkpoint_every))
+
+
+def checkpoint_option(settings: SimulationSettings, every: int | None) -> dict[str, Any]:
+    """The engine option of ``checkpoint_every`` (none where it is None); checkpoints are
+    LAMMPS's only."""
+    if every is None:
+        return {}
+    if settings.compression.engine != "lammps":
+        from wrapper.errors import ParameterError
+
+        raise ParameterError("checkpoints are LAMMPS's: compression.engine must be lammps")
+    return {"checkpoint_every": every}

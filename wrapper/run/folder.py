@@ -125,7 +125,8 @@ def remove_dead_stages(out_dir: Path) -> list[Path]:
 
 
 def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Path], None],
-                     run: Callable[[Path], dict[str, Any]], log_name: str | None = None) -> dict[str, Any]:
+                     run: Callable[[Path], dict[str, Any]], log_name: str | None = None,
+                     stage: Path | None = None) -> dict[str, Any]:
     """Make the run folder ``out_dir`` in a stage beside it and publish it by rename, so it
     never holds half a run: ``write(stage)`` puts the inputs there, ``run(stage)`` runs them
     and returns the fields of the finished run for ``record`` (``status`` becomes
@@ -137,9 +138,13 @@ def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Pat
     log, the curves so far) is kept: ``"status": "failed"`` with the error, the
     traceback's or the log's last lines for an error, ``"status": "interrupted"`` for a
     stop signal (Ctrl-C, SIGTERM); the exception is raised again. Returns ``record`` as
-    written to ``run.json``."""
-    remove_dead_stages(out_dir)
-    stage = new_stage(out_dir)
+    written to ``run.json``.
+
+    ``stage``: an existing stage to go on in (a run resumed from its checkpoint,
+    ``wrapper.run.resume``: taken over by writing its ``run.json`` first)."""
+    if stage is None:
+        remove_dead_stages(out_dir)
+        stage = new_stage(out_dir)
     try:
         # First: a stage killed while its inputs are written is known for a killed one too.
         write_text_atomic(stage / RUN_JSON, json_text({**record, "status": "running", "stage_pid": os.getpid(),

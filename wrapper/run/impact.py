@@ -17,12 +17,17 @@ from wrapper.run.engine import run_test
 
 
 def impact(agglomerate_dir: str | Path, out_dir: str | Path, settings: SimulationSettings = SimulationSettings(),
-           direction: Any = (0.0, 0.0, -1.0), *, progress: bool | str | None = None) -> dict[str, Any]:
+           direction: Any = (0.0, 0.0, -1.0), *, progress: bool | str | None = None,
+           checkpoint_every: int | None = None) -> dict[str, Any]:
     """Throw the agglomerate of ``agglomerate_dir`` at the target; write ``out_dir``.
 
     Returns the record written to ``run.json`` (``stop_reason``: ``settled`` or
     ``max_time``). Raises :class:`~wrapper.errors.ParameterError` or
     :class:`~wrapper.errors.DataError` before anything is written, and
     :class:`~wrapper.run.lammps.engine.ImpactError` after publishing a failed run.
+    ``checkpoint_every``: as :func:`wrapper.run.compress.compress`.
     """
-    return run_test("impact", agglomerate_dir, out_dir, settings, direction, progress=progress)
+    from wrapper.run.compress import checkpoint_option
+
+    return run_test("impact", agglomerate_dir, out_dir, settings, direction, progress=progress,
+                    **checkpoint_option(settings, checkpoint_every))

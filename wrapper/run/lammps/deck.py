@@ -179,9 +179,14 @@ def model_values(agg: Agglomerate, settings: SimulationSettings, timestep: float
 
 
 def _render(name: str, template: str, agg: Agglomerate, settings: SimulationSettings, g: Geometry,
-            test_values: dict[str, Any], meta: dict[str, Any], data: str) -> Deck:
+            test_values: dict[str, Any], meta: dict[str, Any], data: str,
+            resume_slot: int | None = None) -> Deck:
     """A deck from the test's geometry ``g`` and its own values (what every test shares:
-    the model, the spheres and bonds, neighbours, time step, sampling, the loop)."""
+    the model, the spheres and bonds, neighbours, time step, sampling, the loop).
+
+    ``resume_slot`` (1 or 2): the deck continued from that checkpoint's restart file (its
+    setup reads the restart file instead of the data file and appends to the raw files;
+    ``wrapper.run.lammps.checkpoint``)."""
     skin, comm_cutoff = neighbour_settings(agg)
     model = model_values(agg, settings, g.timestep)
     values = dict(
@@ -198,6 +203,8 @@ def _render(name: str, template: str, agg: Agglomerate, settings: SimulationSett
         thermo_every=max(1, (g.steps // 50 // g.sample_every) * g.sample_every),
         chunk=g.chunk,
         n_chunks=g.n_chunks,
+        resume=resume_slot is not None,
+        restart_slot=0 if resume_slot is None else int(resume_slot),
     )
     blocks = render_blocks(environment().get_template(template), values)
     meta = {**meta, "bond_model": settings.binder.bond_model, "breakage_rule": settings.binder.breakage_rule,
@@ -217,6 +224,7 @@ def render_deck(
     angular_velocities: np.ndarray | None = None,
     steps: int | None = None,
     sample_every: int | None = None,
+    resume_slot: int | None = None,
 ) -> Deck:
     """The compression deck and data file for compressing ``agg`` along ``direction``.
 
@@ -225,7 +233,8 @@ def render_deck(
     sphere, the upper one the highest (or ``platen_gap`` away). ``velocities`` and
     ``angular_velocities`` (n, 3), in the agglomerate's frame, start the spheres moving;
     ``steps`` and ``sample_every`` fix the run length and sampling instead of deriving
-    them from the deformation (the validation cases use these).
+    them from the deformation (the validation cases use these). ``resume_slot``: as
+    :func:`_render`.
     """
     g: CompressionGeometry = compression_geometry(agg, settings, direction, steps=steps, sample_every=sample_every)
     values = dict(speed=g.speed, z_bottom=g.z_bottom, z_top=g.z_top, height=g.height, steps=g.steps,
@@ -233,13 +242,14 @@ def render_deck(
     rotate = (lambda a: None if a is None else np.asarray(a, dtype=float) @ g.rotation.T)
     data = agglomerate_data(agg, g.positions, settings.particles.density, g.z_bottom, g.z_top,
                             rotate(velocities), rotate(angular_velocities))
-    return _render(DECK_NAME, TEMPLATE, agg, settings, g, values, g.meta(), data)
+    return _render(DECK_NAME, TEMPLATE, agg, settings, g, values, g.meta(), data, resume_slot)
 
 
 def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSettings(),
-                  direction: Any = (0.0, 0.0, -1.0)) -> Deck:
+                  direction: Any = (0.0, 0.0, -1.0), *, resume_slot: int | None = None) -> Deck:
     """The impact deck and data file: ``agg`` with ``direction`` (its own frame) pointing
-    at the target, every sphere at the impact velocity."""
+    at the target, every sphere at the impact velocity (``resume_slot``: as
+    :func:`_render`)."""
     g: ImpactGeometry = impact_geometry(agg, settings, direction)
     imp = settings.impact
     values = dict(velocity=g.velocity, angle=g.angle, gravity=g.gravity, target_gap=imp.target_gap,
@@ -247,4 +257,4 @@ def render_impact(agg: Agglomerate, settings: SimulationSettings = SimulationSet
                   max_time=imp.max_time)
     velocities = np.tile(np.array(g.velocity_vector), (g.n_atoms, 1))
     data = agglomerate_data(agg, g.positions, settings.particles.density, g.z_target, g.z_high, velocities)
-    return _render(IMPACT_DECK, IMPACT_TEMPLATE, agg, settings, g, values, g.meta(), data)
+    return _render(IMPACT_DECK, IMPACT_TEMPLATE, agg, settings, g, values, g.meta(), data, resume_slot)

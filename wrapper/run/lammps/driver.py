@@ -8,6 +8,9 @@ run is not bit-identical to one long run: each chunk's setup recomputes forces, 
 moving platen's velocity; so the deck chunks too.) Between chunks it reports the progress
 (:mod:`wrapper.progress`) and applies the test's stop rule: the compression's early stop
 (the fragments, from the intact bonds) or the impact's (a variable the deck's check sets).
+With checkpoints (``Checkpoints``) it writes one at the first chunk boundary at or after
+every N steps, and a resumed run starts from one (``wrapper.run.lammps.checkpoint``: the
+resumed run is the run that never stopped, to the bit).
 
 The same code runs in this process or, for ``--ranks N``, on every rank of
 ``mpiexec -n N python -m wrapper.run.lammps.worker``; every decision is taken from data all ranks
@@ -68,7 +71,8 @@ class RunPlan:
     after the last. Stop rules: ``early_stop_margin`` (not None: once the agglomerate counts
     as broken, stop when the measure has passed that point by the margin) and
     ``stop_variable`` (not empty: stop after the check that sets that variable of the deck
-    above 0.5).
+    above 0.5). ``state_variables``: the deck's variables that its check keeps from one
+    chunk to the next (what a checkpoint records of it).
     """
 
     deck: str
@@ -80,6 +84,7 @@ class RunPlan:
     final: str = ""
     early_stop_margin: float | None = None
     stop_variable: str = ""
+    state_variables: tuple[str, ...] = ()
 
     @property
     def steps(self) -> int:
@@ -87,7 +92,8 @@ class RunPlan:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> "RunPlan":
-        return cls(**{**data, "measure": Measure(**data["measure"])})
+        return cls(**{**data, "measure": Measure(**data["measure"]),
+                      "state_variables": tuple(data.get("state_variables", ()))})
 
 
 @dataclass(frozen=True)
@@ -98,6 +104,19 @@ class RunOutcome:
     stopped_early: bool = False  # the stop rule ended the run before its last chunk
     breakage_detected_at: float | None = None  # the measure at the chunk that first saw breakage
     stopped_by_variable: bool = False  # the deck's stop variable was set
+    resumed_from: int | None = None  # the checkpoint's step a resumed run started from
+    resumed_exactly: bool | None = None  # it continued the run to the bit (see checkpoint)
+
+
+@dataclass(frozen=True)
+class Checkpoints:
+    """The checkpoints of a run: ``every`` steps (0: none); ``resume``: the checkpoint a
+    resumed run starts from and ``resume_setup``, the deck's setup continued from its
+    restart file (``templates/``: ``resume``)."""
+
+    every: int = 0
+    resume: Any = None  # wrapper.run.lammps.checkpoint.Checkpoint
+    resume_setup: str = ""
 
 
 @contextlib.contextmanager
@@ -111,13 +130,18 @@ def working_directory(path: Path) -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def lammps_session(folder: Path, error: type[LammpsError] = LammpsError) -> Iterator[Any]:
-    """A LAMMPS instance working in ``folder`` (its log ``log.lammps`` there), closed at the
-    end; an error of LAMMPS's own becomes ``error`` with the log's last lines."""
+def lammps_session(folder: Path, error: type[LammpsError] = LammpsError, append_log: bool = False) -> Iterator[Any]:
+    """A LAMMPS instance working in ``folder`` (its log ``log.lammps`` there, continued
+    with ``append_log``), closed at the end; an error of LAMMPS's own becomes ``error``
+    with the log's last lines."""
     with working_directory(folder):
         lmp = None
         try:
-            lmp = new_lammps(LOG_NAME)
+            if append_log:
+                lmp = new_lammps("none")
+                lmp.command(f"log {LOG_NAME} append")
+            else:
+                lmp = new_lammps(LOG_NAME)
             yield lmp
         except CoreShellError:
             raise
@@ -188,28 +212,63 @@ class _EarlyStop:
 
 
 def execute(folder: Path, setup: str, plan: RunPlan, progress: bool | str | None = None,
-            error: type[LammpsError] = LammpsError) -> RunOutcome:
+            error: type[LammpsError] = LammpsError, checkpoints: Checkpoints | None = None) -> RunOutcome:
     """Run the deck whose ``setup`` and ``plan`` are given in ``folder`` (LAMMPS's relative
-    output paths land there).
+    output paths land there); ``checkpoints``: write them, or continue from one.
 
     Raises ``error`` (:class:`LammpsError`) with the log's last lines if LAMMPS fails.
     """
-    folder = Path(folder)
+    checkpoints = checkpoints or Checkpoints()
+    outcome = _execute(Path(folder), setup, plan, progress, error, checkpoints, exact=True)
+    if outcome is None:  # a bond broke in the exact setup (rare: wrapper.run.lammps.checkpoint): to round-off
+        outcome = _execute(Path(folder), setup, plan, progress, error, checkpoints, exact=False)
+    return outcome
+
+
+def _execute(folder: Path, setup: str, plan: RunPlan, progress: bool | str | None, error: type[LammpsError],
+             checkpoints: Checkpoints, exact: bool) -> RunOutcome | None:
+    from wrapper.run.lammps import checkpoint
+
     t0 = time.perf_counter()
-    with lammps_session(folder, error) as lmp:
+    resume = checkpoints.resume
+    if resume is not None:
+        checkpoint.cut_outputs(folder, resume)  # before LAMMPS opens them to append
+    with lammps_session(folder, error, append_log=resume is not None) as lmp:
         rank = lmp.extract_setting("world_rank")
         version = lmp.version()
-        lmp.commands_string(setup)
         early = None
         if plan.early_stop_margin is not None:
+            early = _EarlyStop(plan.early_stop_margin, np.empty(0))
+        writer = None
+        if resume is None:
+            lmp.commands_string(setup)
+            if checkpoints.every > 0:
+                writer = checkpoint.Writer(folder, checkpoints.every, checkpoint.Capture(lmp))
+            done, first = 0, True
+        else:
+            lmp.commands_string(checkpoints.resume_setup)
+            arrays = resume.arrays(folder)
+            if checkpoints.every > 0:  # (the setup's build: the last build's positions, or LAMMPS's own)
+                capture = checkpoint.Capture(lmp, arrays["xb"] if exact else None)
+                writer = checkpoint.Writer(folder, checkpoints.every, capture, resume)
+            if not checkpoint.continue_from(lmp, folder, resume, arrays, exact):
+                return None
+            checkpoint.restore_variables(lmp, resume.variables)
+            done, first = resume.step, False
+            if early is not None:
+                early.detected = resume.detected
+        if early is not None:
             radii = np.ctypeslib.as_array(lmp.gather_atoms("radius", 1, 1))
-            early = _EarlyStop(plan.early_stop_margin, 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3)
+            early.volumes = 4.0 / 3.0 * math.pi * np.asarray(radii, dtype=float) ** 3
         bounded = early is not None or bool(plan.stop_variable)
         bar = _Progress(plan.measure, progress, bounded) if rank == 0 else None
-        done, stopped, by_variable = 0, False, False
+        stopped, by_variable = False, False
+        held = checkpoint.signals_after_the_run if writer is not None else contextlib.nullcontext
         while done < plan.steps:
-            lmp.command(f"run {plan.chunk} post no" if done == 0 else f"run {plan.chunk} pre no post no")
-            done += plan.chunk
+            with held():  # (the stop signals come between two runs, as without checkpoints)
+                lmp.command(f"run {plan.chunk} post no" if first else f"run {plan.chunk} pre no post no")
+            first = False
+            before, done = done, done + plan.chunk
             if plan.check:
                 lmp.commands_string(plan.check)
             at = plan.measure.at(done)
@@ -221,10 +280,14 @@ def execute(folder: Path, setup: str, plan: RunPlan, progress: bool | str | None
             if plan.stop_variable and lmp.extract_variable(plan.stop_variable) > 0.5:
                 stopped, by_variable = done < plan.steps, True
                 break
+            if writer is not None and done < plan.steps and writer.due(before, done):
+                writer.write(lmp, done, None if early is None else early.detected,
+                             checkpoint.state_variables(lmp, plan.state_variables))
         if bar is not None:
             bar.close()
         if plan.final:
             lmp.commands_string(plan.final)
     return RunOutcome(steps_done=done, wall_time=time.perf_counter() - t0, lammps_version=int(version),
                       stopped_early=stopped, breakage_detected_at=None if early is None else early.detected,
-                      stopped_by_variable=by_variable)
+                      stopped_by_variable=by_variable, resumed_from=None if resume is None else resume.step,
+                      resumed_exactly=None if resume is None else exact)

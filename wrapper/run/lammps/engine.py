@@ -17,6 +17,13 @@ rotational_energy [J], bonds_intact), ``broken_bonds.txt`` -> ``broken_bonds.csv
 angular velocity [rad/s] at the end) and ``run.json`` (with ``stop_reason``: ``settled``
 or ``max_time``). Both tests' decks record the energy budget too: ``energy.txt`` ->
 ``energy.csv`` (``wrapper.run.energy``).
+
+With ``checkpoint_every`` N (> 0) the driver writes checkpoints into the stage every N
+steps (``wrapper.run.lammps.checkpoint``); a run that finishes removes them. ``resume``
+(``prepare``): the job continues the stage of a killed or stopped run from its last
+checkpoint (``wrapper.run.resume``). Both are recorded in ``run.json``
+(``checkpoint_every``, ``resumed_from``: one entry per resumption, its step and whether it
+continued the run to the bit) and change nothing else of the run.
 """
 
 from __future__ import annotations
@@ -35,8 +42,11 @@ from wrapper.run.datafile import DATA_NAME
 from wrapper.run.energy import ENERGY_CSV, ENERGY_RAW, write_energy_csv
 from wrapper.run.engine import Job
 from wrapper.run.folder import ANALYSIS_FILES, RUN_JSON, log_tail
+from wrapper.errors import ParameterError
+from wrapper.microstructure.parameters import check_integer
+from wrapper.run.lammps.checkpoint import CHECKPOINT_FILES, Checkpoint, remove_checkpoints
 from wrapper.run.lammps.deck import DECK_NAME, IMPACT_DECK, Deck, render_deck, render_impact
-from wrapper.run.lammps.driver import LOG_NAME, LammpsError, Measure, RunOutcome, RunPlan, execute
+from wrapper.run.lammps.driver import LOG_NAME, Checkpoints, LammpsError, Measure, RunOutcome, RunPlan, execute
 from wrapper.run.lammps.loader import mpiexec_executable
 from wrapper.run.lammps.plugin_build import PLUGIN_NAME, plugin_library
 from wrapper.run.outputs import (
@@ -58,7 +68,7 @@ PLAN_JSON = "plan.json"
 OUTCOME_JSON = "outcome.json"
 #: What every LAMMPS run folder may hold; each test adds its own files.
 _COMMON = {DATA_NAME, LOG_NAME, RUN_JSON, PLAN_JSON, OUTCOME_JSON, BROKEN_RAW, BROKEN_CSV, ENERGY_RAW, ENERGY_CSV,
-           PLUGIN_NAME, "spheres.dump", *ANALYSIS_FILES}
+           PLUGIN_NAME, "spheres.dump", *ANALYSIS_FILES, *CHECKPOINT_FILES}
 RUN_FILES = {
     "compression": frozenset({DECK_NAME, FORCE_RAW, FORCE_CSV, "bonds.dump", *_COMMON}),
     "impact": frozenset({IMPACT_DECK, IMPACT_RAW, IMPACT_CSV, FINAL_DUMP, FINAL_CSV, *_COMMON}),
@@ -95,7 +105,8 @@ def impact_plan(deck: Deck) -> RunPlan:
     meta = deck.meta
     measure = Measure(label="impact", desc="simulated", unit="us", scale=1e6, timestep=meta["timestep"],
                       rate=1.0, length=1.0, total=deck.n_chunks * deck.chunk * meta["timestep"])
-    return _plan(deck, measure, stop_variable="settled")
+    return _plan(deck, measure, stop_variable="settled",
+                 state_variables=("touched", "last_active", "bonds_before", "settled"))
 
 
 def _run_mpi(stage: Path, ranks: int, error: type[LammpsError]) -> RunOutcome:
@@ -119,18 +130,30 @@ class LammpsJob(Job):
     log_name = LOG_NAME
 
     def __init__(self, test: str, deck: Deck, plan: RunPlan, *, ranks: int = 1,
-                 progress: bool | str | None = None, regions: list[str] | None = None) -> None:
+                 progress: bool | str | None = None, regions: list[str] | None = None,
+                 checkpoints: Checkpoints = Checkpoints(), resumed_from: list[dict[str, Any]] | None = None) -> None:
         self.test, self.deck, self.plan, self.ranks, self.progress = test, deck, plan, ranks, progress
         #: The region of every sphere (particles.csv's names), for broken_bonds.csv.
         self.regions = regions
         self.error = ImpactError if test == "impact" else LammpsError
+        self.checkpoints = checkpoints
+        #: The resumptions before this one (a run resumed again).
+        self.resumed_before = list(resumed_from or [])
         self.record = {"deck": deck.meta, "units": "SI (m, s, N)"}
         if test == "impact":
             self.record.update(test="impact", units="SI (m, s, N, J)")
         else:
             self.record["ranks"] = ranks
+        resumed = [{"step": checkpoints.resume.step}] if checkpoints.resume is not None else []
+        self.record.update(checkpoint_every=checkpoints.every or None, resumed_from=self.resumed_before + resumed)
 
     def write(self, stage: Path) -> None:
+        if self.checkpoints.resume is not None:  # the stage holds them, checked identical (wrapper.run.resume)
+            from wrapper.run.lammps.plugin_build import install_plugin
+
+            if self.deck.plugin and not (stage / PLUGIN_NAME).is_file():
+                install_plugin(stage)
+            return
         self.deck.write(stage)
         write_text_atomic(stage / PLAN_JSON, json_text(dataclasses.asdict(self.plan)))
 
@@ -138,9 +161,12 @@ class LammpsJob(Job):
         if self.ranks > 1:
             outcome = _run_mpi(stage, self.ranks, self.error)
         else:
-            outcome = execute(stage, self.deck.setup, self.plan, self.progress, self.error)
+            outcome = execute(stage, self.deck.setup, self.plan, self.progress, self.error, self.checkpoints)
         fields = dict(steps_done=outcome.steps_done, wall_time=outcome.wall_time,
                       lammps_version=outcome.lammps_version)
+        if outcome.resumed_from is not None:
+            fields["resumed_from"] = [*self.resumed_before,
+                                      {"step": outcome.resumed_from, "exact": bool(outcome.resumed_exactly)}]
         if self.test == "impact":
             return dict(fields, stop_reason="settled" if outcome.stopped_by_variable else "max_time",
                         simulated_time=outcome.steps_done * self.deck.meta["timestep"])
@@ -153,22 +179,51 @@ class LammpsJob(Job):
         else:
             curve, _ = write_csvs(stage, self.regions)
             write_energy_csv(stage, "compression", curve)
+        remove_checkpoints(stage)  # a finished run needs none (they are large)
         return {}
 
 
+def check_checkpoints(every: Any, settings: SimulationSettings, ranks: int = 1) -> int:
+    """``every`` as the checkpoint interval [steps] (None: 0, none), if this run can have
+    checkpoints: a positive integer, one rank, the default model's compiled contacts and
+    bond; else :class:`~wrapper.errors.ParameterError`."""
+    if every is None:
+        return 0
+    every = check_integer("checkpoint_every", every, 1)
+    if ranks > 1:
+        raise ParameterError(f"checkpoints need a run on one rank, not {ranks} (a run resumed on several ranks "
+                             f"would not be the run that never stopped)")
+    if settings.compression.engine != "lammps":
+        raise ParameterError("checkpoints are LAMMPS's: compression.engine must be lammps")
+    if settings.contact.model != "musen/hertz-mindlin" or settings.binder.bond_model != "musen/elastic":
+        raise ParameterError(
+            "checkpoints need the default model (contact.model musen/hertz-mindlin, binder.bond_model musen/elastic): "
+            "LAMMPS's granular contacts and walls recompute their forces in the setup of a resumed run, so it would "
+            "not be the run that never stopped")
+    return every
+
+
 def prepare(test: str, agg: Agglomerate, settings: SimulationSettings, direction: Any, *, out_dir: Path,
-            ranks: int = 1, progress: bool | str | None = None) -> LammpsJob:
+            ranks: int = 1, progress: bool | str | None = None, checkpoint_every: int | None = None,
+            resume: Checkpoint | None = None, resumed_from: list[dict[str, Any]] | None = None) -> LammpsJob:
     """The job of ``test`` for ``agg``: its deck rendered and what it needs checked (the
     wheel's mpiexec for ``ranks`` > 1, the compiled models, built now if the cache lacks
-    them), nothing written."""
-    if test == "impact":
-        deck = render_impact(agg, settings, direction)
-        plan = impact_plan(deck)
-    else:
-        deck = render_deck(agg, settings, direction)
-        plan = compression_plan(deck, settings.compression)
+    them), nothing written. ``checkpoint_every``: see the module docstring; ``resume``:
+    the checkpoint of the stage it continues (``resumed_from``: the record's resumptions
+    so far)."""
+    every = check_checkpoints(checkpoint_every, settings, ranks)
+    if resume is not None and not every:
+        raise ParameterError("a resumed run keeps its checkpoints: give checkpoint_every")
+    render, plan_of = (render_impact, None) if test == "impact" else (render_deck, settings.compression)
+    deck = render(agg, settings, direction)
+    plan = impact_plan(deck) if test == "impact" else compression_plan(deck, plan_of)
+    checkpoints = Checkpoints(every=every)
+    if resume is not None:
+        setup = render(agg, settings, direction, resume_slot=resume.slot).setup
+        checkpoints = Checkpoints(every=every, resume=resume, resume_setup=setup)
     if ranks > 1:
         mpiexec_executable()  # fail before writing anything if it is missing
     if deck.plugin:
         plugin_library()  # build (or find) the compiled MUSEN models before writing anything
-    return LammpsJob(test, deck, plan, ranks=ranks, progress=progress, regions=region_names(agg))
+    return LammpsJob(test, deck, plan, ranks=ranks, progress=progress, regions=region_names(agg),
+                     checkpoints=checkpoints, resumed_from=resumed_from)
