@@ -29,10 +29,15 @@ def _spin(tmp_path, cap: bool) -> np.ndarray:
         f"fix roll all musen/rolling 0.05 3.5e10 zlo 0.0 6e10{' cap yes' if cap else ''}\n"
         "compute om all property/atom omegax\ncompute w all reduce sum c_om\nvariable w equal c_w\n"
         "fix out all print 1 \"${w}\" file spin.txt screen no\nrun 20\n")
-    out = subprocess.run([lmp_executable(), "-in", "in.test", "-log", "none"], cwd=tmp_path, capture_output=True,
+    return _run(tmp_path)
+
+
+def _run(folder) -> np.ndarray:
+    """LAMMPS on ``folder/in.test``; what it printed to spin.txt."""
+    out = subprocess.run([lmp_executable(), "-in", "in.test", "-log", "none"], cwd=folder, capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0, out.stdout[-1500:]
-    return np.loadtxt(tmp_path / "spin.txt")
+    return np.loadtxt(folder / "spin.txt")
 
 
 def test_musens_rolling_torque_chatters_and_the_cap_stops_it(tmp_path):
@@ -76,10 +81,7 @@ def _default_model(tmp_path, cap: bool, walls: bool) -> np.ndarray:
         "compute om all property/atom omegax\ncompute w all reduce sum c_om\n"
         "compute tq all property/atom tqx\ncompute t all reduce sum c_tq\n"
         'fix out all print 1 "$(c_w:%.17g) $(c_t:%.17g)" file spin.txt screen no\nrun 200\n')
-    out = subprocess.run([lmp_executable(), "-in", "in.test", "-log", "none"], cwd=tmp_path, capture_output=True,
-                         text=True, timeout=60)
-    assert out.returncode == 0, out.stdout[-1500:]
-    return np.loadtxt(tmp_path / "spin.txt")
+    return _run(tmp_path)
 
 
 @pytest.mark.parametrize("walls", [True, False], ids=["walls", "pair"])
