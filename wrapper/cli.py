@@ -376,13 +376,13 @@ def cmd_resume(args: argparse.Namespace) -> int:
         # a config file or profile makes the settings as for a new run: they must be the run's own
         settings, direction = (compression_inputs if test == "compression" else impact_inputs)(args)
     else:
-        from wrapper.deck.settings import SimulationSettings
+        from wrapper.deck.records import settings_from_record
         from wrapper.run.resume import find_resumable
 
         changes = {section: {name: getattr(args, name) for name in names if getattr(args, name) not in (None, False)}
                    for section, names in _RUN_OPTIONS[test].items()}
         if any(changes.values()):  # the options given, on the run's own settings
-            settings = SimulationSettings.from_record(find_resumable(args.resume).record["settings"])
+            settings = settings_from_record(find_resumable(args.resume).record["settings"])
             for section, values in changes.items():
                 settings = settings.replace(section, **values) if values else settings
         direction = args.direction

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from wrapper import __version__
+from wrapper.deck.records import settings_from_record
 from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
 from wrapper.fileio import check_replaceable, json_text, write_text_atomic
@@ -138,7 +139,7 @@ def resume(run_dir: str | Path, *, test: str = "compression", agglomerate_dir: s
     if record.get("model") != code_identity():
         raise ParameterError(f"{run_dir} was made by other code (its model identity in run.json is not this code's): "
                              f"a resumed run would be two models' run; run it again instead")
-    recorded = SimulationSettings.from_record(record["settings"])
+    recorded = settings_from_record(record["settings"])
     if settings is not None and settings.to_dict() != recorded.to_dict():
         differ = _differences(settings.to_dict(), recorded.to_dict())
         raise ParameterError(f"the settings differ from those of the run in {run_dir} ({', '.join(differ[:4])}): "
