@@ -124,8 +124,10 @@ void FixMusenWall::init()
 void FixMusenWall::final_integrate()
 {
   if (ledger_step != update->ntimestep) return;
-  ledger::settle(ledger, atom->nlocal, atom->v, atom->omega, atom->f, atom->torque, atom->rmass, atom->radius,
-                 atom->mask, pending, 0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored, sums);
+  ledger::settle(ledger, touched.data(), (int) touched.size(), atom->v, atom->omega, atom->f, atom->torque,
+                 atom->rmass, atom->radius, atom->mask, pending, 0.5 * update->dt * force->ftm2v, update->dt,
+                 spring_now, spring_stored, sums);
+  touched.clear();
   ledger_step = -1;
   total_valid = 0;
 }
@@ -171,12 +173,13 @@ void FixMusenWall::apply(bool advance)
   const double t = time_now();
   const int last = 3 * nplanes;
 
-  // (a setup fills the ledger too, for the rolling cap, but leaves it unsettled)
-  for (int i = 0; i < nlocal; i++) {
-    if (advance)
+  // The ledger's rows are zero between steps: the spheres touching a plane (`touched`)
+  // fill theirs, final_integrate settles and clears them (a setup fills them too, for the
+  // rolling cap, and clears them after).
+  if (advance)
+    for (int i = 0; i < nlocal; i++)
       for (int k = 0; k < 6; k++) history[i][last + k] = 0.0;
-    for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
-  }
+  touched.clear();
   if (advance) ledger_step = update->ntimestep;
   // with the cap, the pair style's rolling torques of this step count against it too
   double **pair_rows = nullptr;
@@ -295,7 +298,9 @@ void FixMusenWall::apply(bool advance)
       }
       {
         // the dissipative forces and torques, for their work in the step's kicks; the
-        // part F . V dt of it is the moving plane's (musen_ledger.h)
+        // part F . V dt of it is the moving plane's (musen_ledger.h). A sphere touching
+        // two planes is listed twice: its row is settled once, then zero.
+        touched.push_back(i);
         double *row = ledger[i];
         const double fdn[3] = {nvec[0] * fd, nvec[1] * fd, nvec[2] * fd};
         ledger::add3(row, ledger::NORMAL, fdn);
@@ -316,6 +321,10 @@ void FixMusenWall::apply(bool advance)
         row[ledger::SPRING_WALL] += dot(fspring, vwall);
       }
     }
+  }
+  if (!advance) {
+    ledger::clear(ledger, touched.data(), (int) touched.size());
+    touched.clear();
   }
   // the springs' energy: this step's, settled in final_integrate; a setup that does not
   // continue the last step starts the account from the energy they store now
@@ -351,6 +360,8 @@ void FixMusenWall::grow_arrays(int nmax)
 {
   memory->grow(history, nmax, width, "musen/wall:history");
   memory->grow(ledger, nmax, ledger::WIDTH, "musen/wall:ledger");
+  for (int i = nmax_hist; i < nmax; i++)
+    for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
   for (int i = nmax_hist; i < nmax; i++)
     for (int k = 0; k < width; k++) history[i][k] = 0.0;
   if (nmax > nmax_hist) nmax_hist = nmax;

@@ -80,6 +80,7 @@ class FixMusenWall : public Fix {
   // this step's dissipative forces and torques of the walls on each owned sphere, settled
   // into `sums` with the full-step velocities by final_integrate (musen_ledger.h)
   double **ledger;
+  std::vector<int> touched;    // the spheres whose rows this step filled
   bigint ledger_step;
   double spring_now, spring_stored;    // this rank's share of the springs' (1/2) Kt |u_t|^2 [J]
   int pending;    // group bits of the integrators whose final kick comes after ours

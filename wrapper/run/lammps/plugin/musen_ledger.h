@@ -52,28 +52,31 @@ inline void add3(double *row, int at, const double *v, double scale = 1.0)
   row[at + 2] += scale * v[2];
 }
 
-// The rows of the first n spheres settled into the running sums of dissipated energy
-// [J]: sums[0] normal damping, sums[1] tangential damping, sums[3] rolling resistance,
-// sums[2] the tangential spring's loss (sliding): its work on the spheres less the change
-// from `stored` (its energy when last settled, updated to `now`).
+// The rows of the spheres settled into the running sums of dissipated energy [J] and
+// cleared for the next step (one pass: the rows are zero between steps): the spheres
+// `list[0..n)`, or the first n where list is null. sums[0] normal damping, sums[1]
+// tangential damping, sums[3] rolling resistance, sums[2] the tangential spring's loss
+// (sliding): its work on the spheres less the change from `stored` (its energy when last
+// settled, updated to `now`).
 // Called at the end of a step's final kick: v and omega are v(n+1), w(n+1). A sphere
 // whose integrator has not yet kicked it (its fix comes later in the fix list; `pending`
 // is that integrator's group bits) gets the kick predicted: v + (dt/2) f/m and
 // w + (dt/2) t/I, I = (2/5) m r^2, the velocity-Verlet kick of fix nve/sphere, musen/nve
 // and nve/bpm/sphere.
-inline void settle(double **rows, int n, double **v, double **omega, double **f, double **torque, const double *rmass,
-                   const double *radius, const int *mask, int pending, double dtf, double dt, double now, double &stored,
-                   double *sums)
+inline void settle(double **rows, const int *list, int n, double **v, double **omega, double **f, double **torque,
+                   const double *rmass, const double *radius, const int *mask, int pending, double dtf, double dt,
+                   double now, double &stored, double *sums)
 {
   double normal = 0.0, tangential = 0.0, rolling = 0.0, spring = 0.0;
-  for (int i = 0; i < n; i++) {
-    const double *r = rows[i];
+  for (int k = 0; k < n; k++) {
+    const int i = list ? list[k] : k;
+    double *r = rows[i];
     double vi[3] = {v[i][0], v[i][1], v[i][2]}, wi[3] = {omega[i][0], omega[i][1], omega[i][2]};
     if (mask[i] & pending) {
       const double dtfm = dtf / rmass[i], dtirot = dtf / (0.4 * radius[i] * radius[i] * rmass[i]);
-      for (int k = 0; k < 3; k++) {
-        vi[k] += dtfm * f[i][k];
-        wi[k] += dtirot * torque[i][k];
+      for (int c = 0; c < 3; c++) {
+        vi[c] += dtfm * f[i][c];
+        wi[c] += dtirot * torque[i][c];
       }
     }
     normal += r[NORMAL] * vi[0] + r[NORMAL + 1] * vi[1] + r[NORMAL + 2] * vi[2] - r[NORMAL_WALL];
@@ -83,6 +86,7 @@ inline void settle(double **rows, int n, double **v, double **omega, double **f,
     rolling += r[ROLLING] * wi[0] + r[ROLLING + 1] * wi[1] + r[ROLLING + 2] * wi[2];
     spring += r[SPRING] * vi[0] + r[SPRING + 1] * vi[1] + r[SPRING + 2] * vi[2] + r[SPRING_TORQUE] * wi[0] +
         r[SPRING_TORQUE + 1] * wi[1] + r[SPRING_TORQUE + 2] * wi[2] - r[SPRING_WALL];
+    for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
   }
   // the work done on the spheres is the energy taken from them with the other sign
   sums[0] -= normal * dt;
@@ -90,6 +94,15 @@ inline void settle(double **rows, int n, double **v, double **omega, double **f,
   sums[3] -= rolling * dt;
   sums[2] -= spring * dt + (now - stored);
   stored = now;
+}
+
+// Rows cleared without settling (after a setup, which fills them for the rolling cap).
+inline void clear(double **rows, const int *list, int n)
+{
+  for (int k = 0; k < n; k++) {
+    double *r = rows[list ? list[k] : k];
+    for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
+  }
 }
 
 // The rolling cap: MUSEN's rolling torques on a sphere all point against its spin, with a

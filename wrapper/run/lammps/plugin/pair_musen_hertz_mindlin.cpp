@@ -255,10 +255,12 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   // this step's dissipative forces and torques of the owned atoms (musen_ledger.h)
   double **ledger = state->ledger;
   double spring = 0.0;    // this rank's share of the tangential springs' energy [J]
-  // (a setup fills it too, for the rolling cap, but leaves it unsettled)
-  for (int i = 0; i < nlocal; i++)
-    for (int k = 0; k < ledger::WIDTH; k++) ledger[i][k] = 0.0;
-  if (advance) state->ledger_step = update->ntimestep;
+  // (zero between steps: the state fix clears what it settles; a setup fills it too, for
+  // the rolling cap, and clears it after)
+  if (advance) {
+    state->ledger_step = update->ntimestep;
+    state->ledger_rows = nlocal;
+  }
 
   double *u_all = state->pairstore;
   int *first = state->first;
@@ -446,6 +448,8 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       }
     }
   }
+
+  if (!advance) ledger::clear(ledger, nullptr, nlocal);
 
   // the springs' energy: this step's, settled by the state fix; a setup that does not
   // continue the last step starts the account from the energy they store now
