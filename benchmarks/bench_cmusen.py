@@ -49,7 +49,10 @@ def main() -> None:
         return
     work = Path(tempfile.mkdtemp(prefix="bench_cmusen."))
     try:
-        agg = generate_agglomerate(AgglomerateParameters(radius=3e-3, core_mixing=0.5), 0)
+        # m_C = m_S = 0.5: any core radius fits; the studies then take the one that holds half
+        # the volume (wrapper.campaign.study)
+        agg = generate_agglomerate(AgglomerateParameters(radius=3e-3, core_mixing=0.5, core_radius=3e-3 * 0.5 ** (1 / 3)),
+                                   0)
         write_agglomerate(agg, work / "agg")
         base = SimulationSettings().replace("compression", max_deformation=args.deformation)
         engines = {"default": base, "musen": base.replace("compression", engine="musen")}

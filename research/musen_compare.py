@@ -24,6 +24,13 @@ step is from another run of the machine).
 (The rows of the retired driver-side ``musen`` profile in docs/musen.json were made by the
 code of commit e4aecd0 and earlier; ``--earlier`` carries them as data.)
 
+The page of 2026-12-25 (the rolling cap in both models, beside the rows of 2026-12-21):
+
+    .venv/bin/python research/musen_compare.py --out /work/runs/cmp_cap --workers 2 \
+        --mode default_cap=default,contact.rolling_cap=true \
+        --mode granular_cap=granular,contact.rolling_cap=true --earlier docs/musen.json \
+        --markdown docs/musen.md --notes docs/musen_notes.md > docs/musen.json
+
 The page of 2026-12-21 (MUSEN's contact law compiled, the default; the default before as
 the profile granular):
 
