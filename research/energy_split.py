@@ -1,4 +1,9 @@
-"""Where the energy budget of MUSEN's model does not close, and why: the reference's split.
+"""Where the energy budget of MUSEN's model did not close, and why: the reference's split.
+
+(It split the budget of the sums MUSEN's law gives at the half-step velocities, the
+plugin's account until 2026-12-25; the plugin now counts each dissipative force as this
+script does, at the full-step velocity: wrapper/run/lammps/plugin/musen_ledger.h, and the
+budget closes, docs/compression.md, "Closure, measured".)
 
 The budget of a run (``energy.csv``, ``wrapper.run.energy``) puts in the platens' work (an
 impact: the initial kinetic energy) and takes out the stored energies (bonds, contacts,
