@@ -7,7 +7,7 @@ default model breakage comes at 20-33 %). So this runs, for each study, complete
 its own agglomerates at the ends and the middle of its sweep (first agglomerate, first
 direction, the study's settings: early stop, 35 %), two at a time as a campaign on the two
 cores would, and projects: hours = sum over studies of runs x mean seconds per run / 2
-workers. Prints JSON (seconds per run, the projection, the 24 h target).
+workers. Prints JSON (seconds per run, the projection, the 10 h target of issue 31).
 
     .venv/bin/python benchmarks/bench_paper_campaign.py [--workers 2] [--profile default]
 """
@@ -68,7 +68,7 @@ def main() -> None:
             "profile": args.profile or "the studies' own (default)",
             "studies": per_study,
             "projected_hours_for_4800_runs": hours,
-            "target_hours": 24.0,
+            "target_hours": 10.0,  # issue 31 (24 h before the compiled contact law)
         }, indent=2))
     finally:
         shutil.rmtree(work, ignore_errors=True)
