@@ -114,3 +114,25 @@ def test_a_pair_rolling_torque_takes_out_the_spin_energy_exactly(tmp_path):
     gap = D - 2e-5
     folder = plugin_folder(tmp_path, "two.data", bpm_data([(D, 0.0, -gap / 2, 0.0), (D, 0.0, gap / 2, 0.0)]))
     _check(_lmp(folder, _pair_deck(overlap=2e-5, mur=0.1, steps=1000)))
+
+
+@pytest.mark.parametrize("walls", [True, False], ids=["walls", "pair"])
+def test_an_integrator_defined_later_gets_its_kick_predicted(tmp_path, walls):
+    # The ledger settles at final_integrate, after the integrator's final kick. An
+    # integrator defined again after the first run comes after the pair style's state fix
+    # and the wall fix in the fix list: its kick is then predicted (v + dt f / 2m,
+    # w + dt t / 2I). Same motion, same energies.
+    if walls:
+        folder = plugin_folder(tmp_path, "one.data", bpm_data([(D, 0.0, 0.0, 0.0)]))
+        deck = _squeezed_deck(overlap=1e-5, mur=0.1, steps=1000)
+    else:
+        gap = D - 2e-5
+        folder = plugin_folder(tmp_path, "two.data", bpm_data([(D, 0.0, -gap / 2, 0.0), (D, 0.0, gap / 2, 0.0)]))
+        deck = _pair_deck(overlap=2e-5, mur=0.1, steps=1000)
+    straight = _lmp(folder, deck)
+    again = _lmp(folder, deck.replace("run 1000\n", "run 300\nunfix integrate\nfix integrate all musen/nve\nrun 700\n"))
+    # the spin and its energy to the bit (the integrator has no state)
+    np.testing.assert_array_equal(again[-1, [1, 2, 3]], straight[-1, [1, 2, 3]])
+    # the rolling sum, with the kick predicted after step 300, to round-off
+    assert again[-1, 4] == pytest.approx(straight[-1, 4], rel=1e-12)
+    assert straight[-1, 4] > 0.9 * straight[0, 1]
