@@ -179,7 +179,10 @@ void BondMusenElastic::coeff(int narg, char **arg)
     count++;
   }
   if (count == 0) error->all(FLERR, "Incorrect args for bond coefficients");
-  count_first_lengths();
+  // a type with L0 NULL switches the first-length check on (counting all types again at
+  // every bond_coeff would be quadratic in the types: a deck gives each bond its own);
+  // a NULL later given a value leaves it on, which costs a comparison per bond and no more
+  if (v[3] == 0.0) first_lengths = 1;
 }
 
 void BondMusenElastic::count_first_lengths()

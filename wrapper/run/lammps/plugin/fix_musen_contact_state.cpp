@@ -20,7 +20,7 @@ using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
-    last_natoms(-1), ledger(nullptr), ledger_step(-1), ledger_rows(0), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
+    last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
     nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/CONTACT/STATE command (internal fix)");
@@ -60,10 +60,10 @@ void FixMusenContactState::init()
 void FixMusenContactState::final_integrate()
 {
   if (ledger_step != update->ntimestep) return;
-  musen::ledger::settle(ledger, nullptr, ledger_rows, atom->v, atom->omega, atom->f, atom->torque, atom->rmass,
-                        atom->radius, atom->mask, pending, 0.5 * update->dt * force->ftm2v, update->dt, spring_now,
-                        spring_stored, sums);
-  ledger_rows = 0;
+  musen::ledger::settle(ledger, ledger_rows.data(), (int) ledger_rows.size(), atom->v, atom->omega, atom->f,
+                        atom->torque, atom->rmass, atom->radius, atom->mask, pending,
+                        0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored, sums);
+  ledger_rows.clear();
   ledger_step = -1;
   // the pair style's extra vector (compute pair) holds the sums to the end of this step
   Pair *pair = force->pair_match("musen/hertz-mindlin", 1);

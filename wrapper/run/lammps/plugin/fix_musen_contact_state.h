@@ -23,6 +23,8 @@
 
 #include "fix.h"
 
+#include <vector>
+
 namespace LAMMPS_NS {
 
 class FixMusenContactState : public Fix {
@@ -72,11 +74,11 @@ class FixMusenContactState : public Fix {
   // The pair style's dissipative forces and torques of this step, per owned atom
   // (musen_ledger.h), settled into `sums` by final_integrate with the full-step velocities;
   // `ledger_step` is the step they belong to. Within one step only: not exchanged.
-  // The rows are zero between steps: the pair style fills those of its owned atoms
-  // (`ledger_rows` of them), final_integrate settles and clears them.
+  // The rows are zero between steps: the pair style fills those of its owned atoms that
+  // touch another (`ledger_rows`), final_integrate settles and clears them.
   double **ledger;
   bigint ledger_step;
-  int ledger_rows;
+  std::vector<int> ledger_rows;    // the owned atoms whose rows this step filled (repeats allowed)
   // this rank's share of the tangential springs' stored energy, (1/2) Kt |u_t|^2 [J]:
   // this step's (the pair style sums it) and when the ledger was last settled
   double spring_now, spring_stored;

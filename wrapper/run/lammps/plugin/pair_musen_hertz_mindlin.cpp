@@ -23,6 +23,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <vector>
 
 using namespace LAMMPS_NS;
 
@@ -257,10 +258,9 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   double spring = 0.0;    // this rank's share of the tangential springs' energy [J]
   // (zero between steps: the state fix clears what it settles; a setup fills it too, for
   // the rolling cap, and clears it after)
-  if (advance) {
-    state->ledger_step = update->ntimestep;
-    state->ledger_rows = nlocal;
-  }
+  std::vector<int> &rows = state->ledger_rows;
+  rows.clear();
+  if (advance) state->ledger_step = update->ntimestep;
 
   double *u_all = state->pairstore;
   int *first = state->first;
@@ -396,6 +396,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         double tsm[3];
         cross(n, fspring, tsm);
         if (s < nlocal) {
+          rows.push_back(s);
           double *row = ledger[s];
           ledger::add3(row, ledger::NORMAL, fdn);
           if (!slides) {
@@ -407,6 +408,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
           ledger::add3(row, ledger::SPRING_TORQUE, tsm, r1);
         }
         if (d < nlocal) {
+          rows.push_back(d);
           double *row = ledger[d];
           ledger::add3(row, ledger::NORMAL, fdn, -1.0);
           if (!slides) {
@@ -439,7 +441,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   // rolling_cap: each sphere's rolling torque of this step, scaled to stop its spin at most
   if (cap) {
     const double none[3] = {0.0, 0.0, 0.0};
-    for (int i = 0; i < nlocal; i++) {
+    for (int i = 0; i < nlocal; i++) {    // (rows lists a sphere once per contact)
       double *roll = ledger[i] + ledger::ROLLING;
       const double scale = ledger::rolling_cap(roll, none, omega[i], rmass[i], radius[i], dt);
       for (int k = 0; k < 3; k++) {
@@ -449,7 +451,10 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
     }
   }
 
-  if (!advance) ledger::clear(ledger, nullptr, nlocal);
+  if (!advance) {
+    ledger::clear(ledger, rows.data(), (int) rows.size());
+    rows.clear();
+  }
 
   // the springs' energy: this step's, settled by the state fix; a setup that does not
   // continue the last step starts the account from the energy they store now
