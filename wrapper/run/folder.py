@@ -108,20 +108,31 @@ def _stage_owner_gone(stage: Path) -> bool:
     return False
 
 
-def remove_dead_stages(out_dir: Path) -> list[Path]:
-    """Remove the stage folders beside ``out_dir`` (``.NAME.xxxxxxxx.tmp``) whose builder
-    was killed (SIGKILL, a crash, a power cut): they hold half a run that nothing will
-    finish. Returns what was removed."""
+def dead_stages(out_dir: Path) -> list[Path]:
+    """The stage folders beside ``out_dir`` (``.NAME.xxxxxxxx.tmp``) whose builder was
+    killed (SIGKILL, a crash, a power cut)."""
     out_dir = Path(out_dir)
     parent = out_dir.resolve().parent
-    removed = []
     if not parent.is_dir():
-        return removed
-    for stage in parent.glob(f".{out_dir.name}.*.tmp"):
-        if stage.is_dir() and len(stage.name) == len(out_dir.name) + 14 and _stage_owner_gone(stage):
-            shutil.rmtree(stage, ignore_errors=True)
-            removed.append(stage)
+        return []
+    return [stage for stage in parent.glob(f".{out_dir.name}.*.tmp")
+            if stage.is_dir() and len(stage.name) == len(out_dir.name) + 14 and _stage_owner_gone(stage)]
+
+
+def remove_dead_stages(out_dir: Path) -> list[Path]:
+    """Remove the stages of killed builders beside ``out_dir`` (:func:`dead_stages`):
+    they hold half a run that nothing will finish (unless resumed from a checkpoint,
+    ``wrapper.run.resume``, first). Returns what was removed."""
+    removed = dead_stages(out_dir)
+    for stage in removed:
+        shutil.rmtree(stage, ignore_errors=True)
     return removed
+
+
+def running_record(record: dict[str, Any]) -> str:
+    """``run.json`` of a stage at work: ``record`` with ``"status": "running"`` and the
+    builder's process id and host (:func:`_stage_owner_gone` tells a killed one)."""
+    return json_text({**record, "status": "running", "stage_pid": os.getpid(), "stage_host": socket.gethostname()})
 
 
 def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Path], None],
@@ -147,8 +158,7 @@ def build_run_folder(out_dir: Path, record: dict[str, Any], write: Callable[[Pat
         stage = new_stage(out_dir)
     try:
         # First: a stage killed while its inputs are written is known for a killed one too.
-        write_text_atomic(stage / RUN_JSON, json_text({**record, "status": "running", "stage_pid": os.getpid(),
-                                                       "stage_host": socket.gethostname()}))
+        write_text_atomic(stage / RUN_JSON, running_record(record))
         write(stage)
         started = time.time()
         try:

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -32,10 +31,11 @@ from wrapper import __version__
 from wrapper.deck.records import settings_from_record
 from wrapper.deck.settings import SimulationSettings, unit_direction
 from wrapper.errors import ParameterError
-from wrapper.fileio import check_replaceable, json_text, write_text_atomic
+from wrapper.fileio import check_replaceable, json_text, new_stage, write_text_atomic
 from wrapper.identity import code_identity
 from wrapper.microstructure.io import read_agglomerate
-from wrapper.run.folder import RUN_JSON, _stage_owner_gone, agglomerate_record, build_run_folder, read_run_json
+from wrapper.run.folder import (RUN_JSON, _stage_owner_gone, agglomerate_record, build_run_folder, dead_stages,
+                                 read_run_json, running_record)
 from wrapper.run.lammps.checkpoint import Checkpoint
 
 #: The name each test's command has (for the messages).
@@ -53,20 +53,12 @@ class Resumable:
     stage: bool
 
 
-def _stages(run_dir: Path) -> list[Path]:
-    parent = run_dir.resolve().parent
-    if not parent.is_dir():
-        return []
-    return [p for p in parent.glob(f".{run_dir.name}.*.tmp")
-            if p.is_dir() and len(p.name) == len(run_dir.name) + 14 and _stage_owner_gone(p)]
-
-
 def find_resumable(run_dir: str | Path) -> Resumable:
     """The latest checkpoint of the run ``run_dir`` (a stage of it whose builder was
     killed, or the folder itself if it did not finish), else ParameterError."""
     run_dir = Path(run_dir)
     found: list[Resumable] = []
-    for stage in _stages(run_dir):
+    for stage in dead_stages(run_dir):
         ck = Checkpoint.read(stage)
         record = read_run_json(stage)
         if ck is not None and record is not None:
@@ -107,11 +99,8 @@ def _take_over(run_dir: Path, record: dict[str, Any]) -> Path:
     """Move the unfinished run folder ``run_dir`` into a stage beside it (its run.json first
     marked ``running`` by this process, so that a kill from here on leaves a stage the
     next --resume finds); return the stage."""
-    import socket
-
-    write_text_atomic(run_dir / RUN_JSON, json_text({**record, "status": "running", "stage_pid": os.getpid(),
-                                                      "stage_host": socket.gethostname()}))
-    stage = Path(tempfile.mkdtemp(dir=run_dir.resolve().parent, prefix=f".{run_dir.name}.", suffix=".tmp"))
+    write_text_atomic(run_dir / RUN_JSON, running_record(record))
+    stage = new_stage(run_dir)  # a free name beside it, taken by the folder itself
     os.rmdir(stage)
     os.rename(run_dir, stage)
     return stage
