@@ -19,6 +19,18 @@ def paper_agglomerate(core_mixing: float, seed: int):
     return generate_agglomerate(params, seed)
 
 
+@pytest.fixture(scope="module")
+def agg_dir(tmp_path_factory, request):
+    """The SMALL agglomerate of seed 1 (tests/lammps_cases.py) as `generate` writes it, in a
+    folder of the module's own (runs of the module go beside it)."""
+    from lammps_cases import SMALL
+    from wrapper.microstructure.io import write_agglomerate
+
+    folder = tmp_path_factory.mktemp(request.module.__name__.removeprefix("test_")) / "agg"
+    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
+    return folder
+
+
 @pytest.fixture(params=[0.0, 0.3, 0.5, 1.0], ids=lambda m: f"mC={m}")
 def core_mixing(request):
     return request.param

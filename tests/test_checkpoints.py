@@ -71,13 +71,6 @@ def _same(a: Path, b: Path, names=RESULTS) -> None:
 
 
 @pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("checkpoints") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
-
-
-@pytest.fixture(scope="module")
 def uninterrupted(agg_dir):
     """The run that never stopped, with checkpoints, and the same without."""
     base = agg_dir.parent

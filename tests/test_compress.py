@@ -11,22 +11,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lammps_cases import SMALL
-from wrapper import generate_agglomerate
 from wrapper.analysis.fragments import fragment_labels, fragment_state
 from wrapper.deck.settings import SimulationSettings
-from wrapper.microstructure.io import read_agglomerate, write_agglomerate
+from wrapper.microstructure.io import read_agglomerate
 from wrapper.run import LammpsError, compress
 from wrapper.run.lammps.loader import lmp_executable
 
 FAST = SimulationSettings().replace("compression", speed=1.0, max_deformation=0.2)
-
-
-@pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("lammps") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
 
 
 @pytest.fixture(scope="module")

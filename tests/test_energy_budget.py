@@ -20,12 +20,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lammps_cases import PLUGIN_HEAD, SMALL, bpm_data, plugin_folder
-from wrapper import generate_agglomerate
+from lammps_cases import PLUGIN_HEAD, bpm_data, plugin_folder
 from wrapper.cli import main
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import DataError
-from wrapper.microstructure.io import write_agglomerate
 from wrapper.run import compress, impact
 from wrapper.run.energy import (BUDGET_COLUMNS, COMPRESSION_COLUMNS, ENERGY_CSV, ENERGY_RAW, SINKS, energy_budget,
                                 read_energy_csv, read_energy_raw)
@@ -135,13 +133,6 @@ def _settings(*tables) -> SimulationSettings:
         for section, values in table.items():
             mapping.setdefault(section, {}).update(values)
     return SimulationSettings.from_mapping(mapping)
-
-
-@pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("energy") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
 
 
 @pytest.fixture(scope="module")

@@ -11,24 +11,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lammps_cases import SMALL
-from wrapper import generate_agglomerate
 from wrapper.cli import main
 from wrapper.deck.settings import SimulationSettings
-from wrapper.microstructure.io import read_agglomerate, write_agglomerate
+from wrapper.microstructure.io import read_agglomerate
 from wrapper.run import impact
 from wrapper.run.lammps.deck import render_impact
 from wrapper.run.lammps.loader import lmp_executable
 from wrapper.run.outputs import IMPACT_COLUMNS
 
 QUICK = {"impact": {"velocity": 10.0, "max_time": 2e-4, "settle_time": 2e-5, "sample_time": 1e-6}}
-
-
-@pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("impact") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
 
 
 @pytest.fixture(scope="module")

@@ -21,15 +21,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lammps_cases import SMALL
-from wrapper import generate_agglomerate
 from wrapper.analysis.run_analysis import analyze_run
 from wrapper.cli import main
 from wrapper.run.musen.scene import DEFAULT_SAVING_STEP, render_musen, script_path, script_text
 from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import DataError, ParameterError
-from wrapper.microstructure.io import read_agglomerate, write_agglomerate
+from wrapper.microstructure.io import read_agglomerate
 from wrapper.run.musen.cmusen import MusenError, cmusen_command, run_musen
 from wrapper.run.musen.outputs import import_musen
 from wrapper.run.outputs import BROKEN_COLUMNS
@@ -115,13 +113,6 @@ def test_import_matches_reference(case, tmp_path):
 
 FAST = SimulationSettings().replace("compression", speed=1.0, max_deformation=0.2)
 BREAK_FRACTION = 0.4  # of the run's end time, when the bonds across z = 0 break
-
-
-@pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("musen") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
 
 
 def _musen_time(t: float) -> str:

@@ -12,27 +12,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from lammps_cases import SMALL
-from wrapper import generate_agglomerate
 from wrapper.cli import main
 from wrapper.run.lammps.deck import render_deck
 from wrapper.deck.records import settings_from_record, settings_identity
 from wrapper.deck.settings import SimulationSettings
 from wrapper.errors import ParameterError
-from wrapper.microstructure.io import read_agglomerate, write_agglomerate
+from wrapper.microstructure.io import read_agglomerate
 from wrapper.run import compress
 from wrapper.run.lammps import plugin_build
 from wrapper.run.lammps.loader import lmp_executable
 
 PLUGIN = SimulationSettings()  # the default: the compiled MUSEN models
 FAST = PLUGIN.replace("compression", speed=1.0, max_deformation=0.2)
-
-
-@pytest.fixture(scope="module")
-def agg_dir(tmp_path_factory):
-    folder = tmp_path_factory.mktemp("plugin") / "agg"
-    write_agglomerate(generate_agglomerate(SMALL, 1), folder)
-    return folder
 
 
 @pytest.fixture(scope="module")
