@@ -21,7 +21,7 @@ using namespace FixConst;
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
     last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
-    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), pair(nullptr), atomstate(nullptr)
+    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/CONTACT/STATE command (internal fix)");
   if (!atom->tag_enable) error->all(FLERR, "pair musen/hertz-mindlin needs atom IDs");
@@ -54,7 +54,6 @@ int FixMusenContactState::setmask()
 void FixMusenContactState::init()
 {
   pending = musen::ledger::later_integrators(modify, this);
-  pair = force->pair_match("musen/hertz-mindlin", 1);
 }
 
 // The step's damping and rolling work, with the full-step velocities (musen_ledger.h).
@@ -67,6 +66,7 @@ void FixMusenContactState::final_integrate()
   ledger_rows.clear();
   ledger_step = -1;
   // the pair style's extra vector (compute pair) holds the sums to the end of this step
+  Pair *pair = force->pair_match("musen/hertz-mindlin", 1);
   if (pair && pair->pvector)
     for (int k = 0; k < NSUM; k++) pair->pvector[k] = sums[k];
 }

@@ -33,7 +33,6 @@ class FixMusenContactState : public Fix {
   static constexpr int ENTRY = NVALUE + 1;     // per partner: tag, u_t
   static constexpr int NSUM = 4;               // dissipated energies, see the pair style
   static constexpr int LAST = 6;               // the last step's force and torque
-  static constexpr const char *ID = "MUSEN_CONTACT_STATE";    // the pair style creates it so
 
   FixMusenContactState(class LAMMPS *, int, char **);
   ~FixMusenContactState() override;
@@ -92,7 +91,6 @@ class FixMusenContactState : public Fix {
   long nmax_pair;
   int list_valid;        // 1 if pairstore holds the current state
   int pending;           // group bits of the integrators whose final kick comes after ours
-  class Pair *pair;      // the pair style whose extra vector shows the sums (set by init)
   double **atomstate;    // [nmax][1 + ENTRY * maxpartner]: count, then (tag, u_t) entries
 
   void widen(int);

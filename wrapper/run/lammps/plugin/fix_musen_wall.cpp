@@ -27,8 +27,7 @@ using namespace musen;
 
 FixMusenWall::FixMusenWall(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), nplanes(0), history(nullptr), nmax_hist(0), width(0), local_elastic(0.0), total_valid(0),
-    last_step(-1), last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), pending(0), cap(0),
-    contact(nullptr)
+    last_step(-1), last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), pending(0), cap(0)
 {
   const char *usage =
       "fix ID group musen/wall E* G* e mu_s mu_r plane x|y|z lo|hi POS [velocity V] ... [rolling_cap yes|no]";
@@ -119,11 +118,6 @@ void FixMusenWall::init()
   if (update->whichflag == 2)
     error->all(FLERR, "Fix musen/wall cannot be minimized: its tangential force depends on the path; use run");
   pending = ledger::later_integrators(modify, this);
-  // the contact history of pair_style musen/hertz-mindlin, where that is the pair style
-  // (its init, which creates the fix, comes before the fixes')
-  contact = force->pair_match("musen/hertz-mindlin", 1)
-      ? dynamic_cast<FixMusenContactState *>(modify->get_fix_by_id(FixMusenContactState::ID))
-      : nullptr;
 }
 
 // The step's damping and rolling work, with the full-step velocities (musen_ledger.h).
@@ -188,7 +182,11 @@ void FixMusenWall::apply(bool advance)
   touched.clear();
   if (advance) ledger_step = update->ntimestep;
   // with the cap, the pair style's rolling torques of this step count against it too
-  double **pair_rows = cap && contact ? contact->ledger : nullptr;
+  double **pair_rows = nullptr;
+  if (cap) {
+    auto *contact = dynamic_cast<FixMusenContactState *>(modify->get_fix_by_id("MUSEN_CONTACT_STATE"));
+    if (contact && force->pair_match("musen/hertz-mindlin", 1)) pair_rows = contact->ledger;
+  }
   for (int p = 0; p < nplanes; p++)
     for (int k = 0; k < 4; k++) local[PER_PLANE * p + k] = 0.0;    // the work runs on
   local_elastic = 0.0;
@@ -303,13 +301,24 @@ void FixMusenWall::apply(bool advance)
         // part F . V dt of it is the moving plane's (musen_ledger.h). A sphere touching
         // two planes is listed twice: its row is settled once, then zero.
         touched.push_back(i);
+        double *row = ledger[i];
         const double fdn[3] = {nvec[0] * fd, nvec[1] * fd, nvec[2] * fd};
-        double tdm[3] = {0.0, 0.0, 0.0};
-        if (!slides) cross(nvec, ftd, tdm);
+        ledger::add3(row, ledger::NORMAL, fdn);
+        row[ledger::NORMAL_WALL] += dot(fdn, vwall);
+        if (!slides) {
+          double tdm[3];
+          cross(nvec, ftd, tdm);
+          ledger::add3(row, ledger::TANGENTIAL, ftd);
+          ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, -r);
+          row[ledger::TANGENTIAL_WALL] += dot(ftd, vwall);
+        }
+        ledger::add3(row, ledger::ROLLING, roll);
         const double *fspring = slides ? ft : fs;    // the spring's force: capped, or -Kt u_t
         double tsm[3];
         cross(nvec, fspring, tsm);
-        ledger::record(ledger[i], 1.0, -r, fdn, !slides, ftd, tdm, roll, fspring, tsm, vwall);
+        ledger::add3(row, ledger::SPRING, fspring);
+        ledger::add3(row, ledger::SPRING_TORQUE, tsm, -r);
+        row[ledger::SPRING_WALL] += dot(fspring, vwall);
       }
     }
   }
@@ -319,12 +328,11 @@ void FixMusenWall::apply(bool advance)
   }
   // the springs' energy: this step's, settled in final_integrate; a setup that does not
   // continue the last step starts the account from the energy they store now
+  if (advance) spring_now = spring_total;
+  else spring_stored = spring_total;
   if (advance) {
-    spring_now = spring_total;
     last_step = update->ntimestep;
     last_natoms = atom->natoms;
-  } else {
-    spring_stored = spring_total;
   }
   total_valid = 0;
 }

@@ -85,7 +85,6 @@ class FixMusenWall : public Fix {
   double spring_now, spring_stored;    // this rank's share of the springs' (1/2) Kt |u_t|^2 [J]
   int pending;    // group bits of the integrators whose final kick comes after ours
   int cap;        // rolling_cap yes: the rolling torques stop a sphere's spin at most
-  class FixMusenContactState *contact;    // pair musen/hertz-mindlin's state (its ledger), or null
 
   void apply(bool advance);
   bool can_replay() const;

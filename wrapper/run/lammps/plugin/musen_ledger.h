@@ -52,34 +52,6 @@ inline void add3(double *row, int at, const double *v, double scale = 1.0)
   row[at + 2] += scale * v[2];
 }
 
-// One contact's dissipative forces and torques (and its tangential spring's) on one
-// sphere, added to the sphere's row: `sign` +1 or -1, the side of the contact the forces
-// act on; `arm` the torques' lever (the torques are arm n x F, `tdm` and `tsm` being
-// n x F_d,t and n x F_spring); `damped` false where the contact slides (no tangential
-// damping then); `vwall` the wall's velocity, for the part of the work the moving wall
-// supplies (null for a sphere pair).
-inline void record(double *row, double sign, double arm, const double *fdn, bool damped, const double *ftd,
-                   const double *tdm, const double *roll, const double *fspring, const double *tsm,
-                   const double *vwall)
-{
-  add3(row, NORMAL, fdn, sign);
-  if (damped) {
-    add3(row, TANGENTIAL, ftd, sign);
-    add3(row, TANGENTIAL_TORQUE, tdm, arm);
-  }
-  add3(row, ROLLING, roll);
-  add3(row, SPRING, fspring, sign);
-  add3(row, SPRING_TORQUE, tsm, arm);
-  if (vwall) {
-    const auto power = [vwall, sign](const double *force) {
-      return sign * (force[0] * vwall[0] + force[1] * vwall[1] + force[2] * vwall[2]);
-    };
-    row[NORMAL_WALL] += power(fdn);
-    if (damped) row[TANGENTIAL_WALL] += power(ftd);
-    row[SPRING_WALL] += power(fspring);
-  }
-}
-
 // The rows of the spheres settled into the running sums of dissipated energy [J] and
 // cleared for the next step (one pass: the rows are zero between steps): the spheres
 // `list[0..n)`, or the first n where list is null. sums[0] normal damping, sums[1]

@@ -27,6 +27,9 @@
 
 using namespace LAMMPS_NS;
 
+namespace {
+const char *STATE_ID = "MUSEN_CONTACT_STATE";
+}    // namespace
 using namespace musen;
 
 PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
@@ -43,7 +46,7 @@ PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
   nextra = FixMusenContactState::NSUM;
   pvector = new double[nextra];
   for (int k = 0; k < nextra; k++) pvector[k] = 0.0;
-  id_state = utils::strdup(FixMusenContactState::ID);
+  id_state = utils::strdup(STATE_ID);
 }
 
 PairMusenHertzMindlin::~PairMusenHertzMindlin()
@@ -394,22 +397,40 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         cross(n, fspring, tsm);
         if (s < nlocal) {
           rows.push_back(s);
-          ledger::record(ledger[s], 1.0, r1, fdn, !slides, ftd, tdm, roll1, fspring, tsm, nullptr);
+          double *row = ledger[s];
+          ledger::add3(row, ledger::NORMAL, fdn);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r1);
+          }
+          ledger::add3(row, ledger::ROLLING, roll1);
+          ledger::add3(row, ledger::SPRING, fspring);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r1);
         }
         if (d < nlocal) {
           rows.push_back(d);
-          ledger::record(ledger[d], -1.0, r2, fdn, !slides, ftd, tdm, roll2, fspring, tsm, nullptr);
+          double *row = ledger[d];
+          ledger::add3(row, ledger::NORMAL, fdn, -1.0);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd, -1.0);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r2);
+          }
+          ledger::add3(row, ledger::ROLLING, roll2);
+          ledger::add3(row, ledger::SPRING, fspring, -1.0);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r2);
         }
       }
-      // the tangential spring's stored energy, (1/2) kt |u_t|^2 (a pair with a ghost is
-      // computed by both ranks with newton_pair off: half each)
-      const double *us = advance ? ut : u;
-      const double e_spring = 0.5 * kt * dot(us, us);
-      spring += ((newton_pair || j < nlocal) ? 1.0 : 0.5) * e_spring;
+      // the spring's stored energy (a pair with a ghost is computed by both ranks with
+      // newton_pair off: half each)
+      {
+        const double *us = advance ? ut : u;
+        spring += ((newton_pair || j < nlocal) ? 0.5 : 0.25) * kt * dot(us, us);
+      }
       if (evflag) {
         // the elastic energy of the contact as it is stored: Hertz's (2/5) F delta and
-        // the tangential spring's
-        const double evdwl = eflag ? (2.0 / 5.0) * fabs(fc) * overlap + e_spring : 0.0;
+        // the tangential spring's (1/2) kt |u_t|^2
+        const double *us = advance ? ut : u;
+        const double evdwl = eflag ? (2.0 / 5.0) * fabs(fc) * overlap + 0.5 * kt * dot(us, us) : 0.0;
         const double sign = s == i ? 1.0 : -1.0;    // force on i
         ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, sign * total[0], sign * total[1], sign * total[2],
                      -d0, -d1, -d2);
