@@ -57,7 +57,7 @@ BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
     sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), listends(nullptr),
     nmax_listcoef(0),
-    listcoef_stamp(-1), first_lengths(0), breakage(1),
+    listcoef_stamp(-1), first_lengths(0), fresh_possible(1), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch), entry_of(new std::unordered_map<long long, int>), entry_stamp(-1)
 {
@@ -508,8 +508,12 @@ void BondMusenElastic::compute(int eflag, int vflag)
       c[7][n] = tau[type];
     }
     listcoef_stamp = state->list_stamp;
+    fresh_possible = 1;
   }
 
+  // (each bond of the list advanced below gets its PrevBond, the current bond vector, which
+  // is never zero: after a step that advances, no bond of this list is fresh)
+  const int fresh_after = advance ? 0 : fresh_possible;
   for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
     const int nb = nbondlist - first < BondBatch::SIZE ? nbondlist - first : BondBatch::SIZE;
     // gather: the batch's ends' positions, velocities and spins; its state and
@@ -530,7 +534,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
         B.wr[k][b] = wr[k];
       }
       // First evaluation (t = 0): MUSEN starts from a zero state.
-      B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
+      B.fresh[b] = fresh_possible && store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
       any_fresh |= B.fresh[b] & B.live[b];
       // L0 NULL: a bond evaluated for the first time with it takes its centre distance now
       // as its initial length, kept in its state from then on
@@ -585,6 +589,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
       }
     }
   }
+  fresh_possible = fresh_after;
 }
 
 // write_data: the coefficients (a data file has no place for the bond state, which a

@@ -35,6 +35,9 @@ class BondMusenElastic : public Bond {
   int nmax_listcoef;
   long listcoef_stamp;    // the state fix's list_stamp when listcoef was filled
   int first_lengths;    // 1 if some bond type has L0 NULL
+  // 0 once every bond of the list has been advanced (its PrevBond is set): no bond in it is
+  // in its first evaluation, and the loop need not look (1 again with each new list)
+  int fresh_possible;
   int breakage;    // MUSEN's CONSIDER_BREAKAGE: 0 none, 1 standard, 2 alternative
   char *id_state, *id_broken;
   int broken_every;

@@ -21,7 +21,8 @@ using namespace FixConst;
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
     last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
-    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr)
+    nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr),
+    ledger_listed(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/CONTACT/STATE command (internal fix)");
   if (!atom->tag_enable) error->all(FLERR, "pair musen/hertz-mindlin needs atom IDs");
@@ -42,6 +43,7 @@ FixMusenContactState::~FixMusenContactState()
   memory->destroy(atomstate);
   memory->destroy(lastft);
   memory->destroy(ledger);
+  memory->destroy(ledger_listed);
   memory->destroy(first);
   memory->sfree(pairstore);
 }
@@ -63,7 +65,7 @@ void FixMusenContactState::final_integrate()
   musen::ledger::settle(ledger, ledger_rows.data(), (int) ledger_rows.size(), atom->v, atom->omega, atom->f,
                         atom->torque, atom->rmass, atom->radius, atom->mask, pending,
                         0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored, sums);
-  ledger_rows.clear();
+  ledger_forget();
   ledger_step = -1;
   // the pair style's extra vector (compute pair) holds the sums to the end of this step
   Pair *pair = force->pair_match("musen/hertz-mindlin", 1);
@@ -202,7 +204,9 @@ void FixMusenContactState::grow_arrays(int nmax)
   memory->grow(atomstate, nmax, width, "musen/contact/state:atomstate");
   memory->grow(lastft, nmax, LAST, "musen/contact/state:lastft");
   memory->grow(ledger, nmax, musen::ledger::WIDTH, "musen/contact/state:ledger");
+  memory->grow(ledger_listed, nmax, "musen/contact/state:ledger_listed");
   for (int i = nmax_atom; i < nmax; i++) {
+    ledger_listed[i] = 0;
     for (int k = 0; k < width; k++) atomstate[i][k] = 0.0;
     for (int k = 0; k < LAST; k++) lastft[i][k] = 0.0;
     for (int k = 0; k < musen::ledger::WIDTH; k++) ledger[i][k] = 0.0;
@@ -305,6 +309,7 @@ int FixMusenContactState::maxsize_restart()
 
 double FixMusenContactState::memory_usage()
 {
-  return (double) nmax_atom * (LAST + musen::ledger::WIDTH + 1 + ENTRY * maxpartner) * sizeof(double) + (double) nmax_pair * NVALUE * sizeof(double) +
+  return (double) nmax_atom * (LAST + musen::ledger::WIDTH + 1 + ENTRY * maxpartner) * sizeof(double) +
+      (double) nmax_atom * sizeof(int) + (double) nmax_pair * NVALUE * sizeof(double) +
       (double) nmax_first * sizeof(int);
 }

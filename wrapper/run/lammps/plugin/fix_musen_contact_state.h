@@ -78,7 +78,21 @@ class FixMusenContactState : public Fix {
   // touch another (`ledger_rows`), final_integrate settles and clears them.
   double **ledger;
   bigint ledger_step;
-  std::vector<int> ledger_rows;    // the owned atoms whose rows this step filled (repeats allowed)
+  std::vector<int> ledger_rows;    // the owned atoms whose rows this step filled, each once
+  // atom i's row is to be filled: listed once, in the order first touched (a sphere has
+  // several contacts; settling a row per contact cost a tenth of a late step)
+  void ledger_touch(int i)
+  {
+    if (ledger_listed[i]) return;
+    ledger_listed[i] = 1;
+    ledger_rows.push_back(i);
+  }
+  // the list emptied (its rows settled or cleared)
+  void ledger_forget()
+  {
+    for (const int i : ledger_rows) ledger_listed[i] = 0;
+    ledger_rows.clear();
+  }
   // this rank's share of the tangential springs' stored energy, (1/2) Kt |u_t|^2 [J]:
   // this step's (the pair style sums it) and when the ledger was last settled
   double spring_now, spring_stored;
@@ -92,6 +106,7 @@ class FixMusenContactState : public Fix {
   int list_valid;        // 1 if pairstore holds the current state
   int pending;           // group bits of the integrators whose final kick comes after ours
   double **atomstate;    // [nmax][1 + ENTRY * maxpartner]: count, then (tag, u_t) entries
+  int *ledger_listed;    // [nmax]: 1 where the atom is in ledger_rows (0 between steps)
 
   void widen(int);
   void append(int i, tagint partner, const double *u);

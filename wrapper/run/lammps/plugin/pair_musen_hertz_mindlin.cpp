@@ -32,9 +32,193 @@ const char *STATE_ID = "MUSEN_CONTACT_STATE";
 }    // namespace
 using namespace musen;
 
+namespace LAMMPS_NS {
+// One batch of touching pairs in columns (structure of arrays): what the contact kernel
+// reads and writes. s is MUSEN's src sphere (the lower atom id), d its dst.
+struct ContactBatch {
+  static constexpr int SIZE = 32;
+  int s[SIZE], d[SIZE], i[SIZE], j[SIZE];    // the spheres; i, j: the list's pair
+  double *u[SIZE];                           // the pair's carried tangential overlap
+  alignas(64) double cv[3][SIZE];            // x_d - x_s [m]
+  alignas(64) double dij[3][SIZE];           // x_j - x_i [m] (the virial's)
+  alignas(64) double vs[3][SIZE], vd[3][SIZE], ws[3][SIZE], wd[3][SIZE];
+  alignas(64) double r1[SIZE], r2[SIZE], ms[SIZE], md[SIZE];
+  alignas(64) double uold[3][SIZE];
+  alignas(64) double estar[SIZE], gstar[SIZE], alpha[SIZE], mus[SIZE], mur[SIZE];
+  // out
+  alignas(64) double total[3][SIZE];     // force on s [N]
+  alignas(64) double nft[3][SIZE];       // n x F_t [N]
+  alignas(64) double roll1[3][SIZE], roll2[3][SIZE];    // rolling torques on s and d [N m]
+  alignas(64) double ut[3][SIZE];        // the new tangential overlap [m]
+  alignas(64) double fdn[3][SIZE], ftd[3][SIZE], tdm[3][SIZE], fspring[3][SIZE], tsm[3][SIZE];
+  alignas(64) double fc[SIZE], overlap[SIZE], kt[SIZE];
+  int slides[SIZE];
+};
+}    // namespace LAMMPS_NS
+
+namespace {
+// CModelPPHertzMindlin::CalculatePP for each pair of the batch, every operation in the
+// order of the scalar code (advance_overlap, rolling_torque in musen_vector.h), its
+// branches as selects, so that the compiler computes several pairs at once and each gets
+// the bits of the plain loop (no FMA, which would round differently). The selects need
+// no-trapping-math (else GCC keeps an operation whose result one side of a select drops
+// behind a branch, in case it traps); it changes no value: IEEE arithmetic without traps.
+#define MUSEN_CONTACT_OPTIONS optimize("no-trapping-math")
+inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(ContactBatch &B, const int nb, const double dt)
+{
+#pragma GCC ivdep
+  for (int b = 0; b < nb; b++) {
+    const double r1 = B.r1[b], r2 = B.r2[b];
+    const double cv0 = B.cv[0][b], cv1 = B.cv[1][b], cv2 = B.cv[2][b];
+    const double squared = cv0 * cv0 + cv1 * cv1 + cv2 * cv2;
+    const double len = sqrt(squared);
+    const double overlap = r1 + r2 - len;    // dNormalOverlap
+    const double req = r1 * r2 / (r1 + r2);    // dEquivRadius
+    const double meq = B.ms[b] * B.md[b] / (B.ms[b] + B.md[b]);    // dEquivMass
+    const double c1 = r1 / (r1 + r2), c2 = -r2 / (r1 + r2);
+    const double rc10 = cv0 * c1, rc11 = cv1 * c1, rc12 = cv2 * c1;
+    const double rc20 = cv0 * c2, rc21 = cv1 * c2, rc22 = cv2 * c2;
+    const double n0 = cv0 / len, n1 = cv1 / len, n2 = cv2 / len;    // Normalized()
+    const double w10 = B.ws[0][b], w11 = B.ws[1][b], w12 = B.ws[2][b];
+    const double w20 = B.wd[0][b], w21 = B.wd[1][b], w22 = B.wd[2][b];
+    // normal and tangential relative velocity: (v_d + w_d x rc2) - (v_s + w_s x rc1)
+    const double a0 = w21 * rc22 - w22 * rc21, a1 = w22 * rc20 - w20 * rc22, a2 = w20 * rc21 - w21 * rc20;
+    const double b0 = w11 * rc12 - w12 * rc11, b1 = w12 * rc10 - w10 * rc12, b2 = w10 * rc11 - w11 * rc10;
+    const double rel0 = (B.vd[0][b] + a0) - (B.vs[0][b] + b0);
+    const double rel1 = (B.vd[1][b] + a1) - (B.vs[1][b] + b1);
+    const double rel2 = (B.vd[2][b] + a2) - (B.vs[2][b] + b2);
+    const double vn = n0 * rel0 + n1 * rel1 + n2 * rel2;
+    const double tv0 = rel0 - vn * n0, tv1 = rel1 - vn * n1, tv2 = rel2 - vn * n2;
+
+    // radius of the contact area
+    const double area_r = sqrt(req * overlap);
+
+    // normal force with damping
+    const double a = B.alpha[b];
+    const double kn = 2 * B.estar[b] * area_r;
+    const double fc = -overlap * kn * 2. / 3.;
+    const double fd = -musen::SQRT_5_6_2 * a * vn * sqrt(kn * meq);
+    const double fn = fc + fd;
+
+    // rotate old tangential overlap, calculate new tangential overlap (advance_overlap)
+    const double u0 = B.uold[0][b], u1 = B.uold[1][b], u2 = B.uold[2][b];
+    const double nu = n0 * u0 + n1 * u1 + n2 * u2;
+    double rot0 = u0 - n0 * nu, rot1 = u1 - n1 * nu, rot2 = u2 - n2 * nu;
+    const int rot_significant = (fabs(rot0) > musen::MIN_SIGNIFICANT) | (fabs(rot1) > musen::MIN_SIGNIFICANT) |
+        (fabs(rot2) > musen::MIN_SIGNIFICANT);
+    const double rscale = sqrt(u0 * u0 + u1 * u1 + u2 * u2) / sqrt(rot0 * rot0 + rot1 * rot1 + rot2 * rot2);
+    // (both sides computed, then chosen: a select, not a branch)
+    const double rs0 = rot0 * rscale, rs1 = rot1 * rscale, rs2 = rot2 * rscale;
+    rot0 = rot_significant ? rs0 : rot0;
+    rot1 = rot_significant ? rs1 : rot1;
+    rot2 = rot_significant ? rs2 : rot2;
+    double ut0 = rot0 + tv0 * dt, ut1 = rot1 + tv1 * dt, ut2 = rot2 + tv2 * dt;
+
+    // tangential force with damping
+    const double kt = 8 * B.gstar[b] * area_r;
+    const double fs0 = ut0 * kt, fs1 = ut1 * kt, fs2 = ut2 * kt;
+    const double ctd = -musen::SQRT_5_6_2 * a * sqrt(kt * meq);
+    const double ftd0 = tv0 * ctd, ftd1 = tv1 * ctd, ftd2 = tv2 * ctd;
+
+    // check slipping condition and calculate total tangential force
+    const double fs_len = sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2);
+    const double friction = B.mus[b] * fabs(fn);
+    const int slides = fs_len > friction;
+    const double fslide0 = fs0 * friction / fs_len, fslide1 = fs1 * friction / fs_len,
+                 fslide2 = fs2 * friction / fs_len;
+    const double fstick0 = fs0 + ftd0, fstick1 = fs1 + ftd1, fstick2 = fs2 + ftd2;
+    const double uslide0 = fslide0 / kt, uslide1 = fslide1 / kt, uslide2 = fslide2 / kt;
+    const double ft0 = slides ? fslide0 : fstick0;
+    const double ft1 = slides ? fslide1 : fstick1;
+    const double ft2 = slides ? fslide2 : fstick2;
+    ut0 = slides ? uslide0 : ut0;
+    ut1 = slides ? uslide1 : ut1;
+    ut2 = slides ? uslide2 : ut2;
+
+    // rolling torque (rolling_torque; none where mu_r is 0 or the spin not significant)
+    const double mur = B.mur[b];
+    const int sig1 = (fabs(w10) > musen::MIN_SIGNIFICANT) | (fabs(w11) > musen::MIN_SIGNIFICANT) |
+        (fabs(w12) > musen::MIN_SIGNIFICANT);
+    const int sig2 = (fabs(w20) > musen::MIN_SIGNIFICANT) | (fabs(w21) > musen::MIN_SIGNIFICANT) |
+        (fabs(w22) > musen::MIN_SIGNIFICANT);
+    const int roll_on = mur != 0.0;
+    const double scale1 = -mur * fabs(fc) * r1 / sqrt(w10 * w10 + w11 * w11 + w12 * w12);
+    const double scale2 = -mur * fabs(fc) * r2 / sqrt(w20 * w20 + w21 * w21 + w22 * w22);
+    const int on1 = roll_on & sig1, on2 = roll_on & sig2;
+    const double q10 = w10 * scale1, q11 = w11 * scale1, q12 = w12 * scale1;
+    const double q20 = w20 * scale2, q21 = w21 * scale2, q22 = w22 * scale2;
+    B.roll1[0][b] = on1 ? q10 : 0.0;
+    B.roll1[1][b] = on1 ? q11 : 0.0;
+    B.roll1[2][b] = on1 ? q12 : 0.0;
+    B.roll2[0][b] = on2 ? q20 : 0.0;
+    B.roll2[1][b] = on2 ? q21 : 0.0;
+    B.roll2[2][b] = on2 ? q22 : 0.0;
+
+    // final forces and moments
+    B.nft[0][b] = n1 * ft2 - n2 * ft1;
+    B.nft[1][b] = n2 * ft0 - n0 * ft2;
+    B.nft[2][b] = n0 * ft1 - n1 * ft0;
+    B.total[0][b] = n0 * fn + ft0;
+    B.total[1][b] = n1 * fn + ft1;
+    B.total[2][b] = n2 * fn + ft2;
+    B.ut[0][b] = ut0;
+    B.ut[1][b] = ut1;
+    B.ut[2][b] = ut2;
+
+    // for the ledger: the dissipative forces, their moments, the spring's force
+    B.fdn[0][b] = n0 * fd;
+    B.fdn[1][b] = n1 * fd;
+    B.fdn[2][b] = n2 * fd;
+    B.ftd[0][b] = ftd0;
+    B.ftd[1][b] = ftd1;
+    B.ftd[2][b] = ftd2;
+    B.tdm[0][b] = n1 * ftd2 - n2 * ftd1;
+    B.tdm[1][b] = n2 * ftd0 - n0 * ftd2;
+    B.tdm[2][b] = n0 * ftd1 - n1 * ftd0;
+    const double sp0 = slides ? ft0 : fs0, sp1 = slides ? ft1 : fs1, sp2 = slides ? ft2 : fs2;
+    B.fspring[0][b] = sp0;
+    B.fspring[1][b] = sp1;
+    B.fspring[2][b] = sp2;
+    B.tsm[0][b] = n1 * sp2 - n2 * sp1;
+    B.tsm[1][b] = n2 * sp0 - n0 * sp2;
+    B.tsm[2][b] = n0 * sp1 - n1 * sp0;
+    B.fc[b] = fc;
+    B.overlap[b] = overlap;
+    B.kt[b] = kt;
+    B.slides[b] = slides;
+  }
+}
+
+// The same code twice: for processors with AVX2 (4 pairs at once) and without (SSE2, 2).
+#if defined(__GNUC__) && defined(__x86_64__)
+#define MUSEN_HAVE_AVX2_CONTACTS 1
+__attribute__((target("avx2"), MUSEN_CONTACT_OPTIONS)) void contact_batch_avx2(ContactBatch &B, const int nb, const double dt)
+{
+  contact_body(B, nb, dt);
+}
+#endif
+
+__attribute__((MUSEN_CONTACT_OPTIONS)) void contact_batch_plain(ContactBatch &B, const int nb, const double dt)
+{
+  contact_body(B, nb, dt);
+}
+
+void contact_batch(ContactBatch &B, const int nb, const double dt)
+{
+#ifdef MUSEN_HAVE_AVX2_CONTACTS
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) {
+    contact_batch_avx2(B, nb, dt);
+    return;
+  }
+#endif
+  contact_batch_plain(B, nb, dt);
+}
+}    // namespace
+
 PairMusenHertzMindlin::PairMusenHertzMindlin(LAMMPS *lmp) :
     Pair(lmp), estar(nullptr), gstar(nullptr), restitution(nullptr), alpha(nullptr), mu_s(nullptr), mu_r(nullptr),
-    maxrad(nullptr), cap(0), id_state(nullptr), state(nullptr)
+    maxrad(nullptr), cap(0), id_state(nullptr), state(nullptr), batch(new ContactBatch)
 {
   single_enable = 0;          // a contact's force depends on its history
   restartinfo = 1;
@@ -54,6 +238,7 @@ PairMusenHertzMindlin::~PairMusenHertzMindlin()
   if (id_state && modify->get_fix_by_id(id_state)) modify->delete_fix(id_state);
   delete[] id_state;
   delete[] pvector;
+  delete batch;
   if (allocated) {
     memory->destroy(setflag);
     memory->destroy(cutsq);
@@ -258,8 +443,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   double spring = 0.0;    // this rank's share of the tangential springs' energy [J]
   // (zero between steps: the state fix clears what it settles; a setup fills it too, for
   // the rolling cap, and clears it after)
-  std::vector<int> &rows = state->ledger_rows;
-  rows.clear();
+  state->ledger_forget();
   if (advance) state->ledger_step = update->ntimestep;
 
   double *u_all = state->pairstore;
@@ -269,6 +453,98 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   int *ilist = list->ilist;
   int *numneigh = list->numneigh;
   int **firstneigh = list->firstneigh;
+
+  // The touching pairs go in batches to the contact kernel (contact_batch, in columns),
+  // and its results to the spheres in the order of the list, as a plain loop would.
+  ContactBatch &B = *batch;
+  int nb = 0;
+  auto flush = [&]() {
+    contact_batch(B, nb, dt);
+    for (int b = 0; b < nb; b++) {
+      const int s = B.s[b], d = B.d[b], i = B.i[b], j = B.j[b];
+      const double r1 = B.r1[b], r2 = B.r2[b];
+      const double total[3] = {B.total[0][b], B.total[1][b], B.total[2][b]};
+      const double nft[3] = {B.nft[0][b], B.nft[1][b], B.nft[2][b]};
+      const double roll1[3] = {B.roll1[0][b], B.roll1[1][b], B.roll1[2][b]};
+      const double roll2[3] = {B.roll2[0][b], B.roll2[1][b], B.roll2[2][b]};
+      // a ghost sphere gets its share only with newton_pair on (then it goes to its owner);
+      // with it off its own rank computes the pair for it (force->newton may still be on
+      // for the bonds, and would send a ghost's force home again)
+      if (newton_pair || s < nlocal) {
+        f[s][0] += total[0];
+        f[s][1] += total[1];
+        f[s][2] += total[2];
+        torque[s][0] += nft[0] * r1 + (cap ? 0.0 : roll1[0]);
+        torque[s][1] += nft[1] * r1 + (cap ? 0.0 : roll1[1]);
+        torque[s][2] += nft[2] * r1 + (cap ? 0.0 : roll1[2]);
+      }
+      if (newton_pair || d < nlocal) {
+        f[d][0] -= total[0];
+        f[d][1] -= total[1];
+        f[d][2] -= total[2];
+        torque[d][0] += nft[0] * r2 + (cap ? 0.0 : roll2[0]);
+        torque[d][1] += nft[1] * r2 + (cap ? 0.0 : roll2[1]);
+        torque[d][2] += nft[2] * r2 + (cap ? 0.0 : roll2[2]);
+      }
+      const double ut[3] = {B.ut[0][b], B.ut[1][b], B.ut[2][b]};
+      if (advance) {
+        double *u = B.u[b];
+        u[0] = ut[0];
+        u[1] = ut[1];
+        u[2] = ut[2];
+      }
+      {
+        // the dissipative forces and torques on the owned spheres, for their work in the
+        // step's kicks (musen_ledger.h; owned spheres only: where there are ghosts,
+        // newton_pair is off and each rank has its own spheres' pairs)
+        const int slides = B.slides[b];
+        const double fdn[3] = {B.fdn[0][b], B.fdn[1][b], B.fdn[2][b]};
+        const double ftd[3] = {B.ftd[0][b], B.ftd[1][b], B.ftd[2][b]};
+        const double tdm[3] = {B.tdm[0][b], B.tdm[1][b], B.tdm[2][b]};
+        const double fspring[3] = {B.fspring[0][b], B.fspring[1][b], B.fspring[2][b]};
+        const double tsm[3] = {B.tsm[0][b], B.tsm[1][b], B.tsm[2][b]};
+        if (s < nlocal) {
+          state->ledger_touch(s);
+          double *row = ledger[s];
+          ledger::add3(row, ledger::NORMAL, fdn);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r1);
+          }
+          ledger::add3(row, ledger::ROLLING, roll1);
+          ledger::add3(row, ledger::SPRING, fspring);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r1);
+        }
+        if (d < nlocal) {
+          state->ledger_touch(d);
+          double *row = ledger[d];
+          ledger::add3(row, ledger::NORMAL, fdn, -1.0);
+          if (!slides) {
+            ledger::add3(row, ledger::TANGENTIAL, ftd, -1.0);
+            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r2);
+          }
+          ledger::add3(row, ledger::ROLLING, roll2);
+          ledger::add3(row, ledger::SPRING, fspring, -1.0);
+          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r2);
+        }
+      }
+      // the spring's stored energy (a pair with a ghost is computed by both ranks with
+      // newton_pair off: half each)
+      const double kt = B.kt[b];
+      const double us[3] = {advance ? ut[0] : B.uold[0][b], advance ? ut[1] : B.uold[1][b],
+                            advance ? ut[2] : B.uold[2][b]};
+      spring += ((newton_pair || j < nlocal) ? 0.5 : 0.25) * kt * dot(us, us);
+      if (evflag) {
+        // the elastic energy of the contact as it is stored: Hertz's (2/5) F delta and
+        // the tangential spring's (1/2) kt |u_t|^2
+        const double evdwl = eflag ? (2.0 / 5.0) * fabs(B.fc[b]) * B.overlap[b] + 0.5 * kt * dot(us, us) : 0.0;
+        const double sign = s == i ? 1.0 : -1.0;    // force on i
+        ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, sign * total[0], sign * total[1], sign * total[2],
+                     -B.dij[0][b], -B.dij[1][b], -B.dij[2][b]);
+      }
+    }
+    nb = 0;
+  };
 
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];
@@ -291,157 +567,40 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       // MUSEN's src and dst
       const int s = tag[i] < tag[j] ? i : j;
       const int d = s == i ? j : i;
-      const double r1 = radius[s], r2 = radius[d];
-      const double cv[3] = {x[d][0] - x[s][0], x[d][1] - x[s][1], x[d][2] - x[s][2]};    // vContactVector
-      const double squared = cv[0] * cv[0] + cv[1] * cv[1] + cv[2] * cv[2];
-      const double overlap = r1 + r2 - sqrt(squared);    // dNormalOverlap
-      const double req = r1 * r2 / (r1 + r2);             // dEquivRadius
-      const double meq = rmass[s] * rmass[d] / (rmass[s] + rmass[d]);    // dEquivMass
-      const double *w1 = omega[s], *w2 = omega[d];
-
-      const double c1 = r1 / (r1 + r2), c2 = -r2 / (r1 + r2);
-      const double rc1[3] = {cv[0] * c1, cv[1] * c1, cv[2] * c1};
-      const double rc2[3] = {cv[0] * c2, cv[1] * c2, cv[2] * c2};
-      const double len = sqrt(cv[0] * cv[0] + cv[1] * cv[1] + cv[2] * cv[2]);
-      const double n[3] = {cv[0] / len, cv[1] / len, cv[2] / len};    // Normalized()
-
-      // normal and tangential relative velocity
-      double w2rc2[3], w1rc1[3];
-      cross(w2, rc2, w2rc2);
-      cross(w1, rc1, w1rc1);
-      const double rel[3] = {(v[d][0] + w2rc2[0]) - (v[s][0] + w1rc1[0]), (v[d][1] + w2rc2[1]) - (v[s][1] + w1rc1[1]),
-                             (v[d][2] + w2rc2[2]) - (v[s][2] + w1rc1[2])};
-      const double vn = dot(n, rel);
-      const double tv[3] = {rel[0] - vn * n[0], rel[1] - vn * n[1], rel[2] - vn * n[2]};
-
-      // radius of the contact area
-      const double area_r = sqrt(req * overlap);
-
-      // normal force with damping
-      const double a = alpha[itype][jtype];
-      const double kn = 2 * estar[itype][jtype] * area_r;
-      const double fc = -overlap * kn * 2. / 3.;
-      const double fd = -SQRT_5_6_2 * a * vn * sqrt(kn * meq);
-      const double fn = fc + fd;
-
-      // rotate old tangential overlap, calculate new tangential overlap
-      double ut[3];
-      advance_overlap(u, n, tv, dt, ut);
-
-      // tangential force with damping
-      const double kt = 8 * gstar[itype][jtype] * area_r;
-      const double fs[3] = {ut[0] * kt, ut[1] * kt, ut[2] * kt};
-      const double ctd = -SQRT_5_6_2 * a * sqrt(kt * meq);
-      const double ftd[3] = {tv[0] * ctd, tv[1] * ctd, tv[2] * ctd};
-
-      // check slipping condition and calculate total tangential force
-      double ft[3];
-      const double fs_len = sqrt(fs[0] * fs[0] + fs[1] * fs[1] + fs[2] * fs[2]);
-      const double friction = mu_s[itype][jtype] * fabs(fn);
-      const bool slides = fs_len > friction;
-      if (slides) {
-        for (int k = 0; k < 3; k++) {
-          ft[k] = fs[k] * friction / fs_len;
-          ut[k] = ft[k] / kt;
-        }
-      } else {
-        for (int k = 0; k < 3; k++) ft[k] = fs[k] + ftd[k];
+      B.s[nb] = s;
+      B.d[nb] = d;
+      B.i[nb] = i;
+      B.j[nb] = j;
+      B.u[nb] = u;
+      for (int k = 0; k < 3; k++) {
+        B.cv[k][nb] = x[d][k] - x[s][k];    // vContactVector
+        B.vs[k][nb] = v[s][k];
+        B.vd[k][nb] = v[d][k];
+        B.ws[k][nb] = omega[s][k];
+        B.wd[k][nb] = omega[d][k];
+        B.uold[k][nb] = u[k];
       }
-
-      // rolling torque
-      const double mur = mu_r[itype][jtype];
-      double roll1[3] = {0.0, 0.0, 0.0}, roll2[3] = {0.0, 0.0, 0.0};
-      if (mur != 0.0) {
-        rolling_torque(w1, mur, fc, r1, roll1);
-        rolling_torque(w2, mur, fc, r2, roll2);
-      }
-
-      // final forces and moments
-      double nft[3];
-      cross(n, ft, nft);
-      const double total[3] = {n[0] * fn + ft[0], n[1] * fn + ft[1], n[2] * fn + ft[2]};
-      // a ghost sphere gets its share only with newton_pair on (then it goes to its owner);
-      // with it off its own rank computes the pair for it (force->newton may still be on for
-      // the bonds, and would send a ghost's force home again)
-      if (newton_pair || s < nlocal) {
-        f[s][0] += total[0];
-        f[s][1] += total[1];
-        f[s][2] += total[2];
-        torque[s][0] += nft[0] * r1 + (cap ? 0.0 : roll1[0]);
-        torque[s][1] += nft[1] * r1 + (cap ? 0.0 : roll1[1]);
-        torque[s][2] += nft[2] * r1 + (cap ? 0.0 : roll1[2]);
-      }
-      if (newton_pair || d < nlocal) {
-        f[d][0] -= total[0];
-        f[d][1] -= total[1];
-        f[d][2] -= total[2];
-        torque[d][0] += nft[0] * r2 + (cap ? 0.0 : roll2[0]);
-        torque[d][1] += nft[1] * r2 + (cap ? 0.0 : roll2[1]);
-        torque[d][2] += nft[2] * r2 + (cap ? 0.0 : roll2[2]);
-      }
-
-      if (advance) {
-        u[0] = ut[0];
-        u[1] = ut[1];
-        u[2] = ut[2];
-      }
-      {
-        // the dissipative forces and torques on the owned spheres, for their work in the
-        // step's kicks (musen_ledger.h; owned spheres only: where there are ghosts,
-        // newton_pair is off and each rank has its own spheres' pairs)
-        double tdm[3] = {0.0, 0.0, 0.0};
-        if (!slides) cross(n, ftd, tdm);
-        const double fdn[3] = {n[0] * fd, n[1] * fd, n[2] * fd};
-        const double *fspring = slides ? ft : fs;    // the spring's force: capped, or Kt u_t
-        double tsm[3];
-        cross(n, fspring, tsm);
-        if (s < nlocal) {
-          rows.push_back(s);
-          double *row = ledger[s];
-          ledger::add3(row, ledger::NORMAL, fdn);
-          if (!slides) {
-            ledger::add3(row, ledger::TANGENTIAL, ftd);
-            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r1);
-          }
-          ledger::add3(row, ledger::ROLLING, roll1);
-          ledger::add3(row, ledger::SPRING, fspring);
-          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r1);
-        }
-        if (d < nlocal) {
-          rows.push_back(d);
-          double *row = ledger[d];
-          ledger::add3(row, ledger::NORMAL, fdn, -1.0);
-          if (!slides) {
-            ledger::add3(row, ledger::TANGENTIAL, ftd, -1.0);
-            ledger::add3(row, ledger::TANGENTIAL_TORQUE, tdm, r2);
-          }
-          ledger::add3(row, ledger::ROLLING, roll2);
-          ledger::add3(row, ledger::SPRING, fspring, -1.0);
-          ledger::add3(row, ledger::SPRING_TORQUE, tsm, r2);
-        }
-      }
-      // the spring's stored energy (a pair with a ghost is computed by both ranks with
-      // newton_pair off: half each)
-      {
-        const double *us = advance ? ut : u;
-        spring += ((newton_pair || j < nlocal) ? 0.5 : 0.25) * kt * dot(us, us);
-      }
-      if (evflag) {
-        // the elastic energy of the contact as it is stored: Hertz's (2/5) F delta and
-        // the tangential spring's (1/2) kt |u_t|^2
-        const double *us = advance ? ut : u;
-        const double evdwl = eflag ? (2.0 / 5.0) * fabs(fc) * overlap + 0.5 * kt * dot(us, us) : 0.0;
-        const double sign = s == i ? 1.0 : -1.0;    // force on i
-        ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, sign * total[0], sign * total[1], sign * total[2],
-                     -d0, -d1, -d2);
-      }
+      B.dij[0][nb] = d0;
+      B.dij[1][nb] = d1;
+      B.dij[2][nb] = d2;
+      B.r1[nb] = radius[s];
+      B.r2[nb] = radius[d];
+      B.ms[nb] = rmass[s];
+      B.md[nb] = rmass[d];
+      B.estar[nb] = estar[itype][jtype];
+      B.gstar[nb] = gstar[itype][jtype];
+      B.alpha[nb] = alpha[itype][jtype];
+      B.mus[nb] = mu_s[itype][jtype];
+      B.mur[nb] = mu_r[itype][jtype];
+      if (++nb == ContactBatch::SIZE) flush();
     }
   }
+  if (nb) flush();
 
   // rolling_cap: each sphere's rolling torque of this step, scaled to stop its spin at most
   if (cap) {
     const double none[3] = {0.0, 0.0, 0.0};
-    for (int i = 0; i < nlocal; i++) {    // (rows lists a sphere once per contact)
+    for (int i = 0; i < nlocal; i++) {
       double *roll = ledger[i] + ledger::ROLLING;
       const double scale = ledger::rolling_cap(roll, none, omega[i], rmass[i], radius[i], dt);
       for (int k = 0; k < 3; k++) {
@@ -452,8 +611,8 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   }
 
   if (!advance) {
-    ledger::clear(ledger, rows.data(), (int) rows.size());
-    rows.clear();
+    ledger::clear(ledger, state->ledger_rows.data(), (int) state->ledger_rows.size());
+    state->ledger_forget();
   }
 
   // the springs' energy: this step's, settled by the state fix; a setup that does not

@@ -46,6 +46,7 @@ class PairMusenHertzMindlin : public Pair {
   int cap;           // rolling_cap yes: the rolling torque stops a sphere's spin at most (musen_ledger.h)
   char *id_state;
   class FixMusenContactState *state;
+  struct ContactBatch *batch;    // columns of one batch of touching pairs (pair_musen_hertz_mindlin.cpp)
 
   void allocate();
   void create_state();
