@@ -44,31 +44,64 @@ void FixMusenNVE::reset_dt()
 
 // Half a step of velocity and spin from the force and torque (nve/bpm/sphere's arithmetic;
 // it updates x between the two, which changes nothing: x does not enter the spin update).
-void FixMusenNVE::kick()
+// Over the contiguous arrays, a sphere outside the group kept by a select (not a branch),
+// so that the compiler kicks several spheres at once with the same bits.
+namespace {
+inline __attribute__((always_inline)) void kick_body(double *__restrict v, const double *__restrict f,
+                                                     double *__restrict omega, const double *__restrict torque,
+                                                     const double *__restrict radius, const double *__restrict rmass,
+                                                     const int *__restrict mask, const int groupbit, const int n,
+                                                     const double dtf)
 {
-  double **v = atom->v;
-  double **f = atom->f;
-  double **omega = atom->omega;
-  double **torque = atom->torque;
-  double *radius = atom->radius;
-  double *rmass = atom->rmass;
-  int *mask = atom->mask;
-  int nlocal = atom->nlocal;
-  if (igroup == atom->firstgroup) nlocal = atom->nfirst;
-
-  for (int i = 0; i < nlocal; i++) {
-    if (mask[i] & groupbit) {
-      const double dtfm = dtf / rmass[i];
-      v[i][0] += dtfm * f[i][0];
-      v[i][1] += dtfm * f[i][1];
-      v[i][2] += dtfm * f[i][2];
-      const double particle_inertia = INERTIA * (radius[i] * radius[i] * rmass[i]);
-      const double dtirotate = dtf / particle_inertia;
-      omega[i][0] += dtirotate * torque[i][0];
-      omega[i][1] += dtirotate * torque[i][1];
-      omega[i][2] += dtirotate * torque[i][2];
+  for (int i = 0; i < n; i++) {
+    const int in = (mask[i] & groupbit) != 0;
+    const double dtfm = dtf / rmass[i];
+    const double particle_inertia = FixMusenNVE::INERTIA * (radius[i] * radius[i] * rmass[i]);
+    const double dtirotate = dtf / particle_inertia;
+    for (int k = 0; k < 3; k++) {
+      const double vk = v[3 * i + k] + dtfm * f[3 * i + k];
+      const double wk = omega[3 * i + k] + dtirotate * torque[3 * i + k];
+      v[3 * i + k] = in ? vk : v[3 * i + k];
+      omega[3 * i + k] = in ? wk : omega[3 * i + k];
     }
   }
+}
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define MUSEN_HAVE_AVX2_KICK 1
+__attribute__((target("avx2"), optimize("no-trapping-math"))) void kick_avx2(
+    double *v, const double *f, double *omega, const double *torque, const double *radius, const double *rmass,
+    const int *mask, const int groupbit, const int n, const double dtf)
+{
+  kick_body(v, f, omega, torque, radius, rmass, mask, groupbit, n, dtf);
+}
+#endif
+
+__attribute__((optimize("no-trapping-math"))) void kick_plain(double *v, const double *f, double *omega,
+                                                              const double *torque, const double *radius,
+                                                              const double *rmass, const int *mask,
+                                                              const int groupbit, const int n, const double dtf)
+{
+  kick_body(v, f, omega, torque, radius, rmass, mask, groupbit, n, dtf);
+}
+}    // namespace
+
+void FixMusenNVE::kick()
+{
+  int nlocal = atom->nlocal;
+  if (igroup == atom->firstgroup) nlocal = atom->nfirst;
+  if (nlocal <= 0) return;
+  // (atom arrays are contiguous: v[i][k] is v[0][3 i + k])
+  double *v = atom->v[0], *omega = atom->omega[0];
+  const double *f = atom->f[0], *torque = atom->torque[0];
+#ifdef MUSEN_HAVE_AVX2_KICK
+  static const bool avx2 = __builtin_cpu_supports("avx2");
+  if (avx2) {
+    kick_avx2(v, f, omega, torque, atom->radius, atom->rmass, atom->mask, groupbit, nlocal, dtf);
+    return;
+  }
+#endif
+  kick_plain(v, f, omega, torque, atom->radius, atom->rmass, atom->mask, groupbit, nlocal, dtf);
 }
 
 // fix nve/bpm/sphere's initial_integrate without MathExtra::richardson_sphere

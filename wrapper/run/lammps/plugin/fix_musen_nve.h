@@ -18,11 +18,11 @@ class FixMusenNVE : public Fix {
   void initial_integrate(int) override;
   void final_integrate() override;
   void reset_dt() override;
+  static constexpr double INERTIA = 0.4;    // solid sphere: I = 0.4 m r^2
 
  private:
   double dtv, dtf;
   void kick();
-  static constexpr double INERTIA = 0.4;    // solid sphere: I = 0.4 m r^2
 };
 
 }    // namespace LAMMPS_NS

@@ -204,6 +204,12 @@ void FixMusenWall::apply(bool advance)
       if (!(mask[i] & groupbit)) continue;
       double *u = &history[i][3 * p];
       const double r = radius[i];
+      // far from the plane (the test below, without its square root: sqrt(g*g) is |g|
+      // exactly in binary floating point, so this skips exactly the spheres it would)
+      if (!(fabs(x[i][pl.dim] - pos) < r)) {
+        if (advance) u[0] = u[1] = u[2] = 0.0;
+        continue;
+      }
       // rc = centre - contact point (the projection on the plane)
       double rc[3] = {0.0, 0.0, 0.0};
       rc[pl.dim] = x[i][pl.dim] - pos;
