@@ -39,6 +39,7 @@ struct BondBatch {
   alignas(64) double wr[3][SIZE];    // spin of R [1/s]
   double *s[NDATA];    // the batch's state, in and out: its part of the state fix's columns
   const double *E, *G, *D, *L0, *A, *I, *sigma, *tau;    // its part of the coefficient columns
+  const double *kTorsion, *kBending, *ktScale, *negAE;    // and of the derived ones
   alignas(64) double F[3][SIZE];     // force on L [N]
   alignas(64) double TL[3][SIZE];    // torque on L [N m]
   alignas(64) double TR[3][SIZE];    // minus the torque on R [N m]
@@ -57,7 +58,7 @@ BondMusenElastic::BondMusenElastic(LAMMPS *lmp) :
     Bond(lmp), youngs(nullptr), shear(nullptr), diameter(nullptr), length0(nullptr),
     sigma(nullptr), tau(nullptr), area(nullptr), inertia(nullptr), listcoef(nullptr), listends(nullptr),
     nmax_listcoef(0),
-    listcoef_stamp(-1), first_lengths(0), fresh_possible(1), breakage(1),
+    listcoef_stamp(-1), listcoef_dt(0.0), first_lengths(0), fresh_possible(1), breakage(1),
     id_state(nullptr), id_broken(nullptr), broken_every(0), state(nullptr), broken(nullptr),
     batch(new BondBatch), entry_of(new std::unordered_map<long long, int>), entry_stamp(-1)
 {
@@ -294,8 +295,10 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
   // the state and coefficient columns are distinct arrays, and each lane touches only
   // its own element of each: no dependence between iterations
   double *__restrict const *S = B.s;
-  const double *__restrict E_ = B.E, *__restrict G_ = B.G, *__restrict D_ = B.D, *__restrict L0_ = B.L0;
+  const double *__restrict D_ = B.D, *__restrict L0_ = B.L0;
   const double *__restrict A_ = B.A, *__restrict I_ = B.I, *__restrict sigma_ = B.sigma, *__restrict tau_ = B.tau;
+  const double *__restrict kTorsion_ = B.kTorsion, *__restrict kBending_ = B.kBending,
+               *__restrict ktScale_ = B.ktScale, *__restrict negAE_ = B.negAE;
 #pragma GCC ivdep
   for (int b = 0; b < nb; b++) {
     const double cb0 = B.cb[0][b], cb1 = B.cb[1][b], cb2 = B.cb[2][b];
@@ -305,7 +308,7 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     // (no && or ||, which are branches: the loop must be free of control flow to vectorise)
     const int fresh = STEADY ? 0 : B.fresh[b];
     const int use = STEADY ? 1 : advance & (1 - fresh);
-    const double E = E_[b], G = G_[b], L0 = L0_[b], A = A_[b], I = I_[b];
+    const double L0 = L0_[b], A = A_[b], I = I_[b];
 
     // --- the incremental state (MUSEN's advance of the carried vectors) ---
     const double wl0 = B.wl[0][b], wl1 = B.wl[1][b], wl2 = B.wl[2][b];
@@ -328,8 +331,8 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     const double tvl0 = rv0 - c0 * vn, tvl1 = rv1 - c1 * vn, tvl2 = rv2 - c2 * vn;    // tangVel
     const double na0 = c0 * wn, na1 = c1 * wn, na2 = c2 * wn;                            // normalAngleVel
     const double ta0 = ra0 - na0, ta1 = ra1 - na1, ta2 = ra2 - na2;                      // tangAngleVel
-    const double kTorsion = dt * 2 * I * G / L0;
-    const double kBending = dt * E * I / L0;
+    const double kTorsion = kTorsion_[b];    // dt 2 I G / L0 (derive)
+    const double kBending = kBending_[b];    // dt E I / L0
     // M * vector - increment, for the overlap (0-2), the torsion (3-5), the bending (6-8);
     // unchanged where the state does not advance
     double st[9];
@@ -364,9 +367,9 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
 
     // --- forces and moments ---
     const double strain = (distance - L0) / L0;
-    const double fnScale = -1 * A * E * strain;
+    const double fnScale = negAE_[b] * strain;    // -1 A E strain
     const double n0 = c0 * fnScale, n1 = c1 * fnScale, n2 = c2 * fnScale;    // normalForce
-    const double ktScale = G * A / L0;
+    const double ktScale = ktScale_[b];    // G A / L0
     const double g0 = st[0] * ktScale, g1 = st[1] * ktScale, g2 = st[2] * ktScale;    // tangForce
     B.F[0][b] = n0 + g0;
     B.F[1][b] = n1 + g1;
@@ -447,6 +450,20 @@ void compute_batch(BondBatch &B, const int nb, const double dt, const int breaka
 }
 }    // namespace
 
+// What MUSEN's CalculateSB computes of list entry n's coefficients alone, each as the step
+// would (the same operations in the same order, so the same bits): kTorsion = dt 2 I G / L0,
+// kBending = dt E I / L0, the shear stiffness G A / L0 and -1 A E (the normal force over
+// the strain).
+void BondMusenElastic::derive(int n, double dt)
+{
+  double *const *c = listcoef;
+  const double E = c[0][n], G = c[1][n], L0 = c[3][n], A = c[4][n], I = c[5][n];
+  c[8][n] = dt * 2 * I * G / L0;
+  c[9][n] = dt * E * I / L0;
+  c[10][n] = G * A / L0;
+  c[11][n] = -1 * A * E;
+}
+
 void BondMusenElastic::compute(int eflag, int vflag)
 {
   ev_init(eflag, vflag);
@@ -474,7 +491,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
   // bond's first) and its coefficients (E, G, D, L0, A, I, sigma, tau), in columns in
   // list order, so that the bond loop reads them in sequence (each bond is its own type,
   // and by type they lie all over memory).
-  if (listcoef_stamp != state->list_stamp || nbondlist > nmax_listcoef) {
+  if (listcoef_stamp != state->list_stamp || nbondlist > nmax_listcoef || dt != listcoef_dt) {
     if (nbondlist > nmax_listcoef) {
       nmax_listcoef = nbondlist + 1024;
       memory->destroy(listcoef);
@@ -506,8 +523,10 @@ void BondMusenElastic::compute(int eflag, int vflag)
       c[5][n] = inertia[type];
       c[6][n] = sigma[type];
       c[7][n] = tau[type];
+      derive(n, dt);
     }
     listcoef_stamp = state->list_stamp;
+    listcoef_dt = dt;
     fresh_possible = 1;
   }
 
@@ -542,6 +561,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
         const double r = sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]);
         store[FixMusenBondState::LENGTH0][n] = r;
         listcoef[3][n] = r;
+        derive(n, dt);
       }
     }
     for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k] = store[k] + first;
@@ -553,6 +573,10 @@ void BondMusenElastic::compute(int eflag, int vflag)
     B.I = listcoef[5] + first;
     B.sigma = listcoef[6] + first;
     B.tau = listcoef[7] + first;
+    B.kTorsion = listcoef[8] + first;
+    B.kBending = listcoef[9] + first;
+    B.ktScale = listcoef[10] + first;
+    B.negAE = listcoef[11] + first;
 
     compute_batch(B, nb, dt, breakage, advance, advance && !any_fresh);
 

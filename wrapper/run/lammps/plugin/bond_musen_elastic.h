@@ -29,11 +29,15 @@ class BondMusenElastic : public Bond {
   // state), normal and tangential strength [Pa]; cross-section area [m^2] and second
   // moment of area [m^4] derived from the diameter
   double *youngs, *shear, *diameter, *length0, *sigma, *tau, *area, *inertia;
-  static constexpr int NCOEF = 8;
-  double **listcoef;    // [NCOEF][bond list entry]: E, G, D, L0, A, I, sigma, tau of its type
+  static constexpr int NCOEF = 12;
+  // [NCOEF][bond list entry]: E, G, D, L0, A, I, sigma, tau of its type, then what the
+  // step computes of them alone (the torsion and bending stiffness times dt, the shear
+  // stiffness, -A E: see derive), once per list rather than per step
+  double **listcoef;
   int **listends;       // [2][bond list entry]: its left (lower atom id) and right atom
   int nmax_listcoef;
   long listcoef_stamp;    // the state fix's list_stamp when listcoef was filled
+  double listcoef_dt;     // the time step derive used
   int first_lengths;    // 1 if some bond type has L0 NULL
   // 0 once every bond of the list has been advanced (its PrevBond is set): no bond in it is
   // in its first evaluation, and the loop need not look (1 again with each new list)
@@ -53,6 +57,7 @@ class BondMusenElastic : public Bond {
   void allocate();
   void create_fixes();
   void count_first_lengths();
+  void derive(int n, double dt);
   void break_bond(int n, int left, int right, int mode, double normal_stress, double tangential_stress, double r);
   // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
   // normal, tangential, torsion and bending parts into parts[4] if given.
