@@ -106,10 +106,12 @@ def test_sigkill_and_resume(local_run, tiny_toml):
     proc = subprocess.Popen([sys.executable, "-m", "wrapper.cli", "study", "run", str(tiny_toml), "--out", str(out),
                              "--workers", "1"], start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
+    # killed while a run is at work (its stage folder, .ID.xxxxxxxx.tmp, exists) after at
+    # least one finished: the runs take well under a second now, so no fixed wait does
     deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "runs").glob("*/result.json")):
-        time.sleep(0.2)
-    time.sleep(0.5)  # well inside the next run
+    while time.time() < deadline and not (list((out / "runs").glob("*/result.json"))
+                                          and list((out / "runs").glob(".*.tmp"))):
+        time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     done_before = len(list((out / "runs").glob("*/result.json")))

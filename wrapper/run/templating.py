@@ -43,6 +43,13 @@ def _num(value: Any) -> str:
     return fmt(value) if isinstance(value, (float, np.floating)) else str(int(value))
 
 
+def _num_row(row: Any) -> str:
+    """Jinja filter: a row of numbers, each as :func:`_num` renders it and followed by a
+    space (what ``{% for v in row %}{{ v | num }} {% endfor %}`` gives, at a fraction of
+    its cost for the thousands of ``bond_coeff`` lines of a deck)."""
+    return "".join([_num(v) + " " for v in row])
+
+
 def _int(value: Any) -> str:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise TypeError(f"only integers may be rendered here, got {value!r}")
@@ -58,5 +65,6 @@ def environment() -> jinja2.Environment:
         keep_trailing_newline=True,
     )
     env.filters["num"] = _num
+    env.filters["num_row"] = _num_row
     env.filters["int"] = _int
     return env

@@ -47,13 +47,24 @@ PARTS = ("setup", "loop", "final")
 
 
 def render_blocks(template: jinja2.Template, values: dict[str, Any]) -> dict[str, str]:
-    """The named blocks of ``template`` rendered with ``values``. The whole template is
-    rendered first, in the same context, so that the blocks see its imports and macros;
-    its text must be the blocks of :data:`PARTS` one after the other (a template with
-    text between them is refused: the deck file would not be its parts)."""
+    """The named blocks of ``template`` rendered with ``values``: the whole template is
+    rendered once (so that the blocks see its imports and macros) and each block's text
+    recorded as it is rendered. The template's text must be the blocks of :data:`PARTS`
+    one after the other (a template with text between them is refused: the deck file
+    would not be its parts)."""
     context = template.new_context(values)
+    recorded: dict[str, str] = {}
+    for name, stack in context.blocks.items():
+        def recording(ctx: Any, _render: Any = stack[0], _name: str = name) -> Any:
+            pieces = []
+            for piece in _render(ctx):
+                pieces.append(piece)
+                yield piece
+            recorded[_name] = "".join(pieces)
+        stack[0] = recording
     whole = "".join(template.root_render_func(context))
-    blocks = {block: "".join(render(context)) for block, render in template.blocks.items()}
+    blocks = {name: recorded[name] if name in recorded else "".join(render(context))
+              for name, render in template.blocks.items()}
     if "".join(blocks.get(part, "") for part in PARTS) != whole:
         raise ValueError(f"template {template.name} holds text outside its blocks {', '.join(PARTS)}")
     return blocks
