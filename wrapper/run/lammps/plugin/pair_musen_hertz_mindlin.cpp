@@ -57,13 +57,25 @@ struct ContactBatch {
 }    // namespace LAMMPS_NS
 
 namespace {
+// The kernel's selects need no-trapping-math (else GCC keeps an operation whose result one
+// side of a select drops behind a branch, in case it traps); it changes no value: IEEE
+// arithmetic without traps.
+#define MUSEN_CONTACT_OPTIONS optimize("no-trapping-math")
+
+// column b of `out` = a x c (MUSEN's a * b of two vectors, musen::cross)
+inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void cross_into(double (&out)[3][ContactBatch::SIZE], const int b,
+                                                      const double a0, const double a1, const double a2,
+                                                      const double c0, const double c1, const double c2)
+{
+  out[0][b] = a1 * c2 - a2 * c1;
+  out[1][b] = a2 * c0 - a0 * c2;
+  out[2][b] = a0 * c1 - a1 * c0;
+}
+
 // CModelPPHertzMindlin::CalculatePP for each pair of the batch, every operation in the
 // order of the scalar code (advance_overlap, rolling_torque in musen_vector.h), its
 // branches as selects, so that the compiler computes several pairs at once and each gets
-// the bits of the plain loop (no FMA, which would round differently). The selects need
-// no-trapping-math (else GCC keeps an operation whose result one side of a select drops
-// behind a branch, in case it traps); it changes no value: IEEE arithmetic without traps.
-#define MUSEN_CONTACT_OPTIONS optimize("no-trapping-math")
+// the bits of the plain loop (no FMA, which would round differently).
 inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(ContactBatch &B, const int nb, const double dt)
 {
 #pragma GCC ivdep
@@ -155,9 +167,7 @@ inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(C
     B.roll2[2][b] = on2 ? q22 : 0.0;
 
     // final forces and moments
-    B.nft[0][b] = n1 * ft2 - n2 * ft1;
-    B.nft[1][b] = n2 * ft0 - n0 * ft2;
-    B.nft[2][b] = n0 * ft1 - n1 * ft0;
+    cross_into(B.nft, b, n0, n1, n2, ft0, ft1, ft2);
     B.total[0][b] = n0 * fn + ft0;
     B.total[1][b] = n1 * fn + ft1;
     B.total[2][b] = n2 * fn + ft2;
@@ -172,16 +182,12 @@ inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(C
     B.ftd[0][b] = ftd0;
     B.ftd[1][b] = ftd1;
     B.ftd[2][b] = ftd2;
-    B.tdm[0][b] = n1 * ftd2 - n2 * ftd1;
-    B.tdm[1][b] = n2 * ftd0 - n0 * ftd2;
-    B.tdm[2][b] = n0 * ftd1 - n1 * ftd0;
+    cross_into(B.tdm, b, n0, n1, n2, ftd0, ftd1, ftd2);
     const double sp0 = slides ? ft0 : fs0, sp1 = slides ? ft1 : fs1, sp2 = slides ? ft2 : fs2;
     B.fspring[0][b] = sp0;
     B.fspring[1][b] = sp1;
     B.fspring[2][b] = sp2;
-    B.tsm[0][b] = n1 * sp2 - n2 * sp1;
-    B.tsm[1][b] = n2 * sp0 - n0 * sp2;
-    B.tsm[2][b] = n0 * sp1 - n1 * sp0;
+    cross_into(B.tsm, b, n0, n1, n2, sp0, sp1, sp2);
     B.fc[b] = fc;
     B.overlap[b] = overlap;
     B.kt[b] = kt;
