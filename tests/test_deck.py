@@ -38,9 +38,9 @@ def test_deck_matches_reviewed_snapshot(profile, suffix):
 
 @pytest.mark.parametrize("name", [TEMPLATE, "model.lmp.j2", "impact.lmp.j2"])
 def test_every_template_output_is_filtered_to_a_number(name):
-    # Static check of the LAMMPS templates: each {{ ... }} ends in the `num` or `int`
-    # filter, or calls a macro of model.lmp.j2 (checked the same way, its arguments
-    # rendered through `num` there).
+    # Static check of the LAMMPS templates: each {{ ... }} ends in the `num`, `num_row`
+    # (a row of numbers, each through `num`) or `int` filter, or calls a macro of
+    # model.lmp.j2 (checked the same way, its arguments rendered through `num` there).
     env = environment()
     source = (_template_dir() / name).read_text()
     ast = env.parse(source)
@@ -55,13 +55,15 @@ def test_every_template_output_is_filtered_to_a_number(name):
             assert called in macros, node
             assert all(isinstance(a, jinja2.nodes.Name) for a in node.args), node
         else:
-            assert isinstance(node, jinja2.nodes.Filter) and node.name in ("num", "int"), node
+            assert isinstance(node, jinja2.nodes.Filter) and node.name in ("num", "num_row", "int"), node
 
 
 @pytest.mark.parametrize("bad", ["0.1; shell rm -rf /", "1e-3", b"1", None, float("nan"), True])
 def test_text_cannot_enter_a_deck(bad):
     with pytest.raises(TypeError):
         environment().from_string("{{ x | num }}").render(x=bad)
+    with pytest.raises(TypeError):  # nor through a row of numbers
+        environment().from_string("{{ row | num_row }}").render(row=(1.0, bad, 2))
 
 
 @pytest.mark.parametrize(
