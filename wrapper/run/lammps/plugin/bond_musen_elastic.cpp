@@ -11,6 +11,7 @@
 #include "error.h"
 #include "fix_musen_bond_state.h"
 #include "fix_musen_broken.h"
+#include "musen_simd.h"
 #include "force.h"
 #include "memory.h"
 #include "modify.h"
@@ -440,7 +441,7 @@ void compute_batch(BondBatch &B, const int nb, const double dt, const int breaka
                    const bool steady)
 {
 #ifdef MUSEN_HAVE_AVX2_PATH
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  const bool avx2 = musen::use_avx2();
   if (avx2) {
     compute_batch_avx2(B, nb, dt, breakage, advance, steady);
     return;

@@ -1,5 +1,6 @@
 /* See fix_musen_nve.h. */
 #include "fix_musen_nve.h"
+#include "musen_simd.h"
 
 #include "atom.h"
 #include "error.h"
@@ -95,7 +96,7 @@ void FixMusenNVE::kick()
   double *v = atom->v[0], *omega = atom->omega[0];
   const double *f = atom->f[0], *torque = atom->torque[0];
 #ifdef MUSEN_HAVE_AVX2_KICK
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  const bool avx2 = musen::use_avx2();
   if (avx2) {
     kick_avx2(v, f, omega, torque, atom->radius, atom->rmass, atom->mask, groupbit, nlocal, dtf);
     return;

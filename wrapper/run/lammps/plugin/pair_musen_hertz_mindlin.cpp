@@ -19,6 +19,7 @@
 #include "update.h"
 
 #include "musen_ledger.h"
+#include "musen_simd.h"
 #include "musen_vector.h"
 
 #include <cmath>
@@ -212,7 +213,7 @@ __attribute__((MUSEN_CONTACT_OPTIONS)) void contact_batch_plain(ContactBatch &B,
 void contact_batch(ContactBatch &B, const int nb, const double dt)
 {
 #ifdef MUSEN_HAVE_AVX2_CONTACTS
-  static const bool avx2 = __builtin_cpu_supports("avx2");
+  const bool avx2 = musen::use_avx2();
   if (avx2) {
     contact_batch_avx2(B, nb, dt);
     return;
