@@ -39,8 +39,9 @@ struct BondBatch {
   alignas(64) double wl[3][SIZE];    // spin of L [1/s]
   alignas(64) double wr[3][SIZE];    // spin of R [1/s]
   double *s[NDATA];    // the batch's state, in and out: its part of the state fix's columns
-  const double *E, *G, *D, *L0, *A, *I, *sigma, *tau;    // its part of the coefficient columns
-  const double *kTorsion, *kBending, *ktScale, *negAE;    // and of the derived ones
+  // its part of the coefficient columns the step reads (E and G only through the derived
+  // ones: derive)
+  const double *D, *L0, *A, *I, *sigma, *tau, *kTorsion, *kBending, *ktScale, *negAE;
   alignas(64) double F[3][SIZE];     // force on L [N]
   alignas(64) double TL[3][SIZE];    // torque on L [N m]
   alignas(64) double TR[3][SIZE];    // minus the torque on R [N m]
@@ -420,8 +421,7 @@ inline __attribute__((always_inline)) void batch_rule(BondBatch &B, const int nb
 
 // The same code twice: for processors with AVX2 (4 bonds at once) and without (SSE2, 2).
 // No FMA (it would round differently), so both give the bits of the scalar arithmetic.
-#if defined(__GNUC__) && defined(__x86_64__)
-#define MUSEN_HAVE_AVX2_PATH 1
+#ifdef MUSEN_HAVE_AVX2
 __attribute__((target("avx2"))) void compute_batch_avx2(BondBatch &B, const int nb, const double dt,
                                                         const int breakage, const int advance, const bool steady)
 {
@@ -440,7 +440,7 @@ void compute_batch_plain(BondBatch &B, const int nb, const double dt, const int 
 void compute_batch(BondBatch &B, const int nb, const double dt, const int breakage, const int advance,
                    const bool steady)
 {
-#ifdef MUSEN_HAVE_AVX2_PATH
+#ifdef MUSEN_HAVE_AVX2
   const bool avx2 = musen::use_avx2();
   if (avx2) {
     compute_batch_avx2(B, nb, dt, breakage, advance, steady);
@@ -566,8 +566,6 @@ void BondMusenElastic::compute(int eflag, int vflag)
       }
     }
     for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k] = store[k] + first;
-    B.E = listcoef[0] + first;
-    B.G = listcoef[1] + first;
     B.D = listcoef[2] + first;
     B.L0 = listcoef[3] + first;
     B.A = listcoef[4] + first;

@@ -68,9 +68,8 @@ inline __attribute__((always_inline)) void kick_body(double *__restrict v, const
   }
 }
 
-#if defined(__GNUC__) && defined(__x86_64__)
-#define MUSEN_HAVE_AVX2_KICK 1
-__attribute__((target("avx2"), optimize("no-trapping-math"))) void kick_avx2(
+#ifdef MUSEN_HAVE_AVX2
+__attribute__((target("avx2"), MUSEN_SELECTS)) void kick_avx2(
     double *v, const double *f, double *omega, const double *torque, const double *radius, const double *rmass,
     const int *mask, const int groupbit, const int n, const double dtf)
 {
@@ -78,7 +77,7 @@ __attribute__((target("avx2"), optimize("no-trapping-math"))) void kick_avx2(
 }
 #endif
 
-__attribute__((optimize("no-trapping-math"))) void kick_plain(double *v, const double *f, double *omega,
+__attribute__((MUSEN_SELECTS)) void kick_plain(double *v, const double *f, double *omega,
                                                               const double *torque, const double *radius,
                                                               const double *rmass, const int *mask,
                                                               const int groupbit, const int n, const double dtf)
@@ -95,7 +94,7 @@ void FixMusenNVE::kick()
   // (atom arrays are contiguous: v[i][k] is v[0][3 i + k])
   double *v = atom->v[0], *omega = atom->omega[0];
   const double *f = atom->f[0], *torque = atom->torque[0];
-#ifdef MUSEN_HAVE_AVX2_KICK
+#ifdef MUSEN_HAVE_AVX2
   const bool avx2 = musen::use_avx2();
   if (avx2) {
     kick_avx2(v, f, omega, torque, atom->radius, atom->rmass, atom->mask, groupbit, nlocal, dtf);

@@ -54,7 +54,8 @@ inline void add3(double *row, int at, const double *v, double scale = 1.0)
 
 // The rows of the spheres settled into the running sums of dissipated energy [J] and
 // cleared for the next step (one pass: the rows are zero between steps): the spheres
-// `list[0..n)`, or the first n where list is null. sums[0] normal damping, sums[1]
+// `list[0..n)` (a sphere listed twice is settled once: its row is zero the second
+// time). sums[0] normal damping, sums[1]
 // tangential damping, sums[3] rolling resistance, sums[2] the tangential spring's loss
 // (sliding): its work on the spheres less the change from `stored` (its energy when last
 // settled, updated to `now`).
@@ -69,7 +70,7 @@ inline void settle(double **rows, const int *list, int n, double **v, double **o
 {
   double normal = 0.0, tangential = 0.0, rolling = 0.0, spring = 0.0;
   for (int k = 0; k < n; k++) {
-    const int i = list ? list[k] : k;
+    const int i = list[k];
     double *r = rows[i];
     double vi[3] = {v[i][0], v[i][1], v[i][2]}, wi[3] = {omega[i][0], omega[i][1], omega[i][2]};
     if (mask[i] & pending) {
@@ -100,7 +101,7 @@ inline void settle(double **rows, const int *list, int n, double **v, double **o
 inline void clear(double **rows, const int *list, int n)
 {
   for (int k = 0; k < n; k++) {
-    double *r = rows[list ? list[k] : k];
+    double *r = rows[list[k]];
     for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
   }
 }

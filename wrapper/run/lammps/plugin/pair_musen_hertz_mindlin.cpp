@@ -58,13 +58,8 @@ struct ContactBatch {
 }    // namespace LAMMPS_NS
 
 namespace {
-// The kernel's selects need no-trapping-math (else GCC keeps an operation whose result one
-// side of a select drops behind a branch, in case it traps); it changes no value: IEEE
-// arithmetic without traps.
-#define MUSEN_CONTACT_OPTIONS optimize("no-trapping-math")
-
 // column b of `out` = a x c (MUSEN's a * b of two vectors, musen::cross)
-inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void cross_into(double (&out)[3][ContactBatch::SIZE], const int b,
+inline __attribute__((always_inline, MUSEN_SELECTS)) void cross_into(double (&out)[3][ContactBatch::SIZE], const int b,
                                                       const double a0, const double a1, const double a2,
                                                       const double c0, const double c1, const double c2)
 {
@@ -76,8 +71,9 @@ inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void cross_into(dou
 // CModelPPHertzMindlin::CalculatePP for each pair of the batch, every operation in the
 // order of the scalar code (advance_overlap, rolling_torque in musen_vector.h), its
 // branches as selects, so that the compiler computes several pairs at once and each gets
-// the bits of the plain loop (no FMA, which would round differently).
-inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(ContactBatch &B, const int nb, const double dt)
+// the bits of the plain loop (no FMA, which would round differently; MUSEN_SELECTS:
+// musen_simd.h).
+inline __attribute__((always_inline, MUSEN_SELECTS)) void contact_body(ContactBatch &B, const int nb, const double dt)
 {
 #pragma GCC ivdep
   for (int b = 0; b < nb; b++) {
@@ -197,22 +193,21 @@ inline __attribute__((always_inline, MUSEN_CONTACT_OPTIONS)) void contact_body(C
 }
 
 // The same code twice: for processors with AVX2 (4 pairs at once) and without (SSE2, 2).
-#if defined(__GNUC__) && defined(__x86_64__)
-#define MUSEN_HAVE_AVX2_CONTACTS 1
-__attribute__((target("avx2"), MUSEN_CONTACT_OPTIONS)) void contact_batch_avx2(ContactBatch &B, const int nb, const double dt)
+#ifdef MUSEN_HAVE_AVX2
+__attribute__((target("avx2"), MUSEN_SELECTS)) void contact_batch_avx2(ContactBatch &B, const int nb, const double dt)
 {
   contact_body(B, nb, dt);
 }
 #endif
 
-__attribute__((MUSEN_CONTACT_OPTIONS)) void contact_batch_plain(ContactBatch &B, const int nb, const double dt)
+__attribute__((MUSEN_SELECTS)) void contact_batch_plain(ContactBatch &B, const int nb, const double dt)
 {
   contact_body(B, nb, dt);
 }
 
 void contact_batch(ContactBatch &B, const int nb, const double dt)
 {
-#ifdef MUSEN_HAVE_AVX2_CONTACTS
+#ifdef MUSEN_HAVE_AVX2
   const bool avx2 = musen::use_avx2();
   if (avx2) {
     contact_batch_avx2(B, nb, dt);
