@@ -480,6 +480,8 @@ void BondMusenElastic::compute(int eflag, int vflag)
   const int newton_bond = force->newton_bond;
   int **bondlist = neighbor->bondlist;
   const int nbondlist = neighbor->nbondlist;
+  // the list's entries are rows of three ints in one block: entry n's type is bondtype[3 n]
+  const int *bondtype = nbondlist > 0 ? &bondlist[0][2] : nullptr;
   double **store = state->bondstore;    // [k][n]: columns in bond list order
   const double dt = update->dt;
   // LAMMPS's setup (each `run`) evaluates the forces again at the same positions: the
@@ -543,26 +545,44 @@ void BondMusenElastic::compute(int eflag, int vflag)
     for (int b = 0; b < nb; b++) {
       const int n = first + b;
       const int left = listends[0][n], right = listends[1][n];
-      B.live[b] = bondlist[n][2] > 0;
+      B.live[b] = bondtype[3 * n] > 0;
+      // (all read before any is written: the compiler need not fear that a column aliases
+      // an atom array)
       const double *xl = x + 3 * left, *xr = x + 3 * right;
       const double *vl = v + 3 * left, *vr = v + 3 * right;
       const double *wl = omega + 3 * left, *wr = omega + 3 * right;
+      const double cb[3] = {xl[0] - xr[0], xl[1] - xr[1], xl[2] - xr[2]};    // the bond, from right to left
+      const double dv[3] = {vl[0] - vr[0], vl[1] - vr[1], vl[2] - vr[2]};
+      const double wlv[3] = {wl[0], wl[1], wl[2]}, wrv[3] = {wr[0], wr[1], wr[2]};
       for (int k = 0; k < 3; k++) {
-        B.cb[k][b] = xl[k] - xr[k];    // the bond, from right to left
-        B.dv[k][b] = vl[k] - vr[k];
-        B.wl[k][b] = wl[k];
-        B.wr[k][b] = wr[k];
+        B.cb[k][b] = cb[k];
+        B.dv[k][b] = dv[k];
+        B.wl[k][b] = wlv[k];
+        B.wr[k][b] = wrv[k];
       }
-      // First evaluation (t = 0): MUSEN starts from a zero state.
-      B.fresh[b] = fresh_possible && store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
-      any_fresh |= B.fresh[b] & B.live[b];
-      // L0 NULL: a bond evaluated for the first time with it takes its centre distance now
-      // as its initial length, kept in its state from then on
-      if (first_lengths && B.live[b] && listcoef[3][n] == 0.0) {
-        const double r = sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]);
-        store[FixMusenBondState::LENGTH0][n] = r;
-        listcoef[3][n] = r;
-        derive(n, dt);
+    }
+    // First evaluation (t = 0): MUSEN starts from a zero state. (Possible only until the
+    // list's first step that advances; the steady kernel, in a step, does not read them.)
+    if (fresh_possible) {
+      for (int b = 0; b < nb; b++) {
+        const int n = first + b;
+        B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
+        any_fresh |= B.fresh[b] & B.live[b];
+      }
+    } else if (!advance) {
+      for (int b = 0; b < nb; b++) B.fresh[b] = 0;
+    }
+    // L0 NULL: a bond evaluated for the first time with it takes its centre distance now
+    // as its initial length, kept in its state from then on
+    if (first_lengths) {
+      for (int b = 0; b < nb; b++) {
+        const int n = first + b;
+        if (B.live[b] && listcoef[3][n] == 0.0) {
+          const double r = sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]);
+          store[FixMusenBondState::LENGTH0][n] = r;
+          listcoef[3][n] = r;
+          derive(n, dt);
+        }
       }
     }
     for (int k = 0; k < FixMusenBondState::NDATA; k++) B.s[k] = store[k] + first;
@@ -581,28 +601,37 @@ void BondMusenElastic::compute(int eflag, int vflag)
 
     // scatter, in bond list order (the state is already in place): a break or the forces
     for (int b = 0; b < nb; b++) {
-      if (!B.live[b]) continue;
       const int n = first + b, left = listends[0][n], right = listends[1][n];
-      if (B.breaks[b]) {
-        break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
-                   sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
+      if (!(B.live[b] & (B.breaks[b] == 0))) {
+        if (B.live[b])
+          break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
+                     sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
         continue;    // a bond that breaks acts no more, already in this step
       }
+      // (all read before any atom is written, as in the gather)
+      const double F[3] = {B.F[0][b], B.F[1][b], B.F[2][b]};
+      const double TL[3] = {B.TL[0][b], B.TL[1][b], B.TL[2][b]};
+      const double TR[3] = {B.TR[0][b], B.TR[1][b], B.TR[2][b]};
       if (newton_bond || left < nlocal) {
         double *fl = f + 3 * left, *tl = torque + 3 * left;
         for (int k = 0; k < 3; k++) {
-          fl[k] += B.F[k][b];
-          tl[k] += B.TL[k][b];
+          fl[k] += F[k];
+          tl[k] += TL[k];
         }
       }
       if (newton_bond || right < nlocal) {
         double *fr = f + 3 * right, *tr = torque + 3 * right;
         for (int k = 0; k < 3; k++) {
-          fr[k] -= B.F[k][b];
-          tr[k] -= B.TR[k][b];
+          fr[k] -= F[k];
+          tr[k] -= TR[k];
         }
       }
-      if (evflag) {
+    }
+    // energy and virial (their sums in the same order as the forces')
+    if (evflag) {
+      for (int b = 0; b < nb; b++) {
+        if (!(B.live[b] & (B.breaks[b] == 0))) continue;
+        const int n = first + b, left = listends[0][n], right = listends[1][n];
         // the stored energy of MUSEN's four linear springs, from the state just advanced
         // (only where energy is asked for: the forces are the same either way)
         const double ebond = eflag ? stored_energy(n, sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] +

@@ -20,7 +20,7 @@ using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
-    last_natoms(-1), ledger(nullptr), ledger_step(-1), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
+    last_natoms(-1), ledger(nullptr), ledger_step(-1), ledger_nrows(0), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
     nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr),
     ledger_listed(nullptr)
 {
@@ -62,7 +62,7 @@ void FixMusenContactState::init()
 void FixMusenContactState::final_integrate()
 {
   if (ledger_step != update->ntimestep) return;
-  musen::ledger::settle(ledger, ledger_rows.data(), (int) ledger_rows.size(), atom->v, atom->omega, atom->f,
+  musen::ledger::settle(ledger, ledger_rows.data(), ledger_nrows, atom->v, atom->omega, atom->f,
                         atom->torque, atom->rmass, atom->radius, atom->mask, pending,
                         0.5 * update->dt * force->ftm2v, update->dt, spring_now, spring_stored, sums);
   ledger_forget();
@@ -205,6 +205,7 @@ void FixMusenContactState::grow_arrays(int nmax)
   memory->grow(lastft, nmax, LAST, "musen/contact/state:lastft");
   memory->grow(ledger, nmax, musen::ledger::WIDTH, "musen/contact/state:ledger");
   memory->grow(ledger_listed, nmax, "musen/contact/state:ledger_listed");
+  if ((int) ledger_rows.size() < nmax + 1) ledger_rows.resize(nmax + 1);
   for (int i = nmax_atom; i < nmax; i++) {
     ledger_listed[i] = 0;
     for (int k = 0; k < width; k++) atomstate[i][k] = 0.0;

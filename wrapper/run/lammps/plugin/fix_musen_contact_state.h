@@ -78,20 +78,24 @@ class FixMusenContactState : public Fix {
   // touch another (`ledger_rows`), final_integrate settles and clears them.
   double **ledger;
   bigint ledger_step;
-  std::vector<int> ledger_rows;    // the owned atoms whose rows this step filled, each once
+  // the owned atoms whose rows this step filled, each once: ledger_rows[0..ledger_nrows)
+  // (room for every atom and one more)
+  std::vector<int> ledger_rows;
+  int ledger_nrows;
   // atom i's row is to be filled: listed once, in the order first touched (a sphere has
-  // several contacts; settling a row per contact cost a tenth of a late step)
+  // several contacts; settling a row per contact cost a tenth of a late step). Without a
+  // branch: which sphere a contact touches first is too irregular to predict.
   void ledger_touch(int i)
   {
-    if (ledger_listed[i]) return;
+    ledger_rows[ledger_nrows] = i;
+    ledger_nrows += 1 - ledger_listed[i];
     ledger_listed[i] = 1;
-    ledger_rows.push_back(i);
   }
   // the list emptied (its rows settled or cleared)
   void ledger_forget()
   {
-    for (const int i : ledger_rows) ledger_listed[i] = 0;
-    ledger_rows.clear();
+    for (int k = 0; k < ledger_nrows; k++) ledger_listed[ledger_rows[k]] = 0;
+    ledger_nrows = 0;
   }
   // this rank's share of the tangential springs' stored energy, (1/2) Kt |u_t|^2 [J]:
   // this step's (the pair style sums it) and when the ledger was last settled

@@ -87,6 +87,8 @@ inline void settle(double **rows, const int *list, int n, double **v, double **o
     rolling += r[ROLLING] * wi[0] + r[ROLLING + 1] * wi[1] + r[ROLLING + 2] * wi[2];
     spring += r[SPRING] * vi[0] + r[SPRING + 1] * vi[1] + r[SPRING + 2] * vi[2] + r[SPRING_TORQUE] * wi[0] +
         r[SPRING_TORQUE + 1] * wi[1] + r[SPRING_TORQUE + 2] * wi[2] - r[SPRING_WALL];
+    // (unrolled: a loop of 21 costs a mispredicted exit per row)
+#pragma GCC unroll 21
     for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
   }
   // the work done on the spheres is the energy taken from them with the other sign
@@ -102,6 +104,8 @@ inline void clear(double **rows, const int *list, int n)
 {
   for (int k = 0; k < n; k++) {
     double *r = rows[list[k]];
+    // (unrolled: a loop of 21 costs a mispredicted exit per row)
+#pragma GCC unroll 21
     for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
   }
 }

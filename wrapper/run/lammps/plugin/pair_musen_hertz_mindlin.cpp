@@ -23,6 +23,7 @@
 #include "musen_vector.h"
 
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <vector>
 
@@ -548,27 +549,22 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
     nb = 0;
   };
 
-  for (int ii = 0; ii < inum; ii++) {
-    const int i = ilist[ii];
-    const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2], ri = radius[i];
-    const int itype = type[i];
-    int *jlist = firstneigh[i];
-    const int jnum = numneigh[i];
-    double *u_i = u_all + (long) FixMusenContactState::NVALUE * first[i];
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      const double d0 = x[j][0] - xi0, d1 = x[j][1] - xi1, d2 = x[j][2] - xi2;
-      const double radsum = ri + radius[j];
-      double *u = u_i + FixMusenContactState::NVALUE * jj;
-      if (!((radsum * radsum) > d0 * d0 + d1 * d1 + d2 * d2)) {
-        // not touching: MUSEN removes the collision, the next contact starts from zero
-        if (advance) u[0] = u[1] = u[2] = 0.0;
-        continue;
-      }
-      const int jtype = type[j];
-      // MUSEN's src and dst
-      const int s = tag[i] < tag[j] ? i : j;
-      const int d = s == i ? j : i;
+  // The walk over the list's pairs keeps the touching ones as candidates without a branch
+  // on the test (which pairs touch is too irregular for a branch predictor: most of a list
+  // is near pairs that do not), and gathers them for the kernel a batch at a time.
+  const double *xf = atom->x[0];
+  int cand_i[ContactBatch::SIZE + 1], cand_j[ContactBatch::SIZE + 1];
+  double *cand_u[ContactBatch::SIZE + 1];
+  int nc = 0;
+  auto gather = [&]() {
+    for (int c = 0; c < nc; c++) {
+      const int i = cand_i[c], j = cand_j[c];
+      double *u = cand_u[c];
+      const int itype = type[i], jtype = type[j];
+      // MUSEN's src and dst: the lower id first (selected by masks, without a branch)
+      const int lower_i = -(int) (tag[i] < tag[j]);
+      const int s = (i & lower_i) | (j & ~lower_i);
+      const int d = (j & lower_i) | (i & ~lower_i);
       B.s[nb] = s;
       B.d[nb] = d;
       B.i[nb] = i;
@@ -581,10 +577,8 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         B.ws[k][nb] = omega[s][k];
         B.wd[k][nb] = omega[d][k];
         B.uold[k][nb] = u[k];
+        B.dij[k][nb] = x[j][k] - x[i][k];
       }
-      B.dij[0][nb] = d0;
-      B.dij[1][nb] = d1;
-      B.dij[2][nb] = d2;
       B.r1[nb] = radius[s];
       B.r2[nb] = radius[d];
       B.ms[nb] = rmass[s];
@@ -594,10 +588,41 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
       B.alpha[nb] = alpha[itype][jtype];
       B.mus[nb] = mu_s[itype][jtype];
       B.mur[nb] = mu_r[itype][jtype];
-      if (++nb == ContactBatch::SIZE) flush();
+      nb++;
+    }
+    nc = 0;
+    flush();
+  };
+
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    const double xi0 = xf[3 * i], xi1 = xf[3 * i + 1], xi2 = xf[3 * i + 2], ri = radius[i];
+    int *jlist = firstneigh[i];
+    const int jnum = numneigh[i];
+    double *u_i = u_all + (long) FixMusenContactState::NVALUE * first[i];
+    for (int jj = 0; jj < jnum; jj++) {
+      const int j = jlist[jj] & NEIGHMASK;
+      const double d0 = xf[3 * j] - xi0, d1 = xf[3 * j + 1] - xi1, d2 = xf[3 * j + 2] - xi2;
+      const double radsum = ri + radius[j];
+      double *u = u_i + FixMusenContactState::NVALUE * jj;
+      const int touch = (radsum * radsum) > d0 * d0 + d1 * d1 + d2 * d2;
+      // not touching: MUSEN removes the collision, the next contact starts from zero (the
+      // bits of the overlap anded with all ones or with zero: +0.0 exactly, without a branch)
+      const uint64_t keep = -(uint64_t) (touch | !advance);
+      for (int k = 0; k < 3; k++) {
+        uint64_t bits;
+        memcpy(&bits, u + k, sizeof bits);
+        bits &= keep;
+        memcpy(u + k, &bits, sizeof bits);
+      }
+      cand_i[nc] = i;
+      cand_j[nc] = j;
+      cand_u[nc] = u;
+      nc += touch;
+      if (nc == ContactBatch::SIZE) gather();
     }
   }
-  if (nb) flush();
+  if (nc) gather();
 
   // rolling_cap: each sphere's rolling torque of this step, scaled to stop its spin at most
   if (cap) {
@@ -613,7 +638,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   }
 
   if (!advance) {
-    ledger::clear(ledger, state->ledger_rows.data(), (int) state->ledger_rows.size());
+    ledger::clear(ledger, state->ledger_rows.data(), state->ledger_nrows);
     state->ledger_forget();
   }
 
