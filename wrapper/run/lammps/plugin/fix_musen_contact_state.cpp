@@ -19,7 +19,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), lastft(nullptr), last_step(-1),
+    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), pair_ij(nullptr), npair(0), lastft(nullptr), last_step(-1),
     last_natoms(-1), ledger(nullptr), ledger_step(-1), ledger_nrows(0), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
     nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr),
     ledger_listed(nullptr)
@@ -45,6 +45,7 @@ FixMusenContactState::~FixMusenContactState()
   memory->destroy(ledger);
   memory->destroy(ledger_listed);
   memory->destroy(first);
+  memory->sfree(pair_ij);
   memory->sfree(pairstore);
 }
 
@@ -157,6 +158,18 @@ void FixMusenContactState::load_from_atoms()
     nmax_pair = total + total / 4 + 1024;
     memory->sfree(pairstore);
     pairstore = (double *) memory->smalloc(nmax_pair * NVALUE * sizeof(double), "musen/contact/state:pairstore");
+    memory->sfree(pair_ij);
+    pair_ij = (int *) memory->smalloc(nmax_pair * 2 * sizeof(int), "musen/contact/state:pair_ij");
+  }
+  npair = (int) total;
+  for (int ii = 0; ii < inum; ii++) {
+    const int i = ilist[ii];
+    int *e = pair_ij + 2L * first[i];
+    const int *jlist = firstneigh[i];
+    for (int jj = 0; jj < numneigh[i]; jj++) {
+      e[2 * jj] = i;
+      e[2 * jj + 1] = jlist[jj] & NEIGHMASK;
+    }
   }
   for (int ii = 0; ii < inum; ii++) {
     const int i = ilist[ii];

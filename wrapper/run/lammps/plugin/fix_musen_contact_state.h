@@ -62,6 +62,10 @@ class FixMusenContactState : public Fix {
   class NeighList *list;    // the pair style's half list (set by the pair style)
   double *pairstore;        // [3 * entries of list]: u_t of each list entry
   int *first;               // [nlocal]: first entry of atom i in pairstore (units of 3)
+  // the list's entries in pairstore's order, flat (one walk without a loop per atom, whose
+  // irregular ends a branch predictor misses): entry k is the pair (pair_ij[2k], pair_ij[2k+1])
+  int *pair_ij;
+  int npair;
   double sums[NSUM];        // this rank's running sums of dissipated energy [J]
   // The pair style's forces and torques on each atom in the last step (6 per atom), with
   // the atoms (sorting, exchange, restart files), and the step they belong to: a setup at

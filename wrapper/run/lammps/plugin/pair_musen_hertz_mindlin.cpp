@@ -450,12 +450,7 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
   if (advance) state->ledger_step = update->ntimestep;
 
   double *u_all = state->pairstore;
-  int *first = state->first;
   double *sums = state->sums;
-  const int inum = list->inum;
-  int *ilist = list->ilist;
-  int *numneigh = list->numneigh;
-  int **firstneigh = list->firstneigh;
 
   // The touching pairs go in batches to the contact kernel (contact_batch, in columns),
   // and its results to the spheres in the order of the list, as a plain loop would.
@@ -594,33 +589,28 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
     flush();
   };
 
-  for (int ii = 0; ii < inum; ii++) {
-    const int i = ilist[ii];
-    const double xi0 = xf[3 * i], xi1 = xf[3 * i + 1], xi2 = xf[3 * i + 2], ri = radius[i];
-    int *jlist = firstneigh[i];
-    const int jnum = numneigh[i];
-    double *u_i = u_all + (long) FixMusenContactState::NVALUE * first[i];
-    for (int jj = 0; jj < jnum; jj++) {
-      const int j = jlist[jj] & NEIGHMASK;
-      const double d0 = xf[3 * j] - xi0, d1 = xf[3 * j + 1] - xi1, d2 = xf[3 * j + 2] - xi2;
-      const double radsum = ri + radius[j];
-      double *u = u_i + FixMusenContactState::NVALUE * jj;
-      const int touch = (radsum * radsum) > d0 * d0 + d1 * d1 + d2 * d2;
-      // not touching: MUSEN removes the collision, the next contact starts from zero (the
-      // bits of the overlap anded with all ones or with zero: +0.0 exactly, without a branch)
-      const uint64_t keep = -(uint64_t) (touch | !advance);
-      for (int k = 0; k < 3; k++) {
-        uint64_t bits;
-        memcpy(&bits, u + k, sizeof bits);
-        bits &= keep;
-        memcpy(u + k, &bits, sizeof bits);
-      }
-      cand_i[nc] = i;
-      cand_j[nc] = j;
-      cand_u[nc] = u;
-      nc += touch;
-      if (nc == ContactBatch::SIZE) gather();
+  const int npair = state->npair;
+  const int *pair_ij = state->pair_ij;
+  for (int k = 0; k < npair; k++) {
+    const int i = pair_ij[2 * k], j = pair_ij[2 * k + 1];
+    const double d0 = xf[3 * j] - xf[3 * i], d1 = xf[3 * j + 1] - xf[3 * i + 1], d2 = xf[3 * j + 2] - xf[3 * i + 2];
+    const double radsum = radius[i] + radius[j];
+    double *u = u_all + FixMusenContactState::NVALUE * (long) k;
+    const int touch = (radsum * radsum) > d0 * d0 + d1 * d1 + d2 * d2;
+    // not touching: MUSEN removes the collision, the next contact starts from zero (the
+    // bits of the overlap anded with all ones or with zero: +0.0 exactly, without a branch)
+    const uint64_t keep = -(uint64_t) (touch | !advance);
+    for (int c = 0; c < 3; c++) {
+      uint64_t bits;
+      memcpy(&bits, u + c, sizeof bits);
+      bits &= keep;
+      memcpy(u + c, &bits, sizeof bits);
     }
+    cand_i[nc] = i;
+    cand_j[nc] = j;
+    cand_u[nc] = u;
+    nc += touch;
+    if (nc == ContactBatch::SIZE) gather();
   }
   if (nc) gather();
 
