@@ -421,12 +421,11 @@ def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
     folder = Path(folder)
     curve = read_force_raw(folder)
     broken = read_broken_raw(folder, curve.timestep, regions)
-    lines = [",".join(FORCE_COLUMNS)]
-    for k in range(len(curve)):
-        lines.append(
-            f"{fmt(curve.time[k])},{fmt(curve.displacement[k])},{fmt(curve.deformation[k])},"
-            f"{fmt(curve.force_top[k])},{fmt(curve.force_bottom[k])},{int(curve.bonds_intact[k])}"
-        )
+    # column by column (fmt's text: repr of the float)
+    texts = [[repr(v) for v in np.asarray(column, dtype=float).tolist()]
+             for column in (curve.time, curve.displacement, curve.deformation, curve.force_top, curve.force_bottom)]
+    texts.append([str(int(v)) for v in np.asarray(curve.bonds_intact).tolist()])
+    lines = [",".join(FORCE_COLUMNS)] + [",".join(row) for row in zip(*texts)]
     write_text_atomic(folder / FORCE_CSV, "\n".join(lines) + "\n")
     write_broken_csv(folder, broken)
     return curve, broken
