@@ -528,6 +528,9 @@ void BondMusenElastic::compute(int eflag, int vflag)
       c[7][n] = tau[type];
       derive(n, dt);
     }
+    // (the step reads the entries' types flat, as LAMMPS allocates the list: one block)
+    if (nbondlist > 0 && bondlist[nbondlist - 1] != bondlist[0] + 3 * (nbondlist - 1))
+      error->one(FLERR, "bond musen/elastic: the bond list is not one block of rows of three");
     listcoef_stamp = state->list_stamp;
     listcoef_dt = dt;
     fresh_possible = 1;
