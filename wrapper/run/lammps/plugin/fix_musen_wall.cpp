@@ -177,8 +177,10 @@ void FixMusenWall::apply(bool advance)
   // fill theirs, final_integrate settles and clears them (a setup fills them too, for the
   // rolling cap, and clears them after).
   if (advance)
-    for (int i = 0; i < nlocal; i++)
-      for (int k = 0; k < 6; k++) history[i][last + k] = 0.0;
+    for (int i = 0; i < nlocal; i++) {
+      double *h = history[i] + last;
+      h[0] = h[1] = h[2] = h[3] = h[4] = h[5] = 0.0;
+    }
   touched.clear();
   if (advance) ledger_step = update->ntimestep;
   // with the cap, the pair style's rolling torques of this step count against it too
@@ -200,16 +202,28 @@ void FixMusenWall::apply(bool advance)
     double vwall[3] = {0.0, 0.0, 0.0};
     vwall[pl.dim] = pl.velocity;
     double *out = &local[PER_PLANE * p];
-    for (int i = 0; i < nlocal; i++) {
-      if (!(mask[i] & groupbit)) continue;
+    // The spheres near the plane, in order; the others' overlaps are zeroed. Far from the
+    // plane: the test below without its square root (sqrt(g*g) is |g| exactly in binary
+    // floating point, so this skips exactly the spheres it would). (Its own loop, with the
+    // plane's numbers in locals: a store to an overlap could otherwise be one of them.)
+    near.clear();
+    {
+      const int dim = pl.dim, bit = groupbit, col = 3 * p;
+      const double *xd = atom->x[0] + dim;    // (x is one block: x[i][dim] is xd[3 i])
+      const bool zero = advance;
+      for (int i = 0; i < nlocal; i++) {
+        if (!(mask[i] & bit)) continue;
+        if (fabs(xd[3 * i] - pos) < radius[i]) {
+          near.push_back(i);
+        } else if (zero) {
+          double *u = history[i] + col;
+          u[0] = u[1] = u[2] = 0.0;
+        }
+      }
+    }
+    for (const int i : near) {
       double *u = &history[i][3 * p];
       const double r = radius[i];
-      // far from the plane (the test below, without its square root: sqrt(g*g) is |g|
-      // exactly in binary floating point, so this skips exactly the spheres it would)
-      if (!(fabs(x[i][pl.dim] - pos) < r)) {
-        if (advance) u[0] = u[1] = u[2] = 0.0;
-        continue;
-      }
       // rc = centre - contact point (the projection on the plane)
       double rc[3] = {0.0, 0.0, 0.0};
       rc[pl.dim] = x[i][pl.dim] - pos;

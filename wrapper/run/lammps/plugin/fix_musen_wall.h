@@ -81,6 +81,7 @@ class FixMusenWall : public Fix {
   // into `sums` with the full-step velocities by final_integrate (musen_ledger.h)
   double **ledger;
   std::vector<int> touched;    // the spheres whose rows this step filled
+  std::vector<int> near;       // apply(): the spheres near the plane at hand
   bigint ledger_step;
   double spring_now, spring_stored;    // this rank's share of the springs' (1/2) Kt |u_t|^2 [J]
   int pending;    // group bits of the integrators whose final kick comes after ours
