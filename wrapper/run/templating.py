@@ -47,7 +47,9 @@ def _num_row(row: Any) -> str:
     """Jinja filter: a row of numbers, each as :func:`_num` renders it and followed by a
     space (what ``{% for v in row %}{{ v | num }} {% endfor %}`` gives, at a fraction of
     its cost for the thousands of ``bond_coeff`` lines of a deck)."""
-    return "".join([_num(v) + " " for v in row])
+    if all(type(v) is float for v in row) and all(map(math.isfinite, row)):
+        return "".join([repr(v) + " " for v in row])    # _num's text for a finite float
+    return "".join([_num(v) + " " for v in row])    # (its checks and messages otherwise)
 
 
 def _int(value: Any) -> str:
