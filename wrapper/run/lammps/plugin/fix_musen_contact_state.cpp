@@ -19,7 +19,7 @@ using namespace LAMMPS_NS;
 using namespace FixConst;
 
 FixMusenContactState::FixMusenContactState(LAMMPS *lmp, int narg, char **arg) :
-    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), pair_ij(nullptr), npair(0), lastft(nullptr), last_step(-1),
+    Fix(lmp, narg, arg), list(nullptr), pairstore(nullptr), first(nullptr), pair_ij(nullptr), npair(0), near_valid(0), lastft(nullptr), last_step(-1),
     last_natoms(-1), ledger(nullptr), ledger_step(-1), ledger_nrows(0), spring_now(0.0), spring_stored(0.0), maxpartner(8), nlocal_neigh(0),
     nmax_atom(0), nmax_first(0), nmax_pair(0), list_valid(0), pending(0), atomstate(nullptr),
     ledger_listed(nullptr)
@@ -194,6 +194,7 @@ void FixMusenContactState::load_from_atoms()
   }
   nlocal_neigh = nlocal;
   list_valid = 1;
+  near_valid = 0;
 }
 
 void FixMusenContactState::setup_pre_exchange() { store_to_atoms(); }
@@ -209,6 +210,7 @@ void FixMusenContactState::post_run()
 {
   store_to_atoms();
   list_valid = 1;
+  near_valid = 0;
 }
 
 void FixMusenContactState::grow_arrays(int nmax)

@@ -66,6 +66,12 @@ class FixMusenContactState : public Fix {
   // irregular ends a branch predictor misses): entry k is the pair (pair_ij[2k], pair_ij[2k+1])
   int *pair_ij;
   int npair;
+  // The pair style's near list within that list: the entries whose pairs were within a
+  // margin of touching, or carried an overlap, when it was made, and every sphere's
+  // position then (owned and ghost); void (near_valid 0) with every new list and run.
+  std::vector<int> near;
+  std::vector<double> near_x;
+  int near_valid;
   double sums[NSUM];        // this rank's running sums of dissipated energy [J]
   // The pair style's forces and torques on each atom in the last step (6 per atom), with
   // the atoms (sorting, exchange, restart files), and the step they belong to: a setup at

@@ -59,6 +59,11 @@ struct ContactBatch {
 }    // namespace LAMMPS_NS
 
 namespace {
+// The near list's margin, of the neighbour skin, and how close to half of it a sphere may
+// move before the list is made again (NEAR_SAFE: the square of 0.99).
+constexpr double NEAR_MARGIN = 0.2;
+constexpr double NEAR_SAFE = 0.99 * 0.99;
+
 // column b of `out` = a x c (MUSEN's a * b of two vectors, musen::cross)
 inline __attribute__((always_inline, MUSEN_SELECTS)) void cross_into(double (&out)[3][ContactBatch::SIZE], const int b,
                                                       const double a0, const double a1, const double a2,
@@ -591,26 +596,62 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
 
   const int npair = state->npair;
   const int *pair_ij = state->pair_ij;
-  for (int k = 0; k < npair; k++) {
+  // One pair of the list: touching, a candidate; else its overlap zeroed. Returns the bits
+  // of its overlap after that (nonzero: it still carries one), or, for the near list, 1
+  // where the pair is within `margin` of touching.
+  const double margin = NEAR_MARGIN * neighbor->skin;
+  auto visit = [&](const int k, const bool near_test) -> uint64_t {
     const int i = pair_ij[2 * k], j = pair_ij[2 * k + 1];
     const double d0 = xf[3 * j] - xf[3 * i], d1 = xf[3 * j + 1] - xf[3 * i + 1], d2 = xf[3 * j + 2] - xf[3 * i + 2];
     const double radsum = radius[i] + radius[j];
     double *u = u_all + FixMusenContactState::NVALUE * (long) k;
-    const int touch = (radsum * radsum) > d0 * d0 + d1 * d1 + d2 * d2;
+    const double dsq = d0 * d0 + d1 * d1 + d2 * d2;
+    const int touch = (radsum * radsum) > dsq;
     // not touching: MUSEN removes the collision, the next contact starts from zero (the
     // bits of the overlap anded with all ones or with zero: +0.0 exactly, without a branch)
     const uint64_t keep = -(uint64_t) (touch | !advance);
+    uint64_t carried = 0;
     for (int c = 0; c < 3; c++) {
       uint64_t bits;
       memcpy(&bits, u + c, sizeof bits);
       bits &= keep;
       memcpy(u + c, &bits, sizeof bits);
+      carried |= bits;
     }
     cand_i[nc] = i;
     cand_j[nc] = j;
     cand_u[nc] = u;
     nc += touch;
     if (nc == ContactBatch::SIZE) gather();
+    return near_test ? carried | (uint64_t) ((radsum + margin) * (radsum + margin) > dsq) : 0;
+  };
+  // The near list (FixMusenContactState::near): the pairs within `margin` of touching, or
+  // carrying an overlap, when it was made. A pair left out cannot touch before one of its
+  // spheres has moved margin / 2 since (a little less here, for the rounding), and its
+  // overlap is zero: walking it would change nothing. Made again with every neighbour list,
+  // after every run, and whenever a sphere (owned or ghost) has moved that far.
+  std::vector<int> &near = state->near;
+  std::vector<double> &near_x = state->near_x;
+  const int ncoord = 3 * (atom->nlocal + atom->nghost);
+  bool remake = !state->near_valid || (int) near_x.size() != ncoord;
+  if (!remake) {
+    const double *x0 = near_x.data();
+    double moved = 0.0;    // the largest squared displacement
+    for (int c = 0; c < ncoord; c += 3) {
+      const double e0 = xf[c] - x0[c], e1 = xf[c + 1] - x0[c + 1], e2 = xf[c + 2] - x0[c + 2];
+      const double e = e0 * e0 + e1 * e1 + e2 * e2;
+      moved = e > moved ? e : moved;
+    }
+    remake = !(4.0 * moved < NEAR_SAFE * margin * margin);
+  }
+  if (remake) {
+    near.clear();
+    for (int k = 0; k < npair; k++)
+      if (visit(k, true)) near.push_back(k);
+    near_x.assign(xf, xf + ncoord);
+    state->near_valid = 1;
+  } else {
+    for (const int k : near) visit(k, false);
   }
   if (nc) gather();
 
