@@ -121,3 +121,9 @@ def staged_directory(out_dir: Path, own_files: set[str] | None = None) -> Iterat
 def fmt(value: float) -> str:
     """Shortest text that reads back as exactly the same float."""
     return repr(float(value))
+
+
+def fmt_all(values: Any) -> list[str]:
+    """:func:`fmt` of every number of ``values`` (a numpy array or a sequence), without a
+    call per number: a table of a long run is tens of thousands of them."""
+    return [repr(float(v)) for v in (values.tolist() if hasattr(values, "tolist") else values)]

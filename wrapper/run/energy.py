@@ -52,7 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from wrapper.errors import DataError
-from wrapper.fileio import write_text_atomic
+from wrapper.fileio import fmt_all, write_text_atomic
 from wrapper.run.outputs import _row, disk_full_hint, read_force_raw
 
 ENERGY_RAW = "energy.txt"
@@ -243,10 +243,8 @@ def write_energy_csv(folder: Path, test: str = "compression", curve=None) -> Ene
         deformation = _deformation_at(raw, curve)
     budget = energy_budget(raw, test, deformation)
     columns = COMPRESSION_COLUMNS if test == "compression" else BUDGET_COLUMNS
-    # column by column (fmt's text, repr of the float; a NaN, a term not reported, empty):
-    # a table of a long run is some 40,000 numbers
-    texts = [["" if v != v else repr(v) for v in np.asarray(getattr(budget, name), dtype=float).tolist()]
-             for name in columns]
+    # column by column (a NaN, a term the model does not report, is left empty)
+    texts = [["" if t == "nan" else t for t in fmt_all(getattr(budget, name))] for name in columns]
     lines = [",".join(columns)] + [",".join(row) for row in zip(*texts)]
     write_text_atomic(folder / ENERGY_CSV, "\n".join(lines) + "\n")
     return budget

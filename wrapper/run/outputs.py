@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from wrapper.errors import DataError
-from wrapper.fileio import fmt, write_text_atomic
+from wrapper.fileio import fmt, fmt_all, write_text_atomic
 
 FORCE_RAW = "force.txt"
 BROKEN_RAW = "broken_bonds.txt"
@@ -421,8 +421,7 @@ def write_csvs(folder: Path, regions=None) -> tuple[ForceCurve, BrokenBonds]:
     folder = Path(folder)
     curve = read_force_raw(folder)
     broken = read_broken_raw(folder, curve.timestep, regions)
-    # column by column (fmt's text: repr of the float)
-    texts = [[repr(v) for v in np.asarray(column, dtype=float).tolist()]
+    texts = [fmt_all(column)
              for column in (curve.time, curve.displacement, curve.deformation, curve.force_top, curve.force_bottom)]
     texts.append([str(int(v)) for v in np.asarray(curve.bonds_intact).tolist()])
     lines = [",".join(FORCE_COLUMNS)] + [",".join(row) for row in zip(*texts)]

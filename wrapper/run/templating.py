@@ -17,7 +17,7 @@ from typing import Any
 import jinja2
 import numpy as np
 
-from wrapper.fileio import fmt
+from wrapper.fileio import fmt, fmt_all
 
 #: A template every installation has: where it lies is the template folder.
 _MARKER = "compress.lmp.j2"
@@ -48,7 +48,7 @@ def _num_row(row: Any) -> str:
     space (what ``{% for v in row %}{{ v | num }} {% endfor %}`` gives, at a fraction of
     its cost for the thousands of ``bond_coeff`` lines of a deck)."""
     if all(type(v) is float for v in row) and all(map(math.isfinite, row)):
-        return "".join([repr(v) + " " for v in row])    # _num's text for a finite float
+        return "".join([t + " " for t in fmt_all(row)])    # _num's text for a finite float
     return "".join([_num(v) + " " for v in row])    # (its checks and messages otherwise)
 
 

@@ -52,6 +52,13 @@ inline void add3(double *row, int at, const double *v, double scale = 1.0)
   row[at + 2] += scale * v[2];
 }
 
+// A row zeroed (unrolled: a loop of 21 costs a mispredicted exit per row).
+inline void clear_row(double *r)
+{
+#pragma GCC unroll 21
+  for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
+}
+
 // The rows of the spheres settled into the running sums of dissipated energy [J] and
 // cleared for the next step (one pass: the rows are zero between steps): the spheres
 // `list[0..n)` (a sphere listed twice is settled once: its row is zero the second
@@ -87,9 +94,7 @@ inline void settle(double **rows, const int *list, int n, double **v, double **o
     rolling += r[ROLLING] * wi[0] + r[ROLLING + 1] * wi[1] + r[ROLLING + 2] * wi[2];
     spring += r[SPRING] * vi[0] + r[SPRING + 1] * vi[1] + r[SPRING + 2] * vi[2] + r[SPRING_TORQUE] * wi[0] +
         r[SPRING_TORQUE + 1] * wi[1] + r[SPRING_TORQUE + 2] * wi[2] - r[SPRING_WALL];
-    // (unrolled: a loop of 21 costs a mispredicted exit per row)
-#pragma GCC unroll 21
-    for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
+    clear_row(r);
   }
   // the work done on the spheres is the energy taken from them with the other sign
   sums[0] -= normal * dt;
@@ -104,9 +109,7 @@ inline void clear(double **rows, const int *list, int n)
 {
   for (int k = 0; k < n; k++) {
     double *r = rows[list[k]];
-    // (unrolled: a loop of 21 costs a mispredicted exit per row)
-#pragma GCC unroll 21
-    for (int c = 0; c < WIDTH; c++) r[c] = 0.0;
+    clear_row(r);
   }
 }
 
