@@ -159,6 +159,49 @@ run 3000
     assert float(sums_full.split()[1]) > 0
 
 
+WALL = f"fix floor all musen/wall {ESTAR_W!r} {GSTAR_W!r} 0.5 0.3 0.1 plane z lo {-0.5e-3 + 1e-6!r}\n"
+DUMP = "write_dump all custom {} id x y z vx vy vz omegax omegay omegaz fx fy fz modify format float %.17g\n"
+
+
+def _on_floor(tmp_path):
+    # the two spheres meeting while they rest on a floor pressed 1 um into them: the pair's
+    # and the plane's history at work (musen_replay.h: which steps keep their forces)
+    folder = _two(tmp_path, offset=0.3e-3, w1=(0, 0, 300))
+    deck = _pair_deck(e=0.5, mu=0.3, mur=0.1, steps=0).replace("run 0\n", "") + WALL
+    return folder, deck
+
+
+def _dumped(folder, name):
+    return (folder / name).read_text().splitlines()[9:]
+
+
+def test_a_run_stopped_by_fix_halt_goes_on_to_the_bit(tmp_path):
+    # A run that fix halt ends before its last step: the forces of the step it ended on are
+    # kept all the same (where a fix halt exists, every step's are), and the next run's
+    # setup gives them again.
+    folder, deck = _on_floor(tmp_path)
+    _lmp(folder, deck + "run 12000\n" + DUMP.format("one.dump"), "in.one")
+    halted = deck + ("variable s equal step\nfix stop all halt 1 v_s >= 5000 error continue\nrun 12000\n"
+                     'print "STOPPED $(step)"\nunfix stop\nrun 12000 upto\n')
+    out = _lmp(folder, halted + DUMP.format("halted.dump"), "in.halted")
+    assert "STOPPED 5000" in out.stdout
+    assert _dumped(folder, "one.dump") == _dumped(folder, "halted.dump")
+
+
+def test_a_restart_file_written_during_a_run_goes_on_to_the_bit(tmp_path):
+    # `restart N` writes a file in the middle of a run: the forces of that step go with it.
+    folder, deck = _on_floor(tmp_path)
+    _lmp(folder, deck + "restart 5000 r.*.restart\nrun 12000\n" + DUMP.format("full.dump"), "in.full")
+    second = HEAD + f"""read_restart r.5000.restart
+neighbor 1e-4 bin
+timestep 2e-9
+fix integrate all musen/nve
+{WALL}run 7000
+""" + DUMP.format("second.dump")
+    _lmp(folder, second, "in.second")
+    assert _dumped(folder, "full.dump") == _dumped(folder, "second.dump")
+
+
 def _plane_deck(e=1.0, mu=0.45, mur=0.0, steps=20000, vz=-0.5, vx=0.0, wy=0.0, gravity=0.0, every=1,
                 zwall=-0.5e-3 - 1e-6, wall_velocity=None) -> str:
     moving = f" velocity {wall_velocity!r}" if wall_velocity is not None else ""

@@ -158,6 +158,28 @@ def test_kept_deck_rerun_by_lmp_is_identical(run_dir, tmp_path):
     assert (tmp_path / "broken_bonds.txt").read_bytes() == (run_dir / "broken_bonds.txt").read_bytes()
 
 
+@pytest.mark.parametrize("newton", ["off off", "off on"])
+def test_the_broken_bond_fix_counts_the_bonds_as_nbond_atom(run_dir, tmp_path, newton):
+    # f_broken[1] (the decks' bonds_intact) against LAMMPS's own count, at every step of
+    # the kept deck, with the bonds listed on both atoms (newton_bond off) or on one
+    for name in ("in.compress", "agglomerate.data", plugin_build.PLUGIN_NAME):
+        shutil.copy(run_dir / name, tmp_path / name)
+    deck = (tmp_path / "in.compress").read_text()
+    assert "newton          off off\n" in deck and "variable        bonds_intact equal f_broken[1]\n" in deck
+    deck = deck.replace("newton          off off\n", f"newton          {newton}\n")
+    deck = deck.replace("variable        bonds_intact equal f_broken[1]\n",
+                        "variable        bonds_intact equal f_broken[1]\ncompute nb all nbond/atom\n"
+                        "compute nbs all reduce sum c_nb\n"
+                        'fix counts all print 1 "$(step) $(f_broken[1]:%.0f) $(c_nbs/2:%.0f)" file counts.txt '
+                        "screen no\n")
+    (tmp_path / "in.compress").write_text(deck)
+    subprocess.run([lmp_executable(), "-in", "in.compress", "-log", "log.lammps", "-screen", "none"],
+                   cwd=tmp_path, check=True)
+    counts = np.loadtxt(tmp_path / "counts.txt", comments="#", ndmin=2)
+    assert counts[-1, 1] < counts[0, 1] - 10  # bonds broke
+    assert np.array_equal(counts[:, 1], counts[:, 2])
+
+
 def test_two_ranks_give_one_ranks_curve(agg_dir, run_dir, tmp_path):
     record = compress(agg_dir, tmp_path / "two", FAST, ranks=2, progress=False)
     assert record["status"] == "ok" and record["ranks"] == 2

@@ -49,6 +49,7 @@ struct BondBatch {
   // s |F_n|/A + |M_t| D/(2I), tangential |F_t|/A + |M_n| D/(4I)
   alignas(64) double normal_stress[SIZE];
   alignas(64) double tangential_stress[SIZE];
+  alignas(64) double ebond[SIZE];    // stored energy [J], where energy is asked for
 };
 }    // namespace LAMMPS_NS
 
@@ -254,6 +255,31 @@ double BondMusenElastic::equilibrium_distance(int i)
   MPI_Allreduce(&longest, &all, 1, MPI_DOUBLE, MPI_MAX, world);
   return all;
 }
+
+namespace {
+// x^2 + y^2 + z^2, in that order (0.0 + x^2 is x^2 exactly: the sum a loop from zero gives)
+inline double squared(double x, double y, double z)
+{
+  return x * x + y * y + z * z;
+}
+
+// MUSEN's bond is four linear springs, each carrying its load: the normal force
+// E A (r - L0) / L0, the tangential force (G A / L0) u_t, the torsion moment M_n and the
+// bending moment M_t, advanced with stiffnesses 2 G I / L0 (G J / L0, J = 2 I) and E I / L0.
+// Their stored energy is F^2 / (2 k) each: exact for the normal spring; for the others the
+// energy of the spring as it is loaded now (the work put in, where the load grew without
+// its frame turning). sq: |u_t|^2, |M_n|^2, |M_t|^2; parts: normal, tangential, torsion,
+// bending [J].
+inline void spring_energies(double E, double G, double L0, double A, double I, double r, const double *sq,
+                            double *parts)
+{
+  const double dl = r - L0;
+  parts[0] = 0.5 * E * A / L0 * dl * dl;
+  parts[1] = 0.5 * G * A / L0 * sq[0];
+  parts[2] = 0.5 * sq[1] * L0 / (2.0 * G * I);
+  parts[3] = 0.5 * sq[2] * L0 / (E * I);
+}
+}    // namespace
 
 // The bond in list entry n between the local or ghost atoms left and right breaks, by the
 // criteria `mode` (FixMusenBroken::NORMAL | SHEAR) at the stresses of MUSEN's two criteria
@@ -632,15 +658,35 @@ void BondMusenElastic::compute(int eflag, int vflag)
     }
     // energy and virial (their sums in the same order as the forces')
     if (evflag) {
-      for (int b = 0; b < nb; b++) {
-        if (!(B.live[b] & (B.breaks[b] == 0))) continue;
-        const int n = first + b, left = listends[0][n], right = listends[1][n];
-        // the stored energy of MUSEN's four linear springs, from the state just advanced
-        // (only where energy is asked for: the forces are the same either way)
-        const double ebond = eflag ? stored_energy(n, sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] +
-                                                           B.cb[2][b] * B.cb[2][b])) : 0.0;
-        ev_tally_xyz(left, right, nlocal, newton_bond, ebond, B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
-                     B.cb[1][b], B.cb[2][b]);
+      // the stored energy of MUSEN's four linear springs, from the state just advanced
+      // (only where energy is asked for: the forces are the same either way), for the
+      // whole batch in one column loop
+      if (eflag) batch_energy(B, first, nb);
+      else
+        for (int b = 0; b < nb; b++) B.ebond[b] = 0.0;
+      if (eflag_global && !eflag_atom && !vflag_either) {
+        // only the total: what ev_tally_xyz adds to it, in the same order, without a call
+        // per bond
+        double sum = energy;
+        for (int b = 0; b < nb; b++) {
+          if (!(B.live[b] & (B.breaks[b] == 0))) continue;
+          const int n = first + b;
+          if (newton_bond) {
+            sum += B.ebond[b];
+          } else {
+            const double half = 0.5 * B.ebond[b];
+            if (listends[0][n] < nlocal) sum += half;
+            if (listends[1][n] < nlocal) sum += half;
+          }
+        }
+        energy = sum;
+      } else {
+        for (int b = 0; b < nb; b++) {
+          if (!(B.live[b] & (B.breaks[b] == 0))) continue;
+          const int n = first + b, left = listends[0][n], right = listends[1][n];
+          ev_tally_xyz(left, right, nlocal, newton_bond, B.ebond[b], B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
+                       B.cb[1][b], B.cb[2][b]);
+        }
       }
     }
   }
@@ -708,32 +754,36 @@ void BondMusenElastic::read_restart(FILE *fp)
   count_first_lengths();
 }
 
-// MUSEN's bond is four linear springs, each carrying its load: the normal force
-// E A (r - L0) / L0, the tangential force (G A / L0) u_t, the torsion moment M_n and the
-// bending moment M_t, advanced with stiffnesses 2 G I / L0 (G J / L0, J = 2 I) and E I / L0.
-// Their stored energy is F^2 / (2 k) each: exact for the normal spring; for the others the
-// energy of the spring as it is loaded now (the work put in, where the load grew without
-// its frame turning).
+// The stored energy of list entry n's bond [J] (spring_energies), its ends r [m] apart; parts:
+// the four springs' shares.
 double BondMusenElastic::stored_energy(int n, double r, double *parts) const
 {
   double *const *c = listcoef;
   double **store = state->bondstore;
-  const double E = c[0][n], G = c[1][n], L0 = c[3][n], A = c[4][n], I = c[5][n];
-  double sq[3] = {0.0, 0.0, 0.0};    // |u_t|^2, |M_n|^2, |M_t|^2
-  for (int q = 0; q < 3; q++)
-    for (int k = 0; k < 3; k++) sq[q] += store[3 * q + k][n] * store[3 * q + k][n];
-  const double dl = r - L0;
-  const double normal = 0.5 * E * A / L0 * dl * dl;
-  const double tangential = 0.5 * G * A / L0 * sq[0];
-  const double torsion = 0.5 * sq[1] * L0 / (2.0 * G * I);
-  const double bending = 0.5 * sq[2] * L0 / (E * I);
-  if (parts) {
-    parts[0] = normal;
-    parts[1] = tangential;
-    parts[2] = torsion;
-    parts[3] = bending;
+  double sq[3];    // |u_t|^2, |M_n|^2, |M_t|^2
+  for (int q = 0; q < 3; q++) sq[q] = squared(store[3 * q][n], store[3 * q + 1][n], store[3 * q + 2][n]);
+  double p[4];
+  spring_energies(c[0][n], c[1][n], c[3][n], c[4][n], c[5][n], r, sq, p);
+  if (parts)
+    for (int k = 0; k < 4; k++) parts[k] = p[k];
+  return p[0] + p[1] + p[2] + p[3];
+}
+
+// stored_energy of the batch's bonds (list entries first ...) into B.ebond, as a column
+// loop (the same operations, so the same bits, several bonds at once)
+void BondMusenElastic::batch_energy(BondBatch &B, int first, int nb) const
+{
+  double *const *c = listcoef;
+  double **store = state->bondstore;
+  for (int b = 0; b < nb; b++) {
+    const int n = first + b;
+    const double r = sqrt(squared(B.cb[0][b], B.cb[1][b], B.cb[2][b]));
+    double sq[3];
+    for (int q = 0; q < 3; q++) sq[q] = squared(store[3 * q][n], store[3 * q + 1][n], store[3 * q + 2][n]);
+    double p[4];
+    spring_energies(c[0][n], c[1][n], c[3][n], c[4][n], c[5][n], r, sq, p);
+    B.ebond[b] = p[0] + p[1] + p[2] + p[3];
   }
-  return normal + tangential + torsion + bending;
 }
 
 // The bond between local atoms i and j (compute bond/local, compute bond): fforce the normal

@@ -62,6 +62,7 @@ class BondMusenElastic : public Bond {
   // Elastic energy [J] of bond list entry n at centre distance r [m], from its state:
   // normal, tangential, torsion and bending parts into parts[4] if given.
   double stored_energy(int n, double r, double *parts = nullptr) const;
+  void batch_energy(struct BondBatch &, int first, int nb) const;
 };
 
 }    // namespace LAMMPS_NS

@@ -1,8 +1,10 @@
 /* See fix_musen_broken.h. */
 #include "fix_musen_broken.h"
 
+#include "atom.h"
 #include "comm.h"
 #include "error.h"
+#include "force.h"
 #include "memory.h"
 #include "update.h"
 
@@ -22,8 +24,11 @@ FixMusenBroken::FixMusenBroken(LAMMPS *lmp, int narg, char **arg) :
   size_local_cols = NCOLS;
   size_local_rows = 0;
   scalar_flag = 1;      // the energy of the bonds broken so far [J], summed over ranks
+  vector_flag = 1;      // the bonds intact now
+  size_vector = 1;
   global_freq = 1;
   extscalar = 1;
+  extvector = 1;
   restart_global = 1;    // (that sum)
 }
 
@@ -70,6 +75,23 @@ double FixMusenBroken::compute_scalar()
   double all = 0.0;
   MPI_Allreduce(&energy, &all, 1, MPI_DOUBLE, MPI_SUM, world);
   return all;
+}
+
+// The bonds intact now, over all ranks: each once (with newton_bond off both atoms list
+// it: the one with the lower id counts it).
+double FixMusenBroken::compute_vector(int /*n*/)
+{
+  const int nlocal = atom->nlocal, newton_bond = force->newton_bond;
+  const tagint *tag = atom->tag;
+  const int *num_bond = atom->num_bond;
+  int **bond_type = atom->bond_type;
+  tagint **bond_atom = atom->bond_atom;
+  bigint mine = 0;
+  for (int i = 0; i < nlocal; i++)
+    for (int m = 0; m < num_bond[i]; m++) mine += (bond_type[i][m] > 0) & (newton_bond || tag[i] < bond_atom[i][m]);
+  bigint all = 0;
+  MPI_Allreduce(&mine, &all, 1, MPI_LMP_BIGINT, MPI_SUM, world);
+  return (double) all;
 }
 
 // Global restart data: the energy of the bonds broken so far (all ranks'; rank 0 carries

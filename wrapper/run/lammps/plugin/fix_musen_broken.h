@@ -12,7 +12,11 @@
    Global scalar: the elastic energy carried away by the bonds broken so far [energy
    units], each bond's stored energy (the bond style's, as it tallies into ebond) at the
    step it broke, summed over all ranks (f_ID in a variable; every step). Restart files
-   carry it. */
+   carry it.
+
+   Global vector of one: the bonds intact now (f_ID[1] in a variable, every step), each
+   counted once over all ranks: the bonds of the atoms' bond lists with a type > 0 (broken: 0)
+   (what `compute nbond/atom` summed and halved gives, without a per-atom array). */
 #ifndef CORESHELL_FIX_MUSEN_BROKEN_H
 #define CORESHELL_FIX_MUSEN_BROKEN_H
 
@@ -31,6 +35,7 @@ class FixMusenBroken : public Fix {
   int setmask() override;
   void post_force(int) override;
   double compute_scalar() override;
+  double compute_vector(int) override;
   void write_restart(FILE *) override;
   void restart(char *) override;
   double memory_usage() override;

@@ -176,7 +176,10 @@ void FixMusenWall::apply(bool advance)
   // The ledger's rows are zero between steps: the spheres touching a plane (`touched`)
   // fill theirs, final_integrate settles and clears them (a setup fills them too, for the
   // rolling cap, and clears them after).
-  if (advance)
+  // this step's force and torque, kept for a setup at this step where one can follow it
+  // (musen_replay.h)
+  const bool keep = advance && keeper.due(lmp);
+  if (keep)
     for (int i = 0; i < nlocal; i++) {
       double *h = history[i] + last;
       h[0] = h[1] = h[2] = h[3] = h[4] = h[5] = 0.0;
@@ -309,11 +312,12 @@ void FixMusenWall::apply(bool advance)
       local_elastic += (2.0 / 5.0) * fabs(fc) * overlap + spring;
       spring_total += spring;
       if (advance) {
-        for (int k = 0; k < 3; k++) {
-          u[k] = ut[k];
-          history[i][last + k] += tot[k];
-          history[i][last + 3 + k] += mom[k];
-        }
+        for (int k = 0; k < 3; k++) u[k] = ut[k];
+        if (keep)
+          for (int k = 0; k < 3; k++) {
+            history[i][last + k] += tot[k];
+            history[i][last + 3 + k] += mom[k];
+          }
         out[4] += dot(tot, vwall) * dt;    // work of the plane on the sphere
       }
       {
@@ -350,7 +354,7 @@ void FixMusenWall::apply(bool advance)
   // continue the last step starts the account from the energy they store now
   if (advance) spring_now = spring_total;
   else spring_stored = spring_total;
-  if (advance) {
+  if (keep) {
     last_step = update->ntimestep;
     last_natoms = atom->natoms;
   }

@@ -17,6 +17,7 @@
 #define CORESHELL_FIX_MUSEN_WALL_H
 
 #include "fix.h"
+#include "musen_replay.h"
 
 #include <vector>
 
@@ -76,6 +77,7 @@ class FixMusenWall : public Fix {
 
   bigint last_step;
   bigint last_natoms;
+  musen::ForceKeeper keeper;    // at which steps the last step's force is kept (musen_replay.h)
 
   // this step's dissipative forces and torques of the walls on each owned sphere, settled
   // into `sums` with the full-step velocities by final_integrate (musen_ledger.h)

@@ -688,7 +688,8 @@ void PairMusenHertzMindlin::compute(int eflag, int vflag)
         torque[i][k] = before_t[i][k] + (i < nlocal ? last[i][3 + k] : 0.0);
       }
   }
-  if (!setup) save_last(clean ? nullptr : before_f, clean ? nullptr : before_t);
+  // (kept only where a setup can follow this step: musen_replay.h)
+  if (!setup && keeper.due(lmp)) save_last(clean ? nullptr : before_f, clean ? nullptr : before_t);
   for (int k = 0; k < nextra; k++) pvector[k] = sums[k];
   memory->destroy(before_f);
   memory->destroy(before_t);

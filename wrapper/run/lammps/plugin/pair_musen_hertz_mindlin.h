@@ -18,6 +18,7 @@
 #ifndef CORESHELL_PAIR_MUSEN_HERTZ_MINDLIN_H
 #define CORESHELL_PAIR_MUSEN_HERTZ_MINDLIN_H
 
+#include "musen_replay.h"
 #include "pair.h"
 
 namespace LAMMPS_NS {
@@ -47,6 +48,7 @@ class PairMusenHertzMindlin : public Pair {
   char *id_state;
   class FixMusenContactState *state;
   struct ContactBatch *batch;    // columns of one batch of touching pairs (pair_musen_hertz_mindlin.cpp)
+  musen::ForceKeeper keeper;     // at which steps the forces are kept for a setup (musen_replay.h)
 
   void allocate();
   void create_state();
