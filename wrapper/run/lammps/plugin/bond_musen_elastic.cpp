@@ -18,6 +18,7 @@
 #include "neighbor.h"
 #include "update.h"
 
+#include <climits>
 #include <cmath>
 #include <cstring>
 
@@ -33,6 +34,7 @@ struct BondBatch {
   static constexpr int SIZE = 64;
   static constexpr int NDATA = FixMusenBondState::NDATA;
   int live[SIZE], fresh[SIZE];
+  int acts[SIZE];      // live and not broken in this step: its forces act
   int breaks[SIZE];    // 0 intact, else the criteria met (FixMusenBroken::NORMAL | SHEAR)
   alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
   alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
@@ -475,6 +477,62 @@ void compute_batch(BondBatch &B, const int nb, const double dt, const int breaka
 #endif
   compute_batch_plain(B, nb, dt, breakage, advance, steady);
 }
+// The batch's bond vectors, velocity differences and spins from the atoms (x, v, omega:
+// contiguous rows of three), and which of its bonds are live (type > 0): ends0/ends1 and
+// types are the batch's part of the list's ends and of its entries' types (every third
+// int). (Plain pointers that alias nothing else, so the compiler keeps them in registers.)
+inline void gather_batch(BondBatch &B, const int *__restrict ends0, const int *__restrict ends1,
+                         const int *__restrict types, const int nb, const double *__restrict x,
+                         const double *__restrict v, const double *__restrict omega)
+{
+  for (int b = 0; b < nb; b++) {
+    const int l = 3 * ends0[b], r = 3 * ends1[b];
+    B.live[b] = types[3 * b] > 0;
+    B.cb[0][b] = x[l] - x[r];    // the bond, from right to left
+    B.cb[1][b] = x[l + 1] - x[r + 1];
+    B.cb[2][b] = x[l + 2] - x[r + 2];
+    B.dv[0][b] = v[l] - v[r];
+    B.dv[1][b] = v[l + 1] - v[r + 1];
+    B.dv[2][b] = v[l + 2] - v[r + 2];
+    B.wl[0][b] = omega[l];
+    B.wl[1][b] = omega[l + 1];
+    B.wl[2][b] = omega[l + 2];
+    B.wr[0][b] = omega[r];
+    B.wr[1][b] = omega[r + 1];
+    B.wr[2][b] = omega[r + 2];
+  }
+}
+
+// The forces and torques of the batch's acting bonds (B.acts: live, not broken in this step) onto
+// their ends, in list order: F and TL on the left end, -F and -TR on the right one, on the
+// ends below `owned` (nlocal, or all with newton_bond).
+inline void scatter_batch(const BondBatch &B, const int *__restrict ends0, const int *__restrict ends1, const int nb,
+                          const int owned, double *__restrict f, double *__restrict torque)
+{
+  for (int b = 0; b < nb; b++) {
+    if (!B.acts[b]) continue;
+    const int left = ends0[b], right = ends1[b];
+    const double F0 = B.F[0][b], F1 = B.F[1][b], F2 = B.F[2][b];
+    if (left < owned) {
+      double *__restrict fl = f + 3 * left, *__restrict tl = torque + 3 * left;
+      fl[0] += F0;
+      fl[1] += F1;
+      fl[2] += F2;
+      tl[0] += B.TL[0][b];
+      tl[1] += B.TL[1][b];
+      tl[2] += B.TL[2][b];
+    }
+    if (right < owned) {
+      double *__restrict fr = f + 3 * right, *__restrict tr = torque + 3 * right;
+      fr[0] -= F0;
+      fr[1] -= F1;
+      fr[2] -= F2;
+      tr[0] -= B.TR[0][b];
+      tr[1] -= B.TR[1][b];
+      tr[2] -= B.TR[2][b];
+    }
+  }
+}
 }    // namespace
 
 // What MUSEN's CalculateSB computes of list entry n's coefficients alone, each as the step
@@ -565,31 +623,15 @@ void BondMusenElastic::compute(int eflag, int vflag)
   // (each bond of the list advanced below gets its PrevBond, the current bond vector, which
   // is never zero: after a step that advances, no bond of this list is fresh)
   const int fresh_after = advance ? 0 : fresh_possible;
+  // (a rank without bonds may have no list columns yet)
+  const int *const ends0 = listends ? listends[0] : nullptr, *const ends1 = listends ? listends[1] : nullptr;
   for (int first = 0; first < nbondlist; first += BondBatch::SIZE) {
     const int nb = nbondlist - first < BondBatch::SIZE ? nbondlist - first : BondBatch::SIZE;
     // gather: the batch's ends' positions, velocities and spins; its state and
     // coefficients are contiguous columns. A bond broken since the list was built
     // (type 0) is computed with the others and then ignored.
     int any_fresh = 0;
-    for (int b = 0; b < nb; b++) {
-      const int n = first + b;
-      const int left = listends[0][n], right = listends[1][n];
-      B.live[b] = bondtype[3 * n] > 0;
-      // (all read before any is written: the compiler need not fear that a column aliases
-      // an atom array)
-      const double *xl = x + 3 * left, *xr = x + 3 * right;
-      const double *vl = v + 3 * left, *vr = v + 3 * right;
-      const double *wl = omega + 3 * left, *wr = omega + 3 * right;
-      const double cb[3] = {xl[0] - xr[0], xl[1] - xr[1], xl[2] - xr[2]};    // the bond, from right to left
-      const double dv[3] = {vl[0] - vr[0], vl[1] - vr[1], vl[2] - vr[2]};
-      const double wlv[3] = {wl[0], wl[1], wl[2]}, wrv[3] = {wr[0], wr[1], wr[2]};
-      for (int k = 0; k < 3; k++) {
-        B.cb[k][b] = cb[k];
-        B.dv[k][b] = dv[k];
-        B.wl[k][b] = wlv[k];
-        B.wr[k][b] = wrv[k];
-      }
-    }
+    gather_batch(B, ends0 + first, ends1 + first, bondtype + 3 * first, nb, x, v, omega);
     // First evaluation (t = 0): MUSEN starts from a zero state. (Possible only until the
     // list's first step that advances; the steady kernel, in a step, does not read them.)
     if (fresh_possible) {
@@ -628,34 +670,24 @@ void BondMusenElastic::compute(int eflag, int vflag)
 
     compute_batch(B, nb, dt, breakage, advance, advance && !any_fresh);
 
-    // scatter, in bond list order (the state is already in place): a break or the forces
+    // the bonds that break (they act no more, already in this step), then the forces of
+    // the others, in bond list order (the state is already in place; a break touches
+    // neither forces nor torques)
+    int any_break = 0;
     for (int b = 0; b < nb; b++) {
-      const int n = first + b, left = listends[0][n], right = listends[1][n];
-      if (!(B.live[b] & (B.breaks[b] == 0))) {
-        if (B.live[b])
-          break_bond(n, left, right, B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
-                     sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
-        continue;    // a bond that breaks acts no more, already in this step
-      }
-      // (all read before any atom is written, as in the gather)
-      const double F[3] = {B.F[0][b], B.F[1][b], B.F[2][b]};
-      const double TL[3] = {B.TL[0][b], B.TL[1][b], B.TL[2][b]};
-      const double TR[3] = {B.TR[0][b], B.TR[1][b], B.TR[2][b]};
-      if (newton_bond || left < nlocal) {
-        double *fl = f + 3 * left, *tl = torque + 3 * left;
-        for (int k = 0; k < 3; k++) {
-          fl[k] += F[k];
-          tl[k] += TL[k];
-        }
-      }
-      if (newton_bond || right < nlocal) {
-        double *fr = f + 3 * right, *tr = torque + 3 * right;
-        for (int k = 0; k < 3; k++) {
-          fr[k] -= F[k];
-          tr[k] -= TR[k];
-        }
-      }
+      const int intact = B.breaks[b] == 0;
+      B.acts[b] = B.live[b] & intact;
+      any_break |= B.live[b] & (1 - intact);
     }
+    if (any_break)
+      for (int b = 0; b < nb; b++) {
+        if (B.live[b] & (B.breaks[b] != 0)) {
+          const int n = first + b;
+          break_bond(n, ends0[n], ends1[n], B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
+                     sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
+        }
+      }
+    scatter_batch(B, ends0 + first, ends1 + first, nb, newton_bond ? INT_MAX : nlocal, f, torque);
     // energy and virial (their sums in the same order as the forces')
     if (evflag) {
       // the stored energy of MUSEN's four linear springs, from the state just advanced
@@ -669,7 +701,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
         // per bond
         double sum = energy;
         for (int b = 0; b < nb; b++) {
-          if (!(B.live[b] & (B.breaks[b] == 0))) continue;
+          if (!B.acts[b]) continue;
           const int n = first + b;
           if (newton_bond) {
             sum += B.ebond[b];
@@ -682,7 +714,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
         energy = sum;
       } else {
         for (int b = 0; b < nb; b++) {
-          if (!(B.live[b] & (B.breaks[b] == 0))) continue;
+          if (!B.acts[b]) continue;
           const int n = first + b, left = listends[0][n], right = listends[1][n];
           ev_tally_xyz(left, right, nlocal, newton_bond, B.ebond[b], B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
                        B.cb[1][b], B.cb[2][b]);
