@@ -19,6 +19,7 @@
 #include "update.h"
 
 #include <climits>
+#include <cstdint>
 #include <cmath>
 #include <cstring>
 
@@ -33,9 +34,12 @@ namespace LAMMPS_NS {
 struct BondBatch {
   static constexpr int SIZE = 64;
   static constexpr int NDATA = FixMusenBondState::NDATA;
-  int live[SIZE], fresh[SIZE];
-  int acts[SIZE];      // live and not broken in this step: its forces act
-  int breaks[SIZE];    // 0 intact, else the criteria met (FixMusenBroken::NORMAL | SHEAR)
+  // (the kernel's integer columns are 64-bit, as wide as its doubles: with 32-bit ones GCC
+  // computes eight bonds an iteration, two registers a value, and spills a third of it)
+  int64_t live[SIZE], fresh[SIZE];
+  int64_t acts[SIZE];    // live and not broken in this step: its forces act
+  int64_t any_break;      // whether a live bond of the batch breaks in this step
+  int64_t breaks[SIZE];    // 0 intact, else the criteria met (FixMusenBroken::NORMAL | SHEAR)
   alignas(64) double cb[3][SIZE];    // current bond x_L - x_R [m]
   alignas(64) double dv[3][SIZE];    // v_L - v_R [m/s]
   alignas(64) double wl[3][SIZE];    // spin of L [1/s]
@@ -52,6 +56,8 @@ struct BondBatch {
   alignas(64) double normal_stress[SIZE];
   alignas(64) double tangential_stress[SIZE];
   alignas(64) double ebond[SIZE];    // stored energy [J], where energy is asked for
+  // between the kernel's two loops: the strain, |F_n|^2, |M_t|^2, |F_t|^2, |M_n|^2
+  alignas(64) double strain[SIZE], sq_fn[SIZE], sq_mt[SIZE], sq_ft[SIZE], sq_mn[SIZE];
 };
 }    // namespace LAMMPS_NS
 
@@ -329,6 +335,7 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
   const double *__restrict A_ = B.A, *__restrict I_ = B.I, *__restrict sigma_ = B.sigma, *__restrict tau_ = B.tau;
   const double *__restrict kTorsion_ = B.kTorsion, *__restrict kBending_ = B.kBending,
                *__restrict ktScale_ = B.ktScale, *__restrict negAE_ = B.negAE;
+  int64_t any_break = 0;
 #pragma GCC ivdep
   for (int b = 0; b < nb; b++) {
     const double cb0 = B.cb[0][b], cb1 = B.cb[1][b], cb2 = B.cb[2][b];
@@ -336,8 +343,8 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     const double r0 = cb0 * 0.5, r1 = cb1 * 0.5, r2 = cb2 * 0.5;    // rAC
     const double c0 = cb0 / distance, c1 = cb1 / distance, c2 = cb2 / distance;    // currentContact
     // (no && or ||, which are branches: the loop must be free of control flow to vectorise)
-    const int fresh = STEADY ? 0 : B.fresh[b];
-    const int use = STEADY ? 1 : advance & (1 - fresh);
+    const int64_t fresh = STEADY ? 0 : B.fresh[b];
+    const int64_t use = STEADY ? 1 : (int64_t) advance & (1 - fresh);
     const double L0 = L0_[b], A = A_[b], I = I_[b];
 
     // --- the incremental state (MUSEN's advance of the carried vectors) ---
@@ -389,7 +396,7 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
       S[PB + 1][b] = cb1;
       S[PB + 2][b] = cb2;
     } else {
-      const int newPrev = fresh | advance;
+      const int64_t newPrev = fresh | (int64_t) advance;
       S[PB + 0][b] = newPrev ? cb0 : p0;
       S[PB + 1][b] = newPrev ? cb1 : p1;
       S[PB + 2][b] = newPrev ? cb2 : p2;
@@ -413,29 +420,44 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
     B.TR[1][b] = st[4] + st[7] + u1;
     B.TR[2][b] = st[5] + st[8] + u2;
 
-    // --- MUSEN's breakage criteria ---
-    // (computed whatever the rule, chosen at the end)
-    {
-      const double fl = sqrt(n0 * n0 + n1 * n1 + n2 * n2);
-      const double forceLength = strain <= 0 ? -fl : fl;    // negative in compression
-      const double D = D_[b];
-      const double maxStress1 = forceLength / A;
-      const double maxStress2 = sqrt(st[6] * st[6] + st[7] * st[7] + st[8] * st[8]) * D / (2.0 * I);
-      const double maxTorque1 = sqrt(g0 * g0 + g1 * g1 + g2 * g2) / A;
-      const double maxTorque2 = sqrt(st[3] * st[3] + st[4] * st[4] + st[5] * st[5]) * D / (4.0 * I);
-      const double sigma = sigma_[b], tau = tau_[b];
-      const double normalStress = maxStress1 + maxStress2, tangStress = maxTorque1 + maxTorque2;
-      B.normal_stress[b] = normalStress;
-      B.tangential_stress[b] = tangStress;
-      // which criteria hold, as the mode a broken bond is recorded with: NORMAL (normal
-      // stress with bending), SHEAR (shear stress with torsion), both where both hold
-      const int standard = (normalStress >= sigma) * FixMusenBroken::NORMAL |
-          (tangStress >= tau) * FixMusenBroken::SHEAR;
-      const int alternative = ((maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0))) * FixMusenBroken::NORMAL |
-          ((maxTorque1 >= tau) | (maxTorque2 >= tau)) * FixMusenBroken::SHEAR;
-      B.breaks[b] = RULE == 1 ? standard : (RULE == 2 ? alternative : 0);
-    }
+    // --- for MUSEN's breakage criteria (the second loop): the squared lengths ---
+    B.strain[b] = strain;
+    B.sq_fn[b] = n0 * n0 + n1 * n1 + n2 * n2;
+    B.sq_mt[b] = st[6] * st[6] + st[7] * st[7] + st[8] * st[8];
+    B.sq_ft[b] = g0 * g0 + g1 * g1 + g2 * g2;
+    B.sq_mn[b] = st[3] * st[3] + st[4] * st[4] + st[5] * st[5];
   }
+
+  // --- MUSEN's breakage criteria ---
+  // (computed whatever the rule, chosen at the end; a loop of their own, so that neither
+  // loop needs more registers than the processor has)
+#pragma GCC ivdep
+  for (int b = 0; b < nb; b++) {
+    const double A = A_[b], I = I_[b], strain = B.strain[b];
+    const double fl = sqrt(B.sq_fn[b]);
+    const double forceLength = strain <= 0 ? -fl : fl;    // negative in compression
+    const double D = D_[b];
+    const double maxStress1 = forceLength / A;
+    const double maxStress2 = sqrt(B.sq_mt[b]) * D / (2.0 * I);
+    const double maxTorque1 = sqrt(B.sq_ft[b]) / A;
+    const double maxTorque2 = sqrt(B.sq_mn[b]) * D / (4.0 * I);
+    const double sigma = sigma_[b], tau = tau_[b];
+    const double normalStress = maxStress1 + maxStress2, tangStress = maxTorque1 + maxTorque2;
+    B.normal_stress[b] = normalStress;
+    B.tangential_stress[b] = tangStress;
+    // which criteria hold, as the mode a broken bond is recorded with: NORMAL (normal
+    // stress with bending), SHEAR (shear stress with torsion), both where both hold
+    const int64_t standard = (int64_t) (normalStress >= sigma) * FixMusenBroken::NORMAL |
+        (int64_t) (tangStress >= tau) * FixMusenBroken::SHEAR;
+    const int64_t alternative =
+        (int64_t) ((maxStress1 >= sigma) | ((maxStress2 >= sigma) & (strain > 0))) * FixMusenBroken::NORMAL |
+        (int64_t) ((maxTorque1 >= tau) | (maxTorque2 >= tau)) * FixMusenBroken::SHEAR;
+    const int64_t breaks = RULE == 1 ? standard : (RULE == 2 ? alternative : 0);
+    B.breaks[b] = breaks;
+    B.acts[b] = B.live[b] & (breaks == 0);
+    any_break |= B.live[b] & (breaks != 0);
+  }
+  B.any_break = any_break;
 }
 
 template <bool STEADY>
@@ -638,7 +660,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
       for (int b = 0; b < nb; b++) {
         const int n = first + b;
         B.fresh[b] = store[PB][n] == 0.0 && store[PB + 1][n] == 0.0 && store[PB + 2][n] == 0.0;
-        any_fresh |= B.fresh[b] & B.live[b];
+        any_fresh |= (int) (B.fresh[b] & B.live[b]);
       }
     } else if (!advance) {
       for (int b = 0; b < nb; b++) B.fresh[b] = 0;
@@ -673,17 +695,11 @@ void BondMusenElastic::compute(int eflag, int vflag)
     // the bonds that break (they act no more, already in this step), then the forces of
     // the others, in bond list order (the state is already in place; a break touches
     // neither forces nor torques)
-    int any_break = 0;
-    for (int b = 0; b < nb; b++) {
-      const int intact = B.breaks[b] == 0;
-      B.acts[b] = B.live[b] & intact;
-      any_break |= B.live[b] & (1 - intact);
-    }
-    if (any_break)
+    if (B.any_break)
       for (int b = 0; b < nb; b++) {
         if (B.live[b] & (B.breaks[b] != 0)) {
           const int n = first + b;
-          break_bond(n, ends0[n], ends1[n], B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
+          break_bond(n, ends0[n], ends1[n], (int) B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
                      sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
         }
       }

@@ -54,7 +54,9 @@ struct ContactBatch {
   alignas(64) double ut[3][SIZE];        // the new tangential overlap [m]
   alignas(64) double fdn[3][SIZE], ftd[3][SIZE], tdm[3][SIZE], fspring[3][SIZE], tsm[3][SIZE];
   alignas(64) double fc[SIZE], overlap[SIZE], kt[SIZE];
-  int slides[SIZE];
+  // (64-bit, as wide as the doubles: with a 32-bit column GCC computes eight pairs an
+  // iteration, two registers a value, and spills)
+  int64_t slides[SIZE];
 };
 }    // namespace LAMMPS_NS
 
@@ -138,7 +140,7 @@ inline __attribute__((always_inline, MUSEN_SELECTS)) void contact_body(ContactBa
     // check slipping condition and calculate total tangential force
     const double fs_len = sqrt(fs0 * fs0 + fs1 * fs1 + fs2 * fs2);
     const double friction = B.mus[b] * fabs(fn);
-    const int slides = fs_len > friction;
+    const int64_t slides = fs_len > friction;
     const double fslide0 = fs0 * friction / fs_len, fslide1 = fs1 * friction / fs_len,
                  fslide2 = fs2 * friction / fs_len;
     const double fstick0 = fs0 + ftd0, fstick1 = fs1 + ftd1, fstick2 = fs2 + ftd2;
