@@ -7,6 +7,7 @@
 #include "memory.h"
 #include "neighbor.h"
 
+#include <cstdlib>
 #include <cstring>
 
 using namespace LAMMPS_NS;
@@ -14,7 +15,7 @@ using namespace FixConst;
 
 FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
     Fix(lmp, narg, arg), bondstore(nullptr), list_stamp(0), nmax_atom(0), nmax_list(0), list_valid(0),
-    atomstate(nullptr)
+    atomstate(nullptr), deferred(0), nold(0), nmax_old(0), old_left(nullptr), old_right(nullptr), old_live(nullptr)
 {
   if (narg != 3) error->all(FLERR, "Illegal fix MUSEN/BOND/STATE command (internal fix)");
   if (!atom->molecular) error->all(FLERR, "Fix MUSEN/BOND/STATE needs an atom style with bonds");
@@ -23,6 +24,10 @@ FixMusenBondState::FixMusenBondState(LAMMPS *lmp, int narg, char **arg) :
   maxexchange = maxbond * STRIDE;
   restart_global = 1;     // (only to write the list copy back before the atoms are packed)
   restart_peratom = 1;    // the state, per atom and bond slot
+  // CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS=1: every rebuild through the atoms (so that a test
+  // can show the two ways give the same run)
+  const char *via_atoms = std::getenv("CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS");
+  keep_over_rebuilds = !(via_atoms && std::strcmp(via_atoms, "") != 0 && std::strcmp(via_atoms, "0") != 0);
   grow_arrays(atom->nmax);
   atom->add_callback(Atom::GROW);
   atom->add_callback(Atom::RESTART);
@@ -34,6 +39,9 @@ FixMusenBondState::~FixMusenBondState()
   atom->delete_callback(id, Atom::RESTART);
   memory->destroy(atomstate);
   memory->destroy(bondstore);
+  memory->destroy(old_left);
+  memory->destroy(old_right);
+  memory->destroy(old_live);
 }
 
 int FixMusenBondState::setmask()
@@ -103,10 +111,106 @@ void FixMusenBondState::load_from_atoms()
   list_stamp++;
 }
 
+// The list copy's entries by their atoms' ids, and which were live, before a rebuild on one
+// rank (the atoms' copy is not written: take_list)
+void FixMusenBondState::keep_list()
+{
+  const int n = neighbor->nbondlist;
+  if (n > nmax_old) {
+    nmax_old = n + 1024;
+    memory->destroy(old_left);
+    memory->destroy(old_right);
+    memory->destroy(old_live);
+    memory->create(old_left, nmax_old, "musen/bond/state:old_left");
+    memory->create(old_right, nmax_old, "musen/bond/state:old_right");
+    memory->create(old_live, nmax_old, "musen/bond/state:old_live");
+  }
+  const tagint *tag = atom->tag;
+  int **bondlist = neighbor->bondlist;
+  for (int k = 0; k < n; k++) {
+    old_left[k] = tag[bondlist[k][0]];
+    old_right[k] = tag[bondlist[k][1]];
+    old_live[k] = bondlist[k][2] > 0;
+  }
+  nold = n;
+}
+
+// After the rebuild: where the new list is the kept one's live entries, in order, each entry
+// takes its state (moved down its column, so in place); false where one differs (the atoms
+// were sorted, a bond appeared: the caller goes through the atoms).
+bool FixMusenBondState::take_list()
+{
+  const int n = neighbor->nbondlist;
+  const tagint *tag = atom->tag;
+  int **bondlist = neighbor->bondlist;
+  int p = 0;
+  for (int k = 0; k < n; k++) {
+    while (p < nold && !old_live[p]) p++;
+    if (p >= nold || tag[bondlist[k][0]] != old_left[p] || tag[bondlist[k][1]] != old_right[p]) return false;
+    p++;
+  }
+  for (; p < nold; p++)
+    if (old_live[p]) return false;    // a live bond left the list
+  p = 0;
+  for (int k = 0; k < n; k++) {
+    while (!old_live[p]) p++;
+    if (p != k)
+      for (int q = 0; q < NDATA; q++) bondstore[q][k] = bondstore[q][p];
+    p++;
+  }
+  list_valid = 1;
+  list_stamp++;
+  return true;
+}
+
+// The kept list copy to the atoms, found by their ids (store_to_atoms for the list before
+// the rebuild)
+void FixMusenBondState::store_kept_to_atoms()
+{
+  const int nlocal = atom->nlocal;
+  for (int k = 0; k < nold; k++) {
+    const tagint ids[2] = {old_left[k], old_right[k]};
+    for (int e = 0; e < 2; e++) {
+      const int i = atom->map(ids[e]);
+      if (i < 0 || i >= nlocal) continue;
+      const int m = slot(i, ids[1 - e]);
+      if (m < 0) continue;
+      double *a = &atomstate[i][m * STRIDE];
+      for (int q = 0; q < NDATA; q++) a[q] = bondstore[q][k];
+      a[NDATA] = (double) ids[1 - e];
+    }
+  }
+}
+
 void FixMusenBondState::setup_pre_exchange() { store_to_atoms(); }
-void FixMusenBondState::pre_exchange() { store_to_atoms(); }
-void FixMusenBondState::setup_post_neighbor() { load_from_atoms(); }
-void FixMusenBondState::post_neighbor() { load_from_atoms(); }
+
+// On one rank no atom leaves before the rebuild, so the list copy waits for the new list
+// (take_list) instead of going to the atoms and back: a rebuild's cost was mostly those two
+// passes over the atoms' rows, scattered in memory.
+void FixMusenBondState::pre_exchange()
+{
+  deferred = keep_over_rebuilds && comm->nprocs == 1 && list_valid && nmax_list > 0;
+  if (deferred) keep_list();
+  else store_to_atoms();
+}
+
+void FixMusenBondState::setup_post_neighbor()
+{
+  if (deferred) store_kept_to_atoms();
+  deferred = 0;
+  load_from_atoms();
+}
+
+void FixMusenBondState::post_neighbor()
+{
+  if (deferred) {
+    deferred = 0;
+    if (neighbor->nbondlist <= nmax_list && take_list()) return;
+    store_kept_to_atoms();
+  }
+  load_from_atoms();
+}
+
 void FixMusenBondState::post_run() { store_to_atoms(); }
 
 void FixMusenBondState::grow_arrays(int nmax)

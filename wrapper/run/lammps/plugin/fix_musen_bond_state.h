@@ -9,7 +9,11 @@
    bondstore[k][n] is number k of list entry n), where the bond style reads and updates
    them every step. Before atoms move between ranks
    (pre_exchange) the list copy is written back to the atoms; after the bond list is
-   rebuilt (post_neighbor) it is read again. Restart files carry the per-atom copy
+   rebuilt (post_neighbor) it is read again. (On one rank nothing leaves: the list copy
+   stays as it is over a rebuild, its entries' atom ids kept, and the new list, which
+   LAMMPS builds from the same atoms in the same order less the broken bonds, takes the
+   state of the entries it matches one by one; where one does not match, the state goes
+   to the atoms by their ids and comes back as above.) Restart files carry the per-atom copy
    (restart_peratom; the list copy is written back first, in the global write_restart):
    the bond style creates this fix again under the same ID after read_restart, and LAMMPS
    hands it its atoms' state. */
@@ -63,10 +67,20 @@ class FixMusenBondState : public Fix {
   int nmax_list;         // rows of bondstore
   int list_valid;        // 1 if bondstore holds the current state
   double **atomstate;    // [atom->nmax][maxbond * STRIDE]
+  // a rebuild on one rank: the list copy's entries' atom ids (left, right) and whether
+  // each was live (type > 0), kept from pre_exchange to post_neighbor
+  int deferred;
+  int keep_over_rebuilds;    // 0: always through the atoms (CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS)
+  int nold, nmax_old;
+  tagint *old_left, *old_right;
+  int *old_live;
 
   int slot(int i, tagint partner) const;
   void store_to_atoms();
   void load_from_atoms();
+  void keep_list();
+  bool take_list();
+  void store_kept_to_atoms();
 };
 
 }    // namespace LAMMPS_NS
