@@ -203,11 +203,20 @@ class _EarlyStop:
     margin: float
     volumes: np.ndarray = field(repr=False)
     detected: float | None = None
+    #: the intact bonds at the last check and whether they left it broken (the labelling,
+    #: not the gathering, is the cost of a check: a chunk whose bonds are the last one's
+    #: is not labelled again)
+    _pairs: np.ndarray | None = field(default=None, repr=False)
+    _broken: bool = False
 
     def done(self, lmp, at: float) -> bool:
-        state = fragment_state(fragment_labels(len(self.volumes), _intact_pairs(lmp)), self.volumes)
-        if state.broken and self.detected is None:
-            self.detected = at
+        if self.detected is None:  # (once detected, only the measure matters)
+            pairs = _intact_pairs(lmp)
+            if self._pairs is None or not np.array_equal(pairs, self._pairs):
+                self._pairs = pairs
+                self._broken = fragment_state(fragment_labels(len(self.volumes), pairs), self.volumes).broken
+            if self._broken:
+                self.detected = at
         return self.detected is not None and at >= self.detected + self.margin
 
 
