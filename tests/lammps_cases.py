@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 
 from wrapper.microstructure.agglomerate import CORE, SHELL, Agglomerate
@@ -143,3 +147,21 @@ class InProcess:
         """Closes the instance; the log's text."""
         self.lmp.close()
         return self.log.read_text()
+
+
+#: what a compression writes that two ways of computing it must give to the bit
+RAW_FILES = ("force.txt", "energy.txt", "broken_bonds.txt")
+
+
+def compress_raw(agg_dir, out, env_flag: str, on: bool) -> dict[str, bytes]:
+    """``coreshell compress`` of ``agg_dir`` into ``out`` (to 20 %, 1 m/s) in a process with
+    the plugin's environment switch ``env_flag`` set to 1 (``on``) or absent; the bytes of
+    its RAW_FILES."""
+    env = {**os.environ}
+    env.pop(env_flag, None)
+    if on:
+        env[env_flag] = "1"
+    subprocess.run([sys.executable, "-m", "wrapper.cli", "compress", str(agg_dir), "--out", str(out),
+                    "--max-deformation", "0.2", "--speed", "1.0", "--quiet"], check=True, env=env,
+                   capture_output=True, text=True)
+    return {name: (out / name).read_bytes() for name in RAW_FILES}

@@ -8,30 +8,18 @@ same compression to the last bit, through broken bonds, sorting and contacts
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 
-FILES = ("force.txt", "energy.txt", "broken_bonds.txt")
+from lammps_cases import RAW_FILES, compress_raw
 
-
-def _compress(agg_dir, out, via_atoms: bool):
-    env = {**os.environ}
-    env.pop("CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS", None)
-    if via_atoms:
-        env["CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS"] = "1"
-    subprocess.run([sys.executable, "-m", "wrapper.cli", "compress", str(agg_dir), "--out", str(out),
-                    "--max-deformation", "0.2", "--speed", "1.0", "--quiet"], check=True, env=env,
-                   capture_output=True, text=True)
-    return {name: (out / name).read_bytes() for name in FILES}
+FLAG = "CORESHELL_PLUGIN_BOND_STATE_VIA_ATOMS"
 
 
 def test_the_state_kept_over_rebuilds_gives_the_run_through_the_atoms(agg_dir, tmp_path):
-    kept = _compress(agg_dir, tmp_path / "kept", via_atoms=False)
-    through = _compress(agg_dir, tmp_path / "atoms", via_atoms=True)
+    kept = compress_raw(agg_dir, tmp_path / "kept", FLAG, on=False)
+    through = compress_raw(agg_dir, tmp_path / "atoms", FLAG, on=True)
     broken = [line for line in kept["broken_bonds.txt"].decode().splitlines() if line.strip()]
     assert len(broken) > 10  # entries left the list between rebuilds
     run = json.loads((tmp_path / "kept" / "run.json").read_text())
     assert run["steps_done"] > 2000  # sorted at least twice (atom_modify sort's 1000 steps)
-    for name in FILES:
+    for name in RAW_FILES:
         assert kept[name] == through[name], name

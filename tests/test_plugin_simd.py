@@ -6,34 +6,21 @@ the last bit, through contacts, sliding, rolling, breaking bonds and the energy 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import sys
 
 import pytest
 
-FILES = ("force.txt", "energy.txt", "broken_bonds.txt")
-
-
-def _compress(agg_dir, out, sse2: bool):
-    env = {**os.environ}
-    env.pop("CORESHELL_PLUGIN_SSE2", None)
-    if sse2:
-        env["CORESHELL_PLUGIN_SSE2"] = "1"
-    subprocess.run([sys.executable, "-m", "wrapper.cli", "compress", str(agg_dir), "--out", str(out),
-                    "--max-deformation", "0.2", "--speed", "1.0", "--quiet"], check=True, env=env,
-                   capture_output=True, text=True)
-    return {name: (out / name).read_bytes() for name in FILES}
+from lammps_cases import RAW_FILES, compress_raw
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the two builds are x86-64 Linux's")
 def test_the_sse2_build_gives_the_avx2_builds_bits(agg_dir, tmp_path):
-    avx2 = _compress(agg_dir, tmp_path / "avx2", sse2=False)
-    sse2 = _compress(agg_dir, tmp_path / "sse2", sse2=True)
+    avx2 = compress_raw(agg_dir, tmp_path / "avx2", "CORESHELL_PLUGIN_SSE2", on=False)
+    sse2 = compress_raw(agg_dir, tmp_path / "sse2", "CORESHELL_PLUGIN_SSE2", on=True)
     # the run has contacts and broken bonds, so every kernel and its selects took part
     broken = [line for line in avx2["broken_bonds.txt"].decode().splitlines() if line.strip()]
     assert len(broken) > 10
     run = json.loads((tmp_path / "avx2" / "run.json").read_text())
     assert run["steps_done"] > 1000
-    for name in FILES:
+    for name in RAW_FILES:
         assert sse2[name] == avx2[name], name
