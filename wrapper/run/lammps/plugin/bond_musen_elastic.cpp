@@ -287,6 +287,47 @@ inline void spring_energies(double E, double G, double L0, double A, double I, d
   parts[2] = 0.5 * sq[1] * L0 / (2.0 * G * I);
   parts[3] = 0.5 * sq[2] * L0 / (E * I);
 }
+
+// The stored energies of a batch's bonds into B.ebond (E, G, L0, A, I: the batch's part of
+// those coefficient columns; st: of the nine state columns u_t, M_n, M_t), the arithmetic
+// of stored_energy, several bonds at once (AVX2 where the processor has it: musen_simd.h).
+inline __attribute__((always_inline)) void energy_body(BondBatch &B, const int nb, const double *__restrict E,
+                                                       const double *__restrict G, const double *__restrict L0,
+                                                       const double *__restrict A, const double *__restrict I,
+                                                       const double *const *st)
+{
+  const double *__restrict s0 = st[0], *__restrict s1 = st[1], *__restrict s2 = st[2], *__restrict s3 = st[3],
+                            *__restrict s4 = st[4], *__restrict s5 = st[5], *__restrict s6 = st[6],
+                            *__restrict s7 = st[7], *__restrict s8 = st[8];
+  for (int b = 0; b < nb; b++) {
+    const double r = sqrt(squared(B.cb[0][b], B.cb[1][b], B.cb[2][b]));
+    const double sq[3] = {squared(s0[b], s1[b], s2[b]), squared(s3[b], s4[b], s5[b]), squared(s6[b], s7[b], s8[b])};
+    double p[4];
+    spring_energies(E[b], G[b], L0[b], A[b], I[b], r, sq, p);
+    B.ebond[b] = p[0] + p[1] + p[2] + p[3];
+  }
+}
+
+#ifdef MUSEN_HAVE_AVX2
+__attribute__((target("avx2"))) void energy_avx2(BondBatch &B, const int nb, const double *E, const double *G,
+                                                 const double *L0, const double *A, const double *I,
+                                                 const double *const *st)
+{
+  energy_body(B, nb, E, G, L0, A, I, st);
+}
+#endif
+
+void energy_columns(BondBatch &B, const int nb, const double *E, const double *G, const double *L0, const double *A,
+                    const double *I, const double *const *st)
+{
+#ifdef MUSEN_HAVE_AVX2
+  if (musen::use_avx2()) {
+    energy_avx2(B, nb, E, G, L0, A, I, st);
+    return;
+  }
+#endif
+  energy_body(B, nb, E, G, L0, A, I, st);
+}
 }    // namespace
 
 // The bond in list entry n between the local or ghost atoms left and right breaks, by the
@@ -823,15 +864,9 @@ void BondMusenElastic::batch_energy(BondBatch &B, int first, int nb) const
 {
   double *const *c = listcoef;
   double **store = state->bondstore;
-  for (int b = 0; b < nb; b++) {
-    const int n = first + b;
-    const double r = sqrt(squared(B.cb[0][b], B.cb[1][b], B.cb[2][b]));
-    double sq[3];
-    for (int q = 0; q < 3; q++) sq[q] = squared(store[3 * q][n], store[3 * q + 1][n], store[3 * q + 2][n]);
-    double p[4];
-    spring_energies(c[0][n], c[1][n], c[3][n], c[4][n], c[5][n], r, sq, p);
-    B.ebond[b] = p[0] + p[1] + p[2] + p[3];
-  }
+  const double *st[9];
+  for (int k = 0; k < 9; k++) st[k] = store[k] + first;
+  energy_columns(B, nb, c[0] + first, c[1] + first, c[3] + first, c[4] + first, c[5] + first, st);
 }
 
 // The bond between local atoms i and j (compute bond/local, compute bond): fforce the normal
