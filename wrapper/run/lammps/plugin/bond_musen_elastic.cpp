@@ -463,10 +463,10 @@ inline __attribute__((always_inline)) void batch_body(BondBatch &B, const int nb
 
     // --- for MUSEN's breakage criteria (the second loop): the squared lengths ---
     B.strain[b] = strain;
-    B.sq_fn[b] = n0 * n0 + n1 * n1 + n2 * n2;
-    B.sq_mt[b] = st[6] * st[6] + st[7] * st[7] + st[8] * st[8];
-    B.sq_ft[b] = g0 * g0 + g1 * g1 + g2 * g2;
-    B.sq_mn[b] = st[3] * st[3] + st[4] * st[4] + st[5] * st[5];
+    B.sq_fn[b] = squared(n0, n1, n2);
+    B.sq_mt[b] = squared(st[6], st[7], st[8]);
+    B.sq_ft[b] = squared(g0, g1, g2);
+    B.sq_mn[b] = squared(st[3], st[4], st[5]);
   }
 
   // --- MUSEN's breakage criteria ---
@@ -741,7 +741,7 @@ void BondMusenElastic::compute(int eflag, int vflag)
         if (B.live[b] & (B.breaks[b] != 0)) {
           const int n = first + b;
           break_bond(n, ends0[n], ends1[n], (int) B.breaks[b], B.normal_stress[b], B.tangential_stress[b],
-                     sqrt(B.cb[0][b] * B.cb[0][b] + B.cb[1][b] * B.cb[1][b] + B.cb[2][b] * B.cb[2][b]));
+                     sqrt(squared(B.cb[0][b], B.cb[1][b], B.cb[2][b])));
         }
       }
     scatter_batch(B, ends0 + first, ends1 + first, nb, newton_bond ? INT_MAX : nlocal, f, torque);
@@ -764,16 +764,16 @@ void BondMusenElastic::compute(int eflag, int vflag)
             sum += B.ebond[b];
           } else {
             const double half = 0.5 * B.ebond[b];
-            if (listends[0][n] < nlocal) sum += half;
-            if (listends[1][n] < nlocal) sum += half;
+            if (ends0[n] < nlocal) sum += half;
+            if (ends1[n] < nlocal) sum += half;
           }
         }
         energy = sum;
       } else {
         for (int b = 0; b < nb; b++) {
           if (!B.acts[b]) continue;
-          const int n = first + b, left = listends[0][n], right = listends[1][n];
-          ev_tally_xyz(left, right, nlocal, newton_bond, B.ebond[b], B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
+          const int n = first + b;
+          ev_tally_xyz(ends0[n], ends1[n], nlocal, newton_bond, B.ebond[b], B.F[0][b], B.F[1][b], B.F[2][b], B.cb[0][b],
                        B.cb[1][b], B.cb[2][b]);
         }
       }

@@ -57,6 +57,16 @@ int FixMusenBondState::slot(int i, tagint partner) const
   return -1;
 }
 
+// List entry n's state into the slot of local atom i's bond with `partner` (if it has one).
+void FixMusenBondState::put(int i, tagint partner, int n)
+{
+  const int m = slot(i, partner);
+  if (m < 0) return;
+  double *a = &atomstate[i][m * STRIDE];
+  for (int k = 0; k < NDATA; k++) a[k] = bondstore[k][n];
+  a[NDATA] = (double) partner;    // whose bond this slot's state is
+}
+
 void FixMusenBondState::store_to_atoms()
 {
   if (!list_valid) return;
@@ -65,15 +75,8 @@ void FixMusenBondState::store_to_atoms()
   int **bondlist = neighbor->bondlist;
   for (int n = 0; n < neighbor->nbondlist; n++) {
     int ends[2] = {bondlist[n][0], bondlist[n][1]};
-    for (int e = 0; e < 2; e++) {
-      int i = ends[e];
-      if (i >= nlocal) continue;
-      int m = slot(i, tag[ends[1 - e]]);
-      if (m < 0) continue;
-      double *a = &atomstate[i][m * STRIDE];
-      for (int k = 0; k < NDATA; k++) a[k] = bondstore[k][n];
-      a[NDATA] = (double) tag[ends[1 - e]];    // whose bond this slot's state is
-    }
+    for (int e = 0; e < 2; e++)
+      if (ends[e] < nlocal) put(ends[e], tag[ends[1 - e]], n);
   }
 }
 
@@ -172,16 +175,13 @@ void FixMusenBondState::store_kept_to_atoms()
     const tagint ids[2] = {old_left[k], old_right[k]};
     for (int e = 0; e < 2; e++) {
       const int i = atom->map(ids[e]);
-      if (i < 0 || i >= nlocal) continue;
-      const int m = slot(i, ids[1 - e]);
-      if (m < 0) continue;
-      double *a = &atomstate[i][m * STRIDE];
-      for (int q = 0; q < NDATA; q++) a[q] = bondstore[q][k];
-      a[NDATA] = (double) ids[1 - e];
+      if (i >= 0 && i < nlocal) put(i, ids[1 - e], k);
     }
   }
 }
 
+// (a setup always goes through the atoms: a rebuild's pre_exchange and post_neighbor come in
+// the same step, so none is pending here)
 void FixMusenBondState::setup_pre_exchange() { store_to_atoms(); }
 
 // On one rank no atom leaves before the rebuild, so the list copy waits for the new list
@@ -194,12 +194,7 @@ void FixMusenBondState::pre_exchange()
   else store_to_atoms();
 }
 
-void FixMusenBondState::setup_post_neighbor()
-{
-  if (deferred) store_kept_to_atoms();
-  deferred = 0;
-  load_from_atoms();
-}
+void FixMusenBondState::setup_post_neighbor() { load_from_atoms(); }
 
 void FixMusenBondState::post_neighbor()
 {

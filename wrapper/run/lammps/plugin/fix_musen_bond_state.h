@@ -76,6 +76,7 @@ class FixMusenBondState : public Fix {
   int *old_live;
 
   int slot(int i, tagint partner) const;
+  void put(int i, tagint partner, int n);
   void store_to_atoms();
   void load_from_atoms();
   void keep_list();

@@ -73,73 +73,72 @@ inline __attribute__((always_inline)) void kick_body(double *__restrict v, const
 }
 
 #ifdef MUSEN_HAVE_AVX2
-// Four spheres at a time: their 12 velocity (spin) components are three vectors, and each
-// sphere's factor goes to its three components by a permutation (what GCC made of the loop
-// above was eight spheres an iteration, with blends and permutations for the stride of
-// three). The same operations on each number: v + (dtf / m) f, omega + (dtf / I) tau.
+// Four spheres at a time: their 12 velocity (spin, position) components are three vectors,
+// and each sphere's number goes to its three components by a permutation (what GCC made of
+// the loop above was eight spheres an iteration, with blends and permutations for the
+// stride of three). The same operations on each number: v + (dtf / m) f,
+// omega + (dtf / I) tau, x + dtv v.
+
+// s = [s0 s1 s2 s3] to the components of four spheres: [s0 s0 s0 s1] [s1 s1 s2 s2] [s2 s3 s3 s3]
+__attribute__((target("avx2"), always_inline)) inline void spread3(const __m256d s, __m256d out[3])
+{
+  out[0] = _mm256_permute4x64_pd(s, _MM_SHUFFLE(1, 0, 0, 0));
+  out[1] = _mm256_permute4x64_pd(s, _MM_SHUFFLE(2, 2, 1, 1));
+  out[2] = _mm256_permute4x64_pd(s, _MM_SHUFFLE(3, 3, 3, 2));
+}
+
+// all ones for the components of spheres i..i+3 outside the group (they keep their values)
+__attribute__((target("avx2"), always_inline)) inline void outside(const int *mask, const int groupbit, __m256d k[3])
+{
+  const __m128i out = _mm_cmpeq_epi32(_mm_and_si128(_mm_loadu_si128((const __m128i *) mask), _mm_set1_epi32(groupbit)),
+                                      _mm_setzero_si128());
+  spread3(_mm256_castsi256_pd(_mm256_cvtepi32_epi64(out)), k);
+}
+
+// y + a x on the twelve components at y, x, kept where `keep` is set
+__attribute__((target("avx2"), always_inline)) inline void update12(double *y, const double *x, const __m256d a[3],
+                                                                    const __m256d keep[3])
+{
+  for (int q = 0; q < 3; q++) {
+    const __m256d yq = _mm256_loadu_pd(y + 4 * q);
+    const __m256d yn = _mm256_add_pd(yq, _mm256_mul_pd(a[q], _mm256_loadu_pd(x + 4 * q)));
+    _mm256_storeu_pd(y + 4 * q, _mm256_blendv_pd(yn, yq, keep[q]));
+  }
+}
+
 __attribute__((target("avx2"))) void kick_avx2(double *v, const double *f, double *omega, const double *torque,
                                                const double *radius, const double *rmass, const int *mask,
                                                const int groupbit, const int n, const double dtf)
 {
   const __m256d vdtf = _mm256_set1_pd(dtf), vinertia = _mm256_set1_pd(FixMusenNVE::INERTIA);
-  const __m128i vbit = _mm_set1_epi32(groupbit), zero = _mm_setzero_si128();
   int i = 0;
   for (; i + 4 <= n; i += 4) {
     const __m256d m = _mm256_loadu_pd(rmass + i), r = _mm256_loadu_pd(radius + i);
-    const __m256d dtfm = _mm256_div_pd(vdtf, m);
-    const __m256d dtirotate = _mm256_div_pd(vdtf, _mm256_mul_pd(vinertia, _mm256_mul_pd(_mm256_mul_pd(r, r), m)));
-    // all ones where a sphere is outside the group (it keeps its velocity and spin)
-    const __m128i out = _mm_cmpeq_epi32(_mm_and_si128(_mm_loadu_si128((const __m128i *) (mask + i)), vbit), zero);
-    const __m256d keep = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(out));
-    // sphere factors per component: [s0 s0 s0 s1] [s1 s1 s2 s2] [s2 s3 s3 s3]
-    const __m256d a[3] = {_mm256_permute4x64_pd(dtfm, _MM_SHUFFLE(1, 0, 0, 0)),
-                          _mm256_permute4x64_pd(dtfm, _MM_SHUFFLE(2, 2, 1, 1)),
-                          _mm256_permute4x64_pd(dtfm, _MM_SHUFFLE(3, 3, 3, 2))};
-    const __m256d b[3] = {_mm256_permute4x64_pd(dtirotate, _MM_SHUFFLE(1, 0, 0, 0)),
-                          _mm256_permute4x64_pd(dtirotate, _MM_SHUFFLE(2, 2, 1, 1)),
-                          _mm256_permute4x64_pd(dtirotate, _MM_SHUFFLE(3, 3, 3, 2))};
-    const __m256d k[3] = {_mm256_permute4x64_pd(keep, _MM_SHUFFLE(1, 0, 0, 0)),
-                          _mm256_permute4x64_pd(keep, _MM_SHUFFLE(2, 2, 1, 1)),
-                          _mm256_permute4x64_pd(keep, _MM_SHUFFLE(3, 3, 3, 2))};
-    double *vi = v + 3 * i, *wi = omega + 3 * i;
-    const double *fi = f + 3 * i, *ti = torque + 3 * i;
-    for (int q = 0; q < 3; q++) {
-      const __m256d vq = _mm256_loadu_pd(vi + 4 * q), wq = _mm256_loadu_pd(wi + 4 * q);
-      const __m256d vn = _mm256_add_pd(vq, _mm256_mul_pd(a[q], _mm256_loadu_pd(fi + 4 * q)));
-      const __m256d wn = _mm256_add_pd(wq, _mm256_mul_pd(b[q], _mm256_loadu_pd(ti + 4 * q)));
-      _mm256_storeu_pd(vi + 4 * q, _mm256_blendv_pd(vn, vq, k[q]));
-      _mm256_storeu_pd(wi + 4 * q, _mm256_blendv_pd(wn, wq, k[q]));
-    }
+    __m256d dtfm[3], dtirotate[3], keep[3];
+    spread3(_mm256_div_pd(vdtf, m), dtfm);
+    spread3(_mm256_div_pd(vdtf, _mm256_mul_pd(vinertia, _mm256_mul_pd(_mm256_mul_pd(r, r), m))), dtirotate);
+    outside(mask + i, groupbit, keep);
+    update12(v + 3 * i, f + 3 * i, dtfm, keep);
+    update12(omega + 3 * i, torque + 3 * i, dtirotate, keep);
   }
   // the last spheres (fewer than four)
   kick_body(v + 3 * i, f + 3 * i, omega + 3 * i, torque + 3 * i, radius + i, rmass + i, mask + i, groupbit, n - i,
             dtf);
 }
 
-// The drift x + dtv v of the spheres in the group, four at a time as the kick
-__attribute__((target("avx2"))) void drift_avx2(double *x, const double *v, const int *mask, const int groupbit,
-                                                const int n, const double dtv)
+// The drift x + dtv v of the first spheres, four at a time; returns how many it moved (the
+// caller moves the others)
+__attribute__((target("avx2"))) int drift_avx2(double *x, const double *v, const int *mask, const int groupbit,
+                                               const int n, const double dtv)
 {
-  const __m256d vdtv = _mm256_set1_pd(dtv);
-  const __m128i vbit = _mm_set1_epi32(groupbit), zero = _mm_setzero_si128();
+  const __m256d vdtv[3] = {_mm256_set1_pd(dtv), _mm256_set1_pd(dtv), _mm256_set1_pd(dtv)};
   int i = 0;
   for (; i + 4 <= n; i += 4) {
-    const __m128i out = _mm_cmpeq_epi32(_mm_and_si128(_mm_loadu_si128((const __m128i *) (mask + i)), vbit), zero);
-    const __m256d keep = _mm256_castsi256_pd(_mm256_cvtepi32_epi64(out));
-    const __m256d k[3] = {_mm256_permute4x64_pd(keep, _MM_SHUFFLE(1, 0, 0, 0)),
-                          _mm256_permute4x64_pd(keep, _MM_SHUFFLE(2, 2, 1, 1)),
-                          _mm256_permute4x64_pd(keep, _MM_SHUFFLE(3, 3, 3, 2))};
-    double *xi = x + 3 * i;
-    const double *vi = v + 3 * i;
-    for (int q = 0; q < 3; q++) {
-      const __m256d xq = _mm256_loadu_pd(xi + 4 * q);
-      const __m256d xn = _mm256_add_pd(xq, _mm256_mul_pd(vdtv, _mm256_loadu_pd(vi + 4 * q)));
-      _mm256_storeu_pd(xi + 4 * q, _mm256_blendv_pd(xn, xq, k[q]));
-    }
+    __m256d keep[3];
+    outside(mask + i, groupbit, keep);
+    update12(x + 3 * i, v + 3 * i, vdtv, keep);
   }
-  for (; i < n; i++)
-    if (mask[i] & groupbit)
-      for (int c = 0; c < 3; c++) x[3 * i + c] += dtv * v[3 * i + c];
+  return i;
 }
 #endif
 
@@ -179,13 +178,11 @@ void FixMusenNVE::initial_integrate(int /*vflag*/)
   int *mask = atom->mask;
   int nlocal = atom->nlocal;
   if (igroup == atom->firstgroup) nlocal = atom->nfirst;
+  int first = 0;
 #ifdef MUSEN_HAVE_AVX2
-  if (nlocal > 0 && musen::use_avx2()) {
-    drift_avx2(x[0], v[0], mask, groupbit, nlocal, dtv);
-    return;
-  }
+  if (nlocal > 0 && musen::use_avx2()) first = drift_avx2(x[0], v[0], mask, groupbit, nlocal, dtv);
 #endif
-  for (int i = 0; i < nlocal; i++) {
+  for (int i = first; i < nlocal; i++) {
     if (mask[i] & groupbit) {
       x[i][0] += dtv * v[i][0];
       x[i][1] += dtv * v[i][1];

@@ -173,9 +173,6 @@ void FixMusenWall::apply(bool advance)
   const double t = time_now();
   const int last = 3 * nplanes;
 
-  // The ledger's rows are zero between steps: the spheres touching a plane (`touched`)
-  // fill theirs, final_integrate settles and clears them (a setup fills them too, for the
-  // rolling cap, and clears them after).
   // this step's force and torque, kept for a setup at this step where one can follow it
   // (musen_replay.h)
   const bool keep = advance && keeper.due(lmp);
@@ -184,6 +181,9 @@ void FixMusenWall::apply(bool advance)
       double *h = history[i] + last;
       h[0] = h[1] = h[2] = h[3] = h[4] = h[5] = 0.0;
     }
+  // The ledger's rows are zero between steps: the spheres touching a plane (`touched`)
+  // fill theirs, final_integrate settles and clears them (a setup fills them too, for the
+  // rolling cap, and clears them after).
   touched.clear();
   if (advance) ledger_step = update->ntimestep;
   // with the cap, the pair style's rolling torques of this step count against it too
